@@ -1,0 +1,18 @@
+//! `uam_env`: the simulation core of uam-gym.
+//!
+//! An unmanned aerial manipulator (a fully actuated quadrotor base carrying a planar two-joint
+//! arm) under a lumped disturbance, controlled by the arbitrary-time backstepping law of
+//! Chen et al. with a TSK fuzzy disturbance estimator that grows its rule base by K-closest
+//! fuzzy rule interpolation (K-FRI). `shared/spec/MODEL.md` pins every modelling choice; the
+//! module docs cite its sections.
+#![warn(missing_docs)]
+
+pub mod disturbance;
+pub mod error;
+pub mod estimator;
+pub mod plant;
+pub mod reference;
+pub mod types;
+
+pub use error::{ConfigError, Termination};
+pub use types::{Mat8, Vec8, NDOF, STATE_NAMES};
