@@ -4,6 +4,7 @@
 use serde::{Deserialize, Serialize};
 
 use crate::error::{check, ConfigError};
+use crate::types::{Mat3, Mat8, Vec3, Vec8};
 
 /// Rigid-body parameters of the base and the two-link arm. The `Default` is the paper's
 /// scenario (MODEL.md §2).
@@ -59,4 +60,312 @@ impl BodyParams {
         }
         check::non_negative(&format!("{prefix}.g"), self.g)
     }
+}
+
+/// The state integrated by RK4: generalised coordinates and their rates.
+#[derive(Debug, Clone, Copy, PartialEq, Default, Serialize, Deserialize)]
+pub struct State {
+    /// `xi = [x, y, z, phi, theta, psi, q1, q2]` (m, rad).
+    pub xi: Vec8,
+    /// `xi_dot` (m/s, rad/s).
+    pub xi_dot: Vec8,
+}
+
+impl State {
+    /// True when every component is finite.
+    pub fn is_finite(&self) -> bool {
+        self.xi.iter().chain(self.xi_dot.iter()).all(|v| v.is_finite())
+    }
+}
+
+/// `M(xi)`, `h = C(xi, xi_dot) xi_dot` and `G(xi)` at one state.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Dynamics {
+    /// Mass matrix `M(xi)`, symmetric positive definite.
+    pub m: Mat8,
+    /// Coriolis/centrifugal vector `C(xi, xi_dot) xi_dot = M_dot xi_dot - dT/dxi`.
+    pub h: Vec8,
+    /// Gravity vector `G(xi) = dV/dxi`.
+    pub g: Vec8,
+}
+
+/// The aerial manipulator with given bodies. Cheap to copy; everything derived from the
+/// parameters is cached here so the hot path does no repeated work.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Plant {
+    /// The body parameters this plant was built from.
+    pub params: BodyParams,
+    m_tot: f64,
+    /// Thin-rod transverse inertias `m l^2 / 12`, kg m^2.
+    j_1: f64,
+    j_2: f64,
+    i_b: Mat3,
+    r_0: Vec3,
+}
+
+impl Default for Plant {
+    fn default() -> Self {
+        Plant::new(BodyParams::default())
+    }
+}
+
+/// Kinematic quantities shared by `M`, `h`, `G` and the energies, all in body axes.
+struct ArmKinematics {
+    /// Rod directions `e_1`, `e_2` and their derivatives w.r.t. their absolute angles.
+    e: [Vec3; 2],
+    /// CoMs `c_1`, `c_2`.
+    c: [Vec3; 2],
+    /// `dc[i][j] = d c_i / d q_j`.
+    dc: [[Vec3; 2]; 2],
+}
+
+fn skew_sq(c: &Vec3) -> Mat3 {
+    // [c]x' [c]x = |c|^2 I - c c'
+    Mat3::identity() * c.norm_squared() - c * c.transpose()
+}
+
+impl Plant {
+    /// A plant with the given (already validated) body parameters.
+    pub fn new(params: BodyParams) -> Self {
+        Plant {
+            params,
+            m_tot: params.m_u + params.m_1 + params.m_2,
+            j_1: params.m_1 * params.l_1 * params.l_1 / 12.0,
+            j_2: params.m_2 * params.l_2 * params.l_2 / 12.0,
+            i_b: Mat3::from_diagonal(&Vec3::from(params.i_b)),
+            r_0: Vec3::from(params.r_0),
+        }
+    }
+
+    /// Total mass, kg.
+    pub fn total_mass(&self) -> f64 {
+        self.m_tot
+    }
+
+    fn arm(&self, q1: f64, q2: f64) -> ArmKinematics {
+        let p = &self.params;
+        let (s1, c1) = q1.sin_cos();
+        let (s2, c2) = (q1 + q2).sin_cos();
+        // e = Ry(s) [0,0,-1]; de/ds = e_y x e.
+        let e1 = Vec3::new(-s1, 0.0, -c1);
+        let e2 = Vec3::new(-s2, 0.0, -c2);
+        let de1 = Vec3::new(-c1, 0.0, s1);
+        let de2 = Vec3::new(-c2, 0.0, s2);
+        let com1 = self.r_0 + e1 * (0.5 * p.l_1);
+        let com2 = self.r_0 + e1 * p.l_1 + e2 * (0.5 * p.l_2);
+        let dc1 = [de1 * (0.5 * p.l_1), Vec3::zeros()];
+        let dc2 = [de1 * p.l_1 + de2 * (0.5 * p.l_2), de2 * (0.5 * p.l_2)];
+        ArmKinematics {
+            e: [e1, e2],
+            c: [com1, com2],
+            dc: [dc1, dc2],
+        }
+    }
+
+    /// `M(xi)`, `h(xi, xi_dot)`, `G(xi)` in closed form (MODEL.md §3).
+    ///
+    /// Derived by Kane's method with body-axis Jacobians, which is equivalent to Lagrange's
+    /// equations in these coordinates: for a CoM with body-axis velocity
+    /// `u = R' p_dot - [c]x W eta_dot + dc/dq q_dot` the generalised inertia force is
+    /// `J' m a` with `a` the velocity-product acceleration; for a body with angular velocity
+    /// `Omega` and (body-axis) inertia `I`, `J_Omega' (I alpha + Omega x I Omega)`.
+    pub fn dynamics(&self, xi: &Vec8, xi_dot: &Vec8) -> Dynamics {
+        let p = &self.params;
+        let (sph, cph) = xi[3].sin_cos();
+        let (sth, cth) = xi[4].sin_cos();
+        let (sps, cps) = xi[5].sin_cos();
+        // R = Rz(psi) Ry(theta) Rx(phi)
+        let r = Mat3::new(
+            cps * cth,
+            cps * sth * sph - sps * cph,
+            cps * sth * cph + sps * sph,
+            sps * cth,
+            sps * sth * sph + cps * cph,
+            sps * sth * cph - cps * sph,
+            -sth,
+            cth * sph,
+            cth * cph,
+        );
+        let w = Mat3::new(1.0, 0.0, -sth, 0.0, cph, sph * cth, 0.0, -sph, cph * cth);
+        let arm = self.arm(xi[6], xi[7]);
+        let [c1, c2] = arm.c;
+        let [dc1, dc2] = arm.dc;
+        let (m1, m2) = (p.m_1, p.m_2);
+        // Rod inertia about its CoM in body axes: J (I - e e').
+        let i1 = (Mat3::identity() - arm.e[0] * arm.e[0].transpose()) * self.j_1;
+        let i2 = (Mat3::identity() - arm.e[1] * arm.e[1].transpose()) * self.j_2;
+        let ey = Vec3::y();
+        let i1y = i1 * ey;
+        let i2y = i2 * ey;
+        let cm = c1 * m1 + c2 * m2;
+
+        let mut m = Mat8::zeros();
+        // p-p: every body translates with the base.
+        m.fixed_view_mut::<3, 3>(0, 0)
+            .copy_from(&(Mat3::identity() * self.m_tot));
+        // p-eta: -R [cm]x W
+        let pe = -(r * cm.cross_matrix() * w);
+        m.fixed_view_mut::<3, 3>(0, 3).copy_from(&pe);
+        m.fixed_view_mut::<3, 3>(3, 0).copy_from(&pe.transpose());
+        // p-q
+        for j in 0..2 {
+            let col = r * (dc1[j] * m1 + dc2[j] * m2);
+            m.fixed_view_mut::<3, 1>(0, 6 + j).copy_from(&col);
+            m.fixed_view_mut::<1, 3>(6 + j, 0).copy_from(&col.transpose());
+        }
+        // eta-eta: W' I_O W with I_O the composite inertia about the base origin.
+        let i_o = self.i_b + i1 + i2 + skew_sq(&c1) * m1 + skew_sq(&c2) * m2;
+        let wt = w.transpose();
+        m.fixed_view_mut::<3, 3>(3, 3).copy_from(&(wt * i_o * w));
+        // eta-q
+        let eq = [
+            wt * (c1.cross(&dc1[0]) * m1 + c2.cross(&dc2[0]) * m2 + i1y + i2y),
+            wt * (c2.cross(&dc2[1]) * m2 + i2y),
+        ];
+        for j in 0..2 {
+            m.fixed_view_mut::<3, 1>(3, 6 + j).copy_from(&eq[j]);
+            m.fixed_view_mut::<1, 3>(6 + j, 3).copy_from(&eq[j].transpose());
+        }
+        // q-q (e_y' I_i e_y = J_i since the rods are perpendicular to e_y)
+        let m66 = m1 * dc1[0].norm_squared() + m2 * dc2[0].norm_squared() + self.j_1 + self.j_2;
+        let m67 = m2 * dc2[0].dot(&dc2[1]) + self.j_2;
+        let m77 = m2 * dc2[1].norm_squared() + self.j_2;
+        m[(6, 6)] = m66;
+        m[(6, 7)] = m67;
+        m[(7, 6)] = m67;
+        m[(7, 7)] = m77;
+
+        // Velocity-product terms (xi_ddot = 0).
+        let (dph, dth, dps) = (xi_dot[3], xi_dot[4], xi_dot[5]);
+        let omega = w * Vec3::new(dph, dth, dps);
+        // W_dot eta_dot
+        let alpha = Vec3::new(
+            -cth * dth * dps,
+            -sph * dph * dth + (cph * cth * dph - sph * sth * dth) * dps,
+            -cph * dph * dth + (-sph * cth * dph - cph * sth * dth) * dps,
+        );
+        let (ds1, ds2) = (xi_dot[6], xi_dot[6] + xi_dot[7]);
+        let cdot1 = dc1[0] * xi_dot[6];
+        let cdot2 = dc2[0] * xi_dot[6] + dc2[1] * xi_dot[7];
+        // d/dt (de/ds) = -s_dot e
+        let cdd1 = arm.e[0] * (-0.5 * p.l_1 * ds1 * ds1);
+        let cdd2 = arm.e[0] * (-p.l_1 * ds1 * ds1) + arm.e[1] * (-0.5 * p.l_2 * ds2 * ds2);
+        let acc = |c: &Vec3, cdot: &Vec3, cdd: &Vec3| {
+            omega.cross(&omega.cross(c)) + omega.cross(cdot) * 2.0 + alpha.cross(c) + cdd
+        };
+        let f1 = acc(&c1, &cdot1, &cdd1) * m1;
+        let f2 = acc(&c2, &cdot2, &cdd2) * m2;
+        let om1 = omega + ey * ds1;
+        let om2 = omega + ey * ds2;
+        let n0 = self.i_b * alpha + omega.cross(&(self.i_b * omega));
+        let n1 = i1 * (alpha + omega.cross(&(ey * ds1))) + om1.cross(&(i1 * om1));
+        let n2 = i2 * (alpha + omega.cross(&(ey * ds2))) + om2.cross(&(i2 * om2));
+        let mut h = Vec8::zeros();
+        h.fixed_rows_mut::<3>(0).copy_from(&(r * (f1 + f2)));
+        h.fixed_rows_mut::<3>(3)
+            .copy_from(&(wt * (c1.cross(&f1) + c2.cross(&f2) + n0 + n1 + n2)));
+        h[6] = dc1[0].dot(&f1) + dc2[0].dot(&f2) + n1.y + n2.y;
+        h[7] = dc2[1].dot(&f2) + n2.y;
+
+        // Gravity: J' (m g R' e_z) for every body.
+        let gb = r.row(2).transpose() * p.g;
+        let mut g = Vec8::zeros();
+        g[2] = self.m_tot * p.g;
+        g.fixed_rows_mut::<3>(3).copy_from(&(wt * cm.cross(&gb)));
+        g[6] = (dc1[0] * m1 + dc2[0] * m2).dot(&gb);
+        g[7] = (dc2[1] * m2).dot(&gb);
+
+        Dynamics { m, h, g }
+    }
+
+    /// Kinetic energy `T`, J, computed from the body velocities directly (not from `M`), so
+    /// that it is an independent check of `M`.
+    pub fn kinetic_energy(&self, xi: &Vec8, xi_dot: &Vec8) -> f64 {
+        let p = &self.params;
+        let r = rotation(xi[3], xi[4], xi[5]);
+        let w = euler_rate_matrix(xi[3], xi[4]);
+        let omega = w * Vec3::new(xi_dot[3], xi_dot[4], xi_dot[5]);
+        let arm = self.arm(xi[6], xi[7]);
+        let pdot_b = r.transpose() * Vec3::new(xi_dot[0], xi_dot[1], xi_dot[2]);
+        let qd = [xi_dot[6], xi_dot[6] + xi_dot[7]];
+        let mut t = 0.5 * p.m_u * pdot_b.norm_squared() + 0.5 * omega.dot(&(self.i_b * omega));
+        let masses = [p.m_1, p.m_2];
+        let js = [self.j_1, self.j_2];
+        for i in 0..2 {
+            let cdot = arm.dc[i][0] * xi_dot[6] + arm.dc[i][1] * xi_dot[7];
+            let v = pdot_b + omega.cross(&arm.c[i]) + cdot;
+            let om = omega + Vec3::y() * qd[i];
+            // thin rod: J (|om|^2 - (om . e)^2)
+            let along = om.dot(&arm.e[i]);
+            t += 0.5 * masses[i] * v.norm_squared()
+                + 0.5 * js[i] * (om.norm_squared() - along * along);
+        }
+        t
+    }
+
+    /// Potential energy `V = g (m_u z + sum m_i p_ci_z)`, J.
+    pub fn potential_energy(&self, xi: &Vec8) -> f64 {
+        let p = &self.params;
+        let r = rotation(xi[3], xi[4], xi[5]);
+        let arm = self.arm(xi[6], xi[7]);
+        let cm = arm.c[0] * p.m_1 + arm.c[1] * p.m_2;
+        p.g * (self.m_tot * xi[2] + (r * cm).z)
+    }
+
+    /// Total mechanical energy `T + V`, J.
+    pub fn energy(&self, s: &State) -> f64 {
+        self.kinetic_energy(&s.xi, &s.xi_dot) + self.potential_energy(&s.xi)
+    }
+
+    /// `xi_ddot = M^-1 (f - h - G)` for the total generalised force `f = tau + d_ext`.
+    /// `None` if `M` is not numerically positive definite (a non-finite state).
+    pub fn acceleration(&self, xi: &Vec8, xi_dot: &Vec8, f: &Vec8) -> Option<Vec8> {
+        let d = self.dynamics(xi, xi_dot);
+        let chol = d.m.cholesky()?;
+        Some(chol.solve(&(f - d.h - d.g)))
+    }
+
+    /// One classical RK4 step of length `dt` from time `t`. The control `tau` is held over
+    /// the step (zero-order hold); the disturbance `d_ext(t)` is evaluated at the stage times.
+    pub fn rk4_step(
+        &self,
+        s: &State,
+        t: f64,
+        dt: f64,
+        tau: &Vec8,
+        d_ext: impl Fn(f64) -> Vec8,
+    ) -> Option<State> {
+        let deriv = |t: f64, xi: &Vec8, xi_dot: &Vec8| -> Option<Vec8> {
+            self.acceleration(xi, xi_dot, &(tau + d_ext(t)))
+        };
+        let h2 = 0.5 * dt;
+        let k1v = s.xi_dot;
+        let k1a = deriv(t, &s.xi, &s.xi_dot)?;
+        let x2 = s.xi + k1v * h2;
+        let v2 = s.xi_dot + k1a * h2;
+        let k2a = deriv(t + h2, &x2, &v2)?;
+        let x3 = s.xi + v2 * h2;
+        let v3 = s.xi_dot + k2a * h2;
+        let k3a = deriv(t + h2, &x3, &v3)?;
+        let x4 = s.xi + v3 * dt;
+        let v4 = s.xi_dot + k3a * dt;
+        let k4a = deriv(t + dt, &x4, &v4)?;
+        let sixth = dt / 6.0;
+        Some(State {
+            xi: s.xi + (k1v + v2 * 2.0 + v3 * 2.0 + v4) * sixth,
+            xi_dot: s.xi_dot + (k1a + k2a * 2.0 + k3a * 2.0 + k4a) * sixth,
+        })
+    }
+}
+
+/// Body-to-world rotation `R = Rz(psi) Ry(theta) Rx(phi)`.
+pub fn rotation(phi: f64, theta: f64, psi: f64) -> Mat3 {
+    nalgebra::Rotation3::from_euler_angles(phi, theta, psi).into_inner()
+}
+
+/// `W(phi, theta)` with `omega_b = W [phi_dot, theta_dot, psi_dot]`.
+pub fn euler_rate_matrix(phi: f64, theta: f64) -> Mat3 {
+    let (sph, cph) = phi.sin_cos();
+    let (sth, cth) = theta.sin_cos();
+    Mat3::new(1.0, 0.0, -sth, 0.0, cph, sph * cth, 0.0, -sph, cph * cth)
 }

@@ -1,0 +1,244 @@
+//! Physics checks of the plant against independent evaluations (MODEL.md §1–3).
+
+use nalgebra::{Matrix3, Vector3};
+use rand::{Rng, SeedableRng};
+use rand_chacha::ChaCha8Rng;
+use uam_env::plant::{euler_rate_matrix, rotation, BodyParams, Plant, State};
+use uam_env::{Mat8, Vec8};
+
+fn random_state(rng: &mut ChaCha8Rng) -> (Vec8, Vec8) {
+    let mut xi = Vec8::zeros();
+    let mut xi_dot = Vec8::zeros();
+    for k in 0..8 {
+        xi[k] = rng.gen_range(-1.0..1.0);
+        xi_dot[k] = rng.gen_range(-2.0..2.0);
+    }
+    xi[4] = rng.gen_range(-1.2..1.2);
+    xi[6] = rng.gen_range(-3.0..3.0);
+    xi[7] = rng.gen_range(-3.0..3.0);
+    (xi, xi_dot)
+}
+
+fn rx(a: f64) -> Matrix3<f64> {
+    let (s, c) = a.sin_cos();
+    Matrix3::new(1.0, 0.0, 0.0, 0.0, c, -s, 0.0, s, c)
+}
+fn ry(a: f64) -> Matrix3<f64> {
+    let (s, c) = a.sin_cos();
+    Matrix3::new(c, 0.0, s, 0.0, 1.0, 0.0, -s, 0.0, c)
+}
+fn rz(a: f64) -> Matrix3<f64> {
+    let (s, c) = a.sin_cos();
+    Matrix3::new(c, -s, 0.0, s, c, 0.0, 0.0, 0.0, 1.0)
+}
+
+/// World poses of the three bodies built from MODEL.md §2 literally: (CoM, orientation).
+fn poses(p: &BodyParams, xi: &Vec8) -> [(Vector3<f64>, Matrix3<f64>); 3] {
+    let r = rz(xi[5]) * ry(xi[4]) * rx(xi[3]);
+    let pos = Vector3::new(xi[0], xi[1], xi[2]);
+    let r0 = Vector3::from(p.r_0);
+    let down = Vector3::new(0.0, 0.0, -1.0);
+    let e1 = ry(xi[6]) * down;
+    let e2 = ry(xi[6] + xi[7]) * down;
+    let c1 = r0 + e1 * (p.l_1 / 2.0);
+    let c2 = r0 + e1 * p.l_1 + e2 * (p.l_2 / 2.0);
+    [
+        (pos, r),
+        (pos + r * c1, r * ry(xi[6])),
+        (pos + r * c2, r * ry(xi[6] + xi[7])),
+    ]
+}
+
+/// Kinetic energy from body velocities obtained by central differences of the world poses
+/// along `xi_dot` (independent of the closed-form Jacobians in the crate).
+fn kinetic_energy_by_poses(p: &BodyParams, xi: &Vec8, xi_dot: &Vec8) -> f64 {
+    let eps = 1e-6;
+    let a = poses(p, &(xi + xi_dot * eps));
+    let b = poses(p, &(xi - xi_dot * eps));
+    let c = poses(p, xi);
+    let masses = [p.m_u, p.m_1, p.m_2];
+    let inertia = [
+        Matrix3::from_diagonal(&Vector3::from(p.i_b)),
+        Matrix3::from_diagonal(&Vector3::new(1.0, 1.0, 0.0)) * (p.m_1 * p.l_1 * p.l_1 / 12.0),
+        Matrix3::from_diagonal(&Vector3::new(1.0, 1.0, 0.0)) * (p.m_2 * p.l_2 * p.l_2 / 12.0),
+    ];
+    let mut t = 0.0;
+    for k in 0..3 {
+        let v = (a[k].0 - b[k].0) / (2.0 * eps);
+        // Body-frame angular velocity: [omega]x = R' R_dot.
+        let rdot = (a[k].1 - b[k].1) / (2.0 * eps);
+        let w = c[k].1.transpose() * rdot;
+        let om = Vector3::new(w[(2, 1)], w[(0, 2)], w[(1, 0)]);
+        t += 0.5 * masses[k] * v.norm_squared() + 0.5 * om.dot(&(inertia[k] * om));
+    }
+    t
+}
+
+fn rel(a: f64, b: f64, scale: f64) -> f64 {
+    (a - b).abs() / scale.max(1e-12)
+}
+
+#[test]
+fn rotation_is_zyx_euler() {
+    let (phi, theta, psi) = (0.3, -0.7, 1.9);
+    let expected = rz(psi) * ry(theta) * rx(phi);
+    assert!((rotation(phi, theta, psi) - expected).norm() < 1e-14);
+    // omega_b = W eta_dot matches R' R_dot.
+    let eta = Vector3::new(phi, theta, psi);
+    let rate = Vector3::new(0.4, -1.1, 0.8);
+    let eps = 1e-6;
+    let rp = rotation(eta[0] + eps * rate[0], eta[1] + eps * rate[1], eta[2] + eps * rate[2]);
+    let rm = rotation(eta[0] - eps * rate[0], eta[1] - eps * rate[1], eta[2] - eps * rate[2]);
+    let w = expected.transpose() * (rp - rm) / (2.0 * eps);
+    let om = Vector3::new(w[(2, 1)], w[(0, 2)], w[(1, 0)]);
+    assert!((om - euler_rate_matrix(phi, theta) * rate).norm() < 1e-8);
+}
+
+#[test]
+fn mass_matrix_is_symmetric_positive_definite() {
+    let plant = Plant::default();
+    let mut rng = ChaCha8Rng::seed_from_u64(1);
+    for _ in 0..200 {
+        let (xi, xi_dot) = random_state(&mut rng);
+        let m = plant.dynamics(&xi, &xi_dot).m;
+        assert!((m - m.transpose()).norm() < 1e-14 * m.norm());
+        let eig = m.symmetric_eigen().eigenvalues;
+        assert!(eig.min() > 0.0, "eigenvalues {eig}");
+    }
+}
+
+#[test]
+fn kinetic_energy_matches_body_poses_and_mass_matrix() {
+    let p = BodyParams::default();
+    let plant = Plant::new(p);
+    let mut rng = ChaCha8Rng::seed_from_u64(2);
+    for _ in 0..100 {
+        let (xi, xi_dot) = random_state(&mut rng);
+        let m = plant.dynamics(&xi, &xi_dot).m;
+        let t_m = 0.5 * xi_dot.dot(&(m * xi_dot));
+        let t_direct = plant.kinetic_energy(&xi, &xi_dot);
+        let t_poses = kinetic_energy_by_poses(&p, &xi, &xi_dot);
+        assert!(rel(t_m, t_direct, t_direct) < 1e-12, "{t_m} vs {t_direct}");
+        assert!(rel(t_m, t_poses, t_poses) < 1e-7, "{t_m} vs {t_poses}");
+    }
+}
+
+#[test]
+fn gravity_is_gradient_of_potential() {
+    let plant = Plant::default();
+    let mut rng = ChaCha8Rng::seed_from_u64(3);
+    for _ in 0..100 {
+        let (xi, xi_dot) = random_state(&mut rng);
+        let g = plant.dynamics(&xi, &xi_dot).g;
+        for k in 0..8 {
+            let eps = 1e-6;
+            let mut a = xi;
+            let mut b = xi;
+            a[k] += eps;
+            b[k] -= eps;
+            let fd = (plant.potential_energy(&a) - plant.potential_energy(&b)) / (2.0 * eps);
+            assert!((g[k] - fd).abs() < 1e-7 * (1.0 + g.norm()), "G[{k}] {} vs {fd}", g[k]);
+        }
+    }
+}
+
+#[test]
+fn coriolis_vector_is_mdot_xidot_minus_dt_dxi() {
+    let plant = Plant::default();
+    let mut rng = ChaCha8Rng::seed_from_u64(4);
+    for _ in 0..100 {
+        let (xi, xi_dot) = random_state(&mut rng);
+        let h = plant.dynamics(&xi, &xi_dot).h;
+        let eps = 1e-6;
+        // M_dot xi_dot = d/de M(xi + e xi_dot) xi_dot
+        let mp = plant.dynamics(&(xi + xi_dot * eps), &xi_dot).m;
+        let mm = plant.dynamics(&(xi - xi_dot * eps), &xi_dot).m;
+        let mdot_v = (mp - mm) * xi_dot / (2.0 * eps);
+        let mut dt_dxi = Vec8::zeros();
+        for k in 0..8 {
+            let mut a = xi;
+            let mut b = xi;
+            a[k] += eps;
+            b[k] -= eps;
+            dt_dxi[k] = (kinetic_energy_by_poses(plant_params(&plant), &a, &xi_dot)
+                - kinetic_energy_by_poses(plant_params(&plant), &b, &xi_dot))
+                / (2.0 * eps);
+        }
+        let expected = mdot_v - dt_dxi;
+        let err = (h - expected).norm();
+        // dT/dxi through two nested central differences: truncation ~1e-5 of the scale.
+        assert!(err < 2e-4 * (1.0 + expected.norm()), "h {h} vs {expected}");
+        // And tightly against the crate's own analytic T (single difference).
+        let mut dt2 = Vec8::zeros();
+        for k in 0..8 {
+            let mut a = xi;
+            let mut b = xi;
+            a[k] += eps;
+            b[k] -= eps;
+            dt2[k] = (plant.kinetic_energy(&a, &xi_dot) - plant.kinetic_energy(&b, &xi_dot))
+                / (2.0 * eps);
+        }
+        let expected2 = mdot_v - dt2;
+        assert!((h - expected2).norm() < 1e-7 * (1.0 + expected2.norm()));
+    }
+}
+
+fn plant_params(p: &Plant) -> &BodyParams {
+    &p.params
+}
+
+#[test]
+fn mdot_minus_2c_is_skew_symmetric() {
+    // With C formed as the Christoffel matrix, N = M_dot - 2C is skew, hence
+    // xi_dot' (M_dot xi_dot - 2 h) = 0 for every xi_dot: the power identity.
+    let plant = Plant::default();
+    let mut rng = ChaCha8Rng::seed_from_u64(5);
+    for _ in 0..100 {
+        let (xi, xi_dot) = random_state(&mut rng);
+        let d = plant.dynamics(&xi, &xi_dot);
+        let eps = 1e-6;
+        let mp = plant.dynamics(&(xi + xi_dot * eps), &xi_dot).m;
+        let mm = plant.dynamics(&(xi - xi_dot * eps), &xi_dot).m;
+        let mdot: Mat8 = (mp - mm) / (2.0 * eps);
+        let power = xi_dot.dot(&(mdot * xi_dot - d.h * 2.0));
+        let scale = xi_dot.norm_squared() * mdot.norm();
+        assert!(power.abs() < 1e-7 * scale, "{power}");
+    }
+}
+
+#[test]
+fn energy_is_conserved_without_forces() {
+    let plant = Plant::default();
+    let mut rng = ChaCha8Rng::seed_from_u64(6);
+    let (mut xi, mut xi_dot) = random_state(&mut rng);
+    xi[4] = 0.3;
+    xi_dot *= 0.5;
+    let mut s = State { xi, xi_dot };
+    let e0 = plant.energy(&s);
+    let t0 = plant.kinetic_energy(&s.xi, &s.xi_dot);
+    let dt = 1e-4;
+    let zero = Vec8::zeros();
+    let mut worst: f64 = 0.0;
+    for k in 0..20_000 {
+        s = plant
+            .rk4_step(&s, k as f64 * dt, dt, &zero, |_| Vec8::zeros())
+            .expect("finite");
+        worst = worst.max((plant.energy(&s) - e0).abs());
+    }
+    let scale = e0.abs().max(t0);
+    assert!(worst / scale < 1e-8, "relative drift {}", worst / scale);
+    // It really moved: the test is not vacuous.
+    assert!((s.xi - xi).norm() > 0.1);
+}
+
+#[test]
+fn free_fall_accelerates_at_g() {
+    let plant = Plant::default();
+    let xi = Vec8::zeros();
+    let a = plant.acceleration(&xi, &Vec8::zeros(), &Vec8::zeros()).unwrap();
+    // The whole system falls at g, the arm does not move relative to the base.
+    assert!((a[2] + 9.8).abs() < 1e-12);
+    for k in [0, 1, 3, 4, 5, 6, 7] {
+        assert!(a[k].abs() < 1e-12, "a[{k}] = {}", a[k]);
+    }
+}
