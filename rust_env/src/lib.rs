@@ -7,12 +7,22 @@
 //! module docs cite its sections.
 #![warn(missing_docs)]
 
+pub mod batch;
+pub mod controller;
 pub mod disturbance;
 pub mod error;
 pub mod estimator;
+pub mod metrics;
 pub mod plant;
 pub mod reference;
+pub mod scenario;
+pub mod sim;
 pub mod types;
 
+pub use batch::Batch;
+pub use controller::{ControllerConfig, Overrides, PostTa};
 pub use error::{ConfigError, Termination};
+pub use estimator::{EstimatorConfig, EstimatorKind};
+pub use scenario::Scenario;
+pub use sim::Sim;
 pub use types::{Mat8, Vec8, NDOF, STATE_NAMES};

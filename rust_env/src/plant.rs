@@ -335,12 +335,29 @@ impl Plant {
         tau: &Vec8,
         d_ext: impl Fn(f64) -> Vec8,
     ) -> Option<State> {
+        self.rk4_step_from(s, t, dt, tau, d_ext, None)
+    }
+
+    /// [`Plant::rk4_step`] with the first-stage acceleration `k1` supplied when the caller
+    /// already has it (the controller factorised `M` at this very state).
+    pub fn rk4_step_from(
+        &self,
+        s: &State,
+        t: f64,
+        dt: f64,
+        tau: &Vec8,
+        d_ext: impl Fn(f64) -> Vec8,
+        k1: Option<Vec8>,
+    ) -> Option<State> {
         let deriv = |t: f64, xi: &Vec8, xi_dot: &Vec8| -> Option<Vec8> {
             self.acceleration(xi, xi_dot, &(tau + d_ext(t)))
         };
         let h2 = 0.5 * dt;
         let k1v = s.xi_dot;
-        let k1a = deriv(t, &s.xi, &s.xi_dot)?;
+        let k1a = match k1 {
+            Some(a) => a,
+            None => deriv(t, &s.xi, &s.xi_dot)?,
+        };
         let x2 = s.xi + k1v * h2;
         let v2 = s.xi_dot + k1a * h2;
         let k2a = deriv(t + h2, &x2, &v2)?;

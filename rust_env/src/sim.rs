@@ -1,0 +1,356 @@
+//! One simulation: plant, reference, disturbance, estimator and controller stepped together
+//! (MODEL.md §3 for the sampling order).
+
+use rand::{Rng, SeedableRng};
+use rand_chacha::ChaCha8Rng;
+
+use crate::controller::{control, law_terms, LawTerms, Overrides};
+use crate::disturbance::{ExternalDisturbance, SensorNoise};
+use crate::error::{ConfigError, Termination};
+use crate::estimator::{AnyEstimator, Estimator, EstimatorInput};
+use crate::metrics::{Metrics, MetricsAccumulator, Sample};
+use crate::plant::{Plant, State};
+use crate::reference::RefSample;
+use crate::scenario::Scenario;
+use crate::types::Vec8;
+
+/// RNG stream of the initial-state offsets (the disturbance families use their own streams).
+const INITIAL_STREAM: u64 = 1000;
+
+/// What the controller computed and applied at one control update.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct ControlRecord {
+    /// Time of the update, s.
+    pub t: f64,
+    /// True state of the plant at `t`.
+    pub state: State,
+    /// Reference at `t`.
+    pub reference: RefSample,
+    /// Errors and E14/E17 terms from the *measured* state.
+    pub terms: LawTerms,
+    /// True lumped disturbance at `t` (external plus model mismatch), N / N m.
+    pub d: Vec8,
+    /// The estimate.
+    pub d_hat: Vec8,
+    /// The generalised force applied (held until the next update).
+    pub tau: Vec8,
+    /// Rules in the estimator's base.
+    pub rule_count: usize,
+}
+
+/// One episode of the aerial manipulator under the arbitrary-time controller.
+#[derive(Debug, Clone)]
+pub struct Sim {
+    scenario: Scenario,
+    seed: u64,
+    model: Plant,
+    plant: Plant,
+    mismatch: bool,
+    dist: ExternalDisturbance,
+    sensor: Option<SensorNoise>,
+    estimator: AnyEstimator,
+    state: State,
+    step: u64,
+    n_steps: u64,
+    terminated: Option<Termination>,
+    acc: MetricsAccumulator,
+    last: Option<ControlRecord>,
+    /// Plant acceleration at the last control update, reusable as RK4's first stage when
+    /// the controller sees the true state with the true model.
+    k1: Option<Vec8>,
+}
+
+impl Sim {
+    /// A validated simulation of `scenario` with its own seed.
+    pub fn new(scenario: &Scenario) -> Result<Self, ConfigError> {
+        Sim::with_seed(scenario, scenario.seed)
+    }
+
+    /// A validated simulation of `scenario` with the episode seed `seed`.
+    pub fn with_seed(scenario: &Scenario, seed: u64) -> Result<Self, ConfigError> {
+        scenario.validate()?;
+        let estimator = AnyEstimator::new(&scenario.estimator)?;
+        let model = Plant::new(scenario.model);
+        let mut sim = Sim {
+            scenario: scenario.clone(),
+            seed,
+            model,
+            plant: model,
+            mismatch: false,
+            dist: scenario.disturbance.sample(seed, scenario.sim.duration),
+            sensor: None,
+            estimator,
+            state: State::default(),
+            step: 0,
+            n_steps: scenario.sim.n_steps(),
+            terminated: None,
+            acc: MetricsAccumulator::new(0.0, 0.0, 0.0),
+            last: None,
+            k1: None,
+        };
+        sim.reset(seed);
+        Ok(sim)
+    }
+
+    /// Starts a new episode with seed `seed`: redraws disturbance, mismatch, sensor noise and
+    /// initial offsets, and resets the estimator to its initial rule base.
+    pub fn reset(&mut self, seed: u64) {
+        let sc = &self.scenario;
+        self.seed = seed;
+        self.dist = sc.disturbance.sample(seed, sc.sim.duration);
+        self.sensor = sc.disturbance.sensor_noise(seed);
+        let true_params = match &sc.disturbance.mismatch {
+            Some(m) => m.perturb(&sc.model, seed),
+            None => sc.model,
+        };
+        self.plant = Plant::new(true_params);
+        self.mismatch = true_params != sc.model;
+        let mut rng = ChaCha8Rng::seed_from_u64(seed);
+        rng.set_stream(INITIAL_STREAM);
+        let ini = &sc.initial;
+        let mut offset = |w: f64| if w > 0.0 { rng.gen_range(-w..=w) } else { 0.0 };
+        let xi = Vec8::from_fn(|k, _| ini.xi[k] + offset(ini.xi_offset[k]));
+        let xi_dot = Vec8::from_fn(|k, _| ini.xi_dot[k] + offset(ini.xi_dot_offset[k]));
+        self.state = State { xi, xi_dot };
+        self.estimator.reset();
+        self.step = 0;
+        self.terminated = None;
+        self.acc = MetricsAccumulator::new(
+            sc.controller.t_a,
+            sc.sim.convergence_tol,
+            sc.sim.dt * sc.sim.control_divisor as f64,
+        );
+        self.last = None;
+        self.k1 = None;
+    }
+
+    /// The scenario this simulation runs.
+    pub fn scenario(&self) -> &Scenario {
+        &self.scenario
+    }
+
+    /// The current episode's seed.
+    pub fn seed(&self) -> u64 {
+        self.seed
+    }
+
+    /// Simulated time, s.
+    pub fn t(&self) -> f64 {
+        self.step as f64 * self.scenario.sim.dt
+    }
+
+    /// Physics steps taken this episode.
+    pub fn steps_taken(&self) -> u64 {
+        self.step
+    }
+
+    /// The plant's true state.
+    pub fn state(&self) -> &State {
+        &self.state
+    }
+
+    /// The true (possibly perturbed) plant.
+    pub fn plant(&self) -> &Plant {
+        &self.plant
+    }
+
+    /// The external disturbance of this episode.
+    pub fn disturbance(&self) -> &ExternalDisturbance {
+        &self.dist
+    }
+
+    /// The estimator.
+    pub fn estimator(&self) -> &AnyEstimator {
+        &self.estimator
+    }
+
+    /// Why the episode ended early, if it did.
+    pub fn terminated(&self) -> Option<Termination> {
+        self.terminated
+    }
+
+    /// True when the episode reached its duration.
+    pub fn truncated(&self) -> bool {
+        self.terminated.is_none() && self.step >= self.n_steps
+    }
+
+    /// True when the episode is over either way.
+    pub fn done(&self) -> bool {
+        self.terminated.is_some() || self.step >= self.n_steps
+    }
+
+    /// The last control update (None before the first step).
+    pub fn last_control(&self) -> Option<&ControlRecord> {
+        self.last.as_ref()
+    }
+
+    /// True tracking errors `(eps1, eps2)` of the current state against the reference now.
+    pub fn true_errors(&self) -> (Vec8, Vec8) {
+        let r = self.scenario.reference.eval(self.t());
+        (r.xi - self.state.xi, r.xi_dot - self.state.xi_dot)
+    }
+
+    /// The §7 figures so far.
+    pub fn metrics(&self) -> Metrics {
+        self.acc.finish(
+            self.t(),
+            self.estimator.rules_added(),
+            self.estimator.rule_count(),
+            self.terminated,
+        )
+    }
+
+    /// Advances up to `n` physics steps with the given overrides; stops early when the
+    /// episode ends. Returns the number of steps taken.
+    pub fn step(&mut self, n: u64, ov: &Overrides) -> Result<u64, ConfigError> {
+        self.step_with(n, ov, |_| {})
+    }
+
+    /// As [`Sim::step`], calling `on_control` after every control update.
+    pub fn step_with(
+        &mut self,
+        n: u64,
+        ov: &Overrides,
+        mut on_control: impl FnMut(&ControlRecord),
+    ) -> Result<u64, ConfigError> {
+        ov.validate()?;
+        let mut taken = 0;
+        while taken < n && !self.done() {
+            let divisor = self.scenario.sim.control_divisor as u64;
+            if self.step % divisor == 0 || self.last.is_none() {
+                match self.control_update(ov) {
+                    Some(rec) => {
+                        on_control(&rec);
+                        self.last = Some(rec);
+                    }
+                    None => break,
+                }
+            }
+            self.physics_step();
+            taken += 1;
+        }
+        Ok(taken)
+    }
+
+    fn terminate(&mut self, why: Termination) -> Option<ControlRecord> {
+        self.terminated = Some(why);
+        None
+    }
+
+    /// One control update (MODEL.md §3 order): measure, E14/E17, estimator (fuzzify,
+    /// interpolate, adapt, estimate), E16.
+    fn control_update(&mut self, ov: &Overrides) -> Option<ControlRecord> {
+        let t = self.t();
+        let sc = &self.scenario;
+        let r = sc.reference.eval(t);
+        let (mut xi, mut xi_dot) = (self.state.xi, self.state.xi_dot);
+        if let Some(noise) = self.sensor.as_mut() {
+            let (n_xi, n_xi_dot) = noise.sample();
+            xi += n_xi;
+            xi_dot += n_xi_dot;
+        }
+        let eps1_true = r.xi - self.state.xi;
+        if !(eps1_true.amax() <= sc.sim.max_abs_error) {
+            return self.terminate(if eps1_true.iter().all(|e| e.is_finite()) {
+                Termination::ErrorBound
+            } else {
+                Termination::NonFinite
+            });
+        }
+        let terms = law_terms(&sc.controller, t, ov.rho_1, ov.rho_2, &r, &xi, &xi_dot);
+        let dyn_n = self.model.dynamics(&xi, &xi_dot);
+        let Some(chol_n) = dyn_n.m.cholesky() else {
+            return self.terminate(Termination::NonFinite);
+        };
+        let minv_delta = chol_n.solve(&terms.delta);
+        let d_ext = self.dist.eval(t);
+        let exact = !self.mismatch && self.sensor.is_none();
+        // The oracle knows the lumped disturbance, model mismatch included: with it E16
+        // becomes exact feedback linearisation on the true model (see README).
+        let d_oracle = if self.mismatch {
+            let dyn_t = self.plant.dynamics(&xi, &xi_dot);
+            let a = r.xi_ddot + terms.eps1 + terms.xi_term;
+            d_ext + (dyn_n.m - dyn_t.m) * a + (dyn_n.h - dyn_t.h) + (dyn_n.g - dyn_t.g)
+        } else {
+            d_ext
+        };
+        let d_hat = self.estimator.step(&EstimatorInput {
+            eps1: &terms.eps1,
+            eps2: &terms.eps2,
+            minv_delta: &minv_delta,
+            gamma_scale: ov.gamma_scale,
+            dt: sc.sim.dt * sc.sim.control_divisor as f64,
+            d_true: &d_oracle,
+        });
+        let tau = control(&dyn_n, &r, &terms, &d_hat, &ov.residual);
+        if !tau.iter().all(|v| v.is_finite()) || !minv_delta.iter().all(|v| v.is_finite()) {
+            return self.terminate(Termination::NonFinite);
+        }
+        // The true lumped disturbance: what the nominal model misses, M_n a + h_n + G_n - tau.
+        let (d, k1) = if exact {
+            (d_ext, Some(chol_n.solve(&(tau + d_ext - dyn_n.h - dyn_n.g))))
+        } else if self.mismatch {
+            let s = &self.state;
+            let dyn_t = self.plant.dynamics(&s.xi, &s.xi_dot);
+            let Some(acc) = dyn_t.m.cholesky().map(|c| c.solve(&(tau + d_ext - dyn_t.h - dyn_t.g)))
+            else {
+                return self.terminate(Termination::NonFinite);
+            };
+            let dn = self.model.dynamics(&s.xi, &s.xi_dot);
+            (dn.m * acc + dn.h + dn.g - tau, Some(acc))
+        } else {
+            (d_ext, None)
+        };
+        self.k1 = k1;
+        self.acc.push(&Sample {
+            t,
+            eps1: &eps1_true,
+            d: &d,
+            d_hat: &d_hat,
+            tau: &tau,
+        });
+        Some(ControlRecord {
+            t,
+            state: self.state,
+            reference: r,
+            terms,
+            d,
+            d_hat,
+            tau,
+            rule_count: self.estimator.rule_count(),
+        })
+    }
+
+    fn physics_step(&mut self) {
+        let sc = &self.scenario;
+        let dt = sc.sim.dt;
+        let t = self.t();
+        let tau = self.last.as_ref().map(|r| r.tau).unwrap_or_default();
+        let dist = &self.dist;
+        let next = self
+            .plant
+            .rk4_step_from(&self.state, t, dt, &tau, |s| dist.eval(s), self.k1.take());
+        self.step += 1;
+        match next {
+            Some(s) if s.is_finite() => {
+                self.state = s;
+                if self.state.xi[4].abs() > sc.sim.max_abs_theta {
+                    self.terminated = Some(Termination::AttitudeSingularity);
+                }
+            }
+            _ => self.terminated = Some(Termination::NonFinite),
+        }
+    }
+
+    /// Runs to the end of the episode with fixed overrides, calling `on_control` at every
+    /// control update. Returns the metrics.
+    pub fn run(
+        &mut self,
+        ov: &Overrides,
+        on_control: impl FnMut(&ControlRecord),
+    ) -> Result<Metrics, ConfigError> {
+        let remaining = self.n_steps.saturating_sub(self.step);
+        self.step_with(remaining, ov, on_control)?;
+        Ok(self.metrics())
+    }
+}
