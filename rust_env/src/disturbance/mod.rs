@@ -1,0 +1,245 @@
+//! The lumped external disturbance `d_ext(t)` and the seeded disturbance families
+//! (MODEL.md §4).
+//!
+//! The paper's text breaks off in the middle of its disturbance; MODEL.md §4 completes it as
+//! `d_ext = [s, s, s, 0.2 s, 0.2 s, 0.2 s, 0.2 s, 0.2 s]`, `s = sin(pi t / 8)` (N on x, y, z;
+//! generalised forces, N m, on phi, theta, psi, q1, q2), see [`paper_d_ext`].
+//!
+//! For training and evaluation, [`DisturbanceConfig`] adds seeded families, each off unless
+//! configured:
+//!
+//! | family | type | acts on |
+//! |---|---|---|
+//! | multi-sine | [`MultiSineConfig`] | `d_ext(t)` |
+//! | step gusts | [`GustConfig`] | `d_ext(t)` |
+//! | band-limited noise | [`BandNoiseConfig`] | `d_ext(t)` |
+//! | parameter mismatch | [`MismatchConfig`] | the plant's [`BodyParams`] |
+//! | sensor noise | [`SensorNoiseConfig`] | the measured `xi`, `xi_dot` |
+//!
+//! Reproducibility: each family draws from its own ChaCha8 stream of the episode seed, so the
+//! same seed gives the same draw on every machine (up to the platform libm's last-ulp rounding
+//! of `sin`/`ln`), and enabling one family never changes another's draw.
+//!
+//! [`DisturbanceConfig::sample`] draws the external part for one episode once (at reset);
+//! [`ExternalDisturbance::eval`] is then a cheap, allocation-free pure function of `t`, meant
+//! for the RK4 stage times.
+
+mod gusts;
+mod mismatch;
+mod multisine;
+mod noise;
+mod rng;
+mod sensor;
+
+use std::f64::consts::PI;
+
+use serde::{Deserialize, Serialize};
+
+pub use gusts::{Gust, GustConfig, MAX_GUSTS, MAX_GUST_RATE_HZ};
+pub use mismatch::{MismatchConfig, MAX_MISMATCH_REL};
+pub use multisine::{MultiSineConfig, SineComponent, MAX_SINE_COMPONENTS};
+pub use noise::{BandNoiseConfig, MAX_NOISE_FREQ_HZ};
+pub use sensor::{SensorNoise, SensorNoiseConfig};
+
+use crate::error::ConfigError;
+use crate::plant::BodyParams;
+use crate::types::Vec8;
+
+use gusts::GustTrain;
+use noise::BandNoise;
+
+/// The paper's completed disturbance (MODEL.md §4) at time `t` (s):
+/// `[s, s, s, 0.2 s, 0.2 s, 0.2 s, 0.2 s, 0.2 s]` with `s = sin(pi t / 8)`; N on x, y, z and
+/// N m on the other channels. One `sin`.
+#[inline]
+pub fn paper_d_ext(t: f64) -> Vec8 {
+    let s = (PI / 8.0 * t).sin();
+    let r = 0.2 * s;
+    Vec8::from([s, s, s, r, r, r, r, r])
+}
+
+/// Which disturbances act on an episode. `Default` is no disturbance at all;
+/// [`DisturbanceConfig::paper`] is the paper's scenario and
+/// [`DisturbanceConfig::randomized`] the documented training/evaluation family.
+#[derive(Debug, Clone, PartialEq, Default, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct DisturbanceConfig {
+    /// Include the paper's completed disturbance [`paper_d_ext`].
+    pub paper: bool,
+    /// Random multi-sine on `d_ext`.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub multisine: Option<MultiSineConfig>,
+    /// Random gusts on `d_ext`.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub gusts: Option<GustConfig>,
+    /// Band-limited Gaussian noise on `d_ext`.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub noise: Option<BandNoiseConfig>,
+    /// Plant-parameter mismatch (plant only; the controller keeps the nominal model).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub mismatch: Option<MismatchConfig>,
+    /// Gaussian noise on the measured state.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub sensor_noise: Option<SensorNoiseConfig>,
+}
+
+impl DisturbanceConfig {
+    /// The paper's scenario: the completed `d_ext` of MODEL.md §4 and nothing else.
+    pub fn paper() -> Self {
+        DisturbanceConfig {
+            paper: true,
+            ..Self::default()
+        }
+    }
+
+    /// The training/evaluation family: the paper's `d_ext` plus every family at its
+    /// `Default`, magnitudes of the order of the paper's (1 N on x, y, z; 0.2 N m on the rest):
+    ///
+    /// - multi-sine ([`MultiSineConfig::default`]): 2 sines per channel, amplitudes
+    ///   `U[0, 0.5]` N on x, y, z and `U[0, 0.1]` N m on the others, frequencies
+    ///   `U[0.05, 0.5]` Hz, phases `U[0, 2 pi)`;
+    /// - gusts ([`GustConfig::default`]): 0.1 gust/s, each channel with probability 0.5,
+    ///   magnitudes `U[0.2, 1]` N on x, y, z and `U[0.04, 0.2]` N m on the others, random
+    ///   sign, durations `U[0.5, 2]` s, raised-cosine edges of 0.1 s;
+    /// - band-limited noise ([`BandNoiseConfig::default`]): std 0.2 N on x, y, z and 0.04 N m
+    ///   on the others, band `[0.1, 2]` Hz;
+    /// - mismatch ([`MismatchConfig::default`]): +-10% on the masses, base inertias and link
+    ///   lengths;
+    /// - sensor noise ([`SensorNoiseConfig::default`]): std 1e-3 m or rad on `xi`, 5e-3 m/s
+    ///   or rad/s on `xi_dot`.
+    pub fn randomized() -> Self {
+        DisturbanceConfig {
+            paper: true,
+            multisine: Some(MultiSineConfig::default()),
+            gusts: Some(GustConfig::default()),
+            noise: Some(BandNoiseConfig::default()),
+            mismatch: Some(MismatchConfig::default()),
+            sensor_noise: Some(SensorNoiseConfig::default()),
+        }
+    }
+
+    /// Checks every configured family; `prefix` is the dotted path of this struct (e.g.
+    /// `disturbance`), so errors name fields like `disturbance.gusts.duration_s`.
+    pub fn validate(&self, prefix: &str) -> Result<(), ConfigError> {
+        if let Some(c) = &self.multisine {
+            c.validate(&format!("{prefix}.multisine"))?;
+        }
+        if let Some(c) = &self.gusts {
+            c.validate(&format!("{prefix}.gusts"))?;
+        }
+        if let Some(c) = &self.noise {
+            c.validate(&format!("{prefix}.noise"))?;
+        }
+        if let Some(c) = &self.mismatch {
+            c.validate(&format!("{prefix}.mismatch"))?;
+        }
+        if let Some(c) = &self.sensor_noise {
+            c.validate(&format!("{prefix}.sensor_noise"))?;
+        }
+        Ok(())
+    }
+
+    /// Draws the external disturbance `d_ext(t)` of one episode of `duration` s (gusts start
+    /// in `[0, duration)`; the band noise is periodic with a period `>= duration` and wraps
+    /// after it). Call once per episode. Never panics; on a config that fails
+    /// [`validate`](Self::validate) the result is unspecified (a NaN or non-positive
+    /// `duration` gives no gusts and the shortest noise period).
+    pub fn sample(&self, seed: u64, duration: f64) -> ExternalDisturbance {
+        ExternalDisturbance {
+            paper: self.paper,
+            sines: self.multisine.map(|c| c.draw(seed)).unwrap_or_default(),
+            gusts: self
+                .gusts
+                .map(|c| c.draw(seed, duration))
+                .unwrap_or_default(),
+            noise: self
+                .noise
+                .and_then(|c| BandNoise::generate(&c, seed, duration)),
+        }
+    }
+
+    /// The episode's sensor-noise generator, or `None` when sensor noise is off.
+    pub fn sensor_noise(&self, seed: u64) -> Option<SensorNoise> {
+        self.sensor_noise.map(|c| SensorNoise::new(&c, seed))
+    }
+
+    /// The plant's body parameters for the episode: `nominal` perturbed by the mismatch
+    /// family ([`MismatchConfig::perturb`]), or exactly `nominal` when it is off.
+    pub fn perturb_plant(&self, nominal: &BodyParams, seed: u64) -> BodyParams {
+        match &self.mismatch {
+            Some(m) => m.perturb(nominal, seed),
+            None => *nominal,
+        }
+    }
+}
+
+/// The external disturbance of one episode, `d_ext(t)`: N on x, y, z and N m on phi, theta,
+/// psi, q1, q2. Drawn by [`DisturbanceConfig::sample`]; cloning is cheap (the noise grid is
+/// shared). `Default` is zero.
+#[derive(Debug, Clone, Default)]
+pub struct ExternalDisturbance {
+    paper: bool,
+    /// Non-zero multi-sine components.
+    sines: Vec<SineComponent>,
+    gusts: GustTrain,
+    noise: Option<BandNoise>,
+}
+
+impl ExternalDisturbance {
+    /// No disturbance.
+    pub fn zero() -> Self {
+        Self::default()
+    }
+
+    /// `d_ext(t)` at time `t` (s). A pure function of `t`, allocation-free: one `sin` for the
+    /// paper term, one per multi-sine component, a binary search plus the active gusts, and
+    /// an O(1) interpolation for the noise.
+    #[inline]
+    pub fn eval(&self, t: f64) -> Vec8 {
+        let mut d = if self.paper {
+            paper_d_ext(t)
+        } else {
+            Vec8::zeros()
+        };
+        for c in &self.sines {
+            d[c.channel] += c.eval(t);
+        }
+        if !self.gusts.is_empty() {
+            self.gusts.add_to(t, &mut d);
+        }
+        if let Some(n) = &self.noise {
+            n.add_to(t, &mut d);
+        }
+        d
+    }
+
+    /// Whether `d_ext` is identically zero (nothing configured, or every drawn term zero).
+    pub fn is_zero(&self) -> bool {
+        !self.paper && self.sines.is_empty() && self.gusts.is_empty() && self.noise.is_none()
+    }
+
+    /// Whether the paper's term [`paper_d_ext`] is included.
+    pub fn has_paper(&self) -> bool {
+        self.paper
+    }
+
+    /// The drawn multi-sine components with non-zero amplitude, by channel then component.
+    pub fn multisine_components(&self) -> &[SineComponent] {
+        &self.sines
+    }
+
+    /// The drawn gusts that act on at least one channel, sorted by start time.
+    pub fn gusts(&self) -> &[Gust] {
+        self.gusts.gusts()
+    }
+
+    /// Period of the band-limited noise, s (it wraps after it), or `None` without noise.
+    pub fn noise_period(&self) -> Option<f64> {
+        self.noise.as_ref().map(BandNoise::period)
+    }
+
+    /// Spacing of the noise's interpolation knots, s, or `None` without noise.
+    pub fn noise_knot_spacing(&self) -> Option<f64> {
+        self.noise.as_ref().map(BandNoise::knot_spacing)
+    }
+}
