@@ -23,6 +23,22 @@
 //! [`DisturbanceConfig::sample`] draws the external part for one episode once (at reset);
 //! [`ExternalDisturbance::eval`] is then a cheap, allocation-free pure function of `t`, meant
 //! for the RK4 stage times.
+//!
+//! ```
+//! use uam_env::disturbance::DisturbanceConfig;
+//! use uam_env::plant::BodyParams;
+//!
+//! let cfg = DisturbanceConfig::randomized();
+//! cfg.validate("disturbance").unwrap();
+//! let seed = 7;
+//! let d_ext = cfg.sample(seed, 40.0); // once per episode
+//! let plant = cfg.perturb_plant(&BodyParams::default(), seed); // the controller keeps the nominal
+//! let mut sensor = cfg.sensor_noise(seed).unwrap();
+//! let d = d_ext.eval(1.25); // at each RK4 stage time, N and N m
+//! let (n_xi, n_xi_dot) = sensor.sample(); // once per control step
+//! assert!(d.iter().chain(n_xi.iter()).chain(n_xi_dot.iter()).all(|x| x.is_finite()));
+//! assert!(plant.m_u != BodyParams::default().m_u);
+//! ```
 
 mod gusts;
 mod mismatch;
