@@ -130,6 +130,24 @@ fn enabling_other_families_does_not_change_a_familys_draw() {
     assert_eq!(s1.sample(), s2.sample());
 }
 
+#[test]
+fn draws_are_pinned_to_golden_values_for_seed_zero() {
+    // Uniform draws are pure integer/float arithmetic on ChaCha8 output, so these are
+    // bit-exact on every platform; a change here changes every published draw.
+    let e = DisturbanceConfig::randomized().sample(0, EPISODE_S);
+    let c = e.multisine_components()[0];
+    assert_eq!(c.channel, 0);
+    assert_eq!(c.amplitude.to_bits(), 4600476838328343185); // 0.377765508343523 N
+    assert_eq!(c.freq_hz.to_bits(), 4600555868134134586); // 0.3821525438445864 Hz
+    assert_eq!(c.phase.to_bits(), 4615529979897096701); // 3.707061811777065 rad
+    let p = MismatchConfig::default().perturb(&BodyParams::default(), 0);
+    assert_eq!(p.m_u.to_bits(), 4609915132953340912); // 1.6067844345477589 kg
+                                                      // Gust arrival times pass through ln: equal up to libm rounding.
+    let g = e.gusts()[0];
+    assert!((g.start_s - 4.0379702993282125).abs() < 1e-12);
+    assert_eq!(g.duration_s.to_bits(), 1.85789271250176f64.to_bits());
+}
+
 // ---------------------------------------------------------------- multi-sine
 
 fn test_multisine() -> MultiSineConfig {
