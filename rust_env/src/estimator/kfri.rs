@@ -1,0 +1,117 @@
+//! K-closest fuzzy rule interpolation (E5–E9, MODEL.md §6).
+
+use std::cmp::Ordering;
+
+use super::rule_base::{Params, RuleBase};
+use super::Triangle;
+use crate::types::{Vec8, NDOF};
+
+/// Rule similarity `beta_l = min_j S_lj` (E7) of the rule with antecedents `t` to the
+/// observation `b`, with `S_lj = 1 / (1 + d_lj)` (E6) and `d_lj` the E5 distance.
+#[inline]
+pub(crate) fn beta(t: &[Triangle; 2], b: [f64; 2]) -> f64 {
+    t[0].similarity(b[0]).min(t[1].similarity(b[1]))
+}
+
+/// Best first: larger beta, then lower index. A total order (indices are distinct).
+#[inline]
+fn closer(x: &(usize, f64), y: &(usize, f64)) -> Ordering {
+    y.1.total_cmp(&x.1).then(x.0.cmp(&y.0))
+}
+
+/// Reusable scratch for the K-closest selection.
+#[derive(Debug, Clone, Default)]
+pub(crate) struct Closest {
+    buf: Vec<(usize, f64)>,
+}
+
+impl Closest {
+    /// Selects the `k` rules of `base` with the largest beta at `b` (ties: lower index first),
+    /// best first. O(rule count).
+    pub(crate) fn select(&mut self, base: &RuleBase, b: [f64; 2], k: usize) {
+        self.buf.clear();
+        self.buf.extend(
+            base.antecedents
+                .iter()
+                .enumerate()
+                .map(|(l, t)| (l, beta(t, b))),
+        );
+        let k = k.min(self.buf.len());
+        if k == 0 {
+            self.buf.clear();
+            return;
+        }
+        if k < self.buf.len() {
+            self.buf.select_nth_unstable_by(k - 1, closer);
+            self.buf.truncate(k);
+        }
+        self.buf.sort_unstable_by(closer);
+    }
+
+    /// The selected `(index, beta)` pairs, best first.
+    pub(crate) fn best(&self) -> &[(usize, f64)] {
+        &self.buf
+    }
+}
+
+/// The interpolation weights: the betas, or equal weights if they sum to 0 or overflow (an
+/// observation so far away that every distance is infinite). Returns the weights' sum.
+#[inline]
+fn weights(best: &[(usize, f64)]) -> (impl Iterator<Item = (usize, f64)> + '_, f64) {
+    let sum: f64 = best.iter().map(|&(_, b)| b).sum();
+    let equal = !(sum > 0.0 && sum.is_finite());
+    let sum = if equal { best.len() as f64 } else { sum };
+    (
+        best.iter()
+            .map(move |&(l, b)| (l, if equal { 1.0 } else { b })),
+        sum,
+    )
+}
+
+/// The new rule at the observation `b` from the K closest rules `best` (E8, E9 and MODEL §6
+/// step 4): consequent parameters are the beta-weighted means of the K rules' parameters;
+/// each antecedent has its peak at `b_j` and half-widths the beta-weighted means of the K
+/// rules' half-widths.
+pub(crate) fn interpolate(
+    base: &RuleBase,
+    best: &[(usize, f64)],
+    b: [f64; 2],
+) -> ([Triangle; 2], Params) {
+    let (w, sum) = weights(best);
+    let mut params = [[0.0; 3]; NDOF];
+    let mut left = [0.0; 2];
+    let mut right = [0.0; 2];
+    for (l, wl) in w {
+        let p = &base.params[l];
+        for (acc, pl) in params.iter_mut().zip(p) {
+            for (a, v) in acc.iter_mut().zip(pl) {
+                *a += wl * v;
+            }
+        }
+        for (j, t) in base.antecedents[l].iter().enumerate() {
+            left[j] += wl * t.left_half_width();
+            right[j] += wl * t.right_half_width();
+        }
+    }
+    for a in params.iter_mut().flatten() {
+        *a /= sum;
+    }
+    let tri = [0, 1].map(|j| Triangle::new(b[j] - left[j] / sum, b[j], b[j] + right[j] / sum));
+    (tri, params)
+}
+
+/// The beta-weighted mean of the K closest rules' consequents evaluated at `x` (the
+/// full-base fallback of MODEL §6).
+pub(crate) fn weighted_consequent(base: &RuleBase, best: &[(usize, f64)], x: [f64; 3]) -> Vec8 {
+    let mut d = Vec8::zeros();
+    if best.is_empty() {
+        return d;
+    }
+    let (w, sum) = weights(best);
+    for (l, wl) in w {
+        for (i, pi) in base.params[l].iter().enumerate() {
+            d[i] += wl * (pi[0] * x[0] + pi[1] * x[1] + pi[2] * x[2]);
+        }
+    }
+    d / sum
+}
