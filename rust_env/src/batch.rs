@@ -84,7 +84,10 @@ impl Batch {
         F: Fn(usize, &mut Sim) + Sync,
     {
         self.step(n, overrides)?;
-        self.sims.par_iter_mut().enumerate().for_each(|(k, s)| f(k, s));
+        self.sims
+            .par_iter_mut()
+            .enumerate()
+            .for_each(|(k, s)| f(k, s));
         Ok(())
     }
 }

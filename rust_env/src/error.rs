@@ -108,7 +108,11 @@ pub mod check {
         if (lo..=hi).contains(&value) {
             Ok(())
         } else {
-            Err(ConfigError::out_of_range(field, value, format!("[{lo}, {hi}]")))
+            Err(ConfigError::out_of_range(
+                field,
+                value,
+                format!("[{lo}, {hi}]"),
+            ))
         }
     }
 
@@ -121,7 +125,10 @@ pub mod check {
         } else {
             Err(ConfigError::invalid(
                 field,
-                format!("range [{}, {}] has lo > hi: allowed lo <= hi", pair[0], pair[1]),
+                format!(
+                    "range [{}, {}] has lo > hi: allowed lo <= hi",
+                    pair[0], pair[1]
+                ),
             ))
         }
     }

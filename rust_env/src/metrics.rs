@@ -4,7 +4,7 @@ use serde::{Deserialize, Serialize};
 use std::collections::BTreeMap;
 
 use crate::error::Termination;
-use crate::types::{Vec8, NDOF, STATE_NAMES};
+use crate::types::{Vec8, STATE_NAMES};
 
 /// Tolerance on `max_i |eps1_i|` that defines the convergence time (m and rad mixed, as
 /// `sigma_1` is), unless the scenario sets another.
@@ -83,7 +83,12 @@ fn by_channel(v: &Vec8, position_scale: f64) -> BTreeMap<String, f64> {
     STATE_NAMES
         .iter()
         .enumerate()
-        .map(|(k, n)| (n.to_string(), if k < 3 { v[k] * position_scale } else { v[k] }))
+        .map(|(k, n)| {
+            (
+                n.to_string(),
+                if k < 3 { v[k] * position_scale } else { v[k] },
+            )
+        })
         .collect()
 }
 
@@ -104,7 +109,8 @@ impl MetricsAccumulator {
         if self.first_sample.is_none() {
             self.first_sample = Some(s.t);
         }
-        if !(max_e < self.tol) {
+        let settled = max_e < self.tol; // false for NaN too
+        if !settled {
             self.last_violation = Some(s.t);
         }
         // Half a sample of slack so that t_a on the grid counts as steady state.
@@ -210,6 +216,10 @@ mod tests {
         assert!((m.estimation_rmse["x"] - 2.0).abs() < 1e-12);
         assert!((m.effort_peak["x"] - 2.0).abs() < 1e-12);
         // A terminated run has no convergence time.
-        assert_eq!(acc.finish(2.5, 0, 25, Some(Termination::NonFinite)).convergence_time_s, None);
+        assert_eq!(
+            acc.finish(2.5, 0, 25, Some(Termination::NonFinite))
+                .convergence_time_s,
+            None
+        );
     }
 }

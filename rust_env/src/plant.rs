@@ -74,7 +74,10 @@ pub struct State {
 impl State {
     /// True when every component is finite.
     pub fn is_finite(&self) -> bool {
-        self.xi.iter().chain(self.xi_dot.iter()).all(|v| v.is_finite())
+        self.xi
+            .iter()
+            .chain(self.xi_dot.iter())
+            .all(|v| v.is_finite())
     }
 }
 
@@ -211,7 +214,8 @@ impl Plant {
         for j in 0..2 {
             let col = r * (dc1[j] * m1 + dc2[j] * m2);
             m.fixed_view_mut::<3, 1>(0, 6 + j).copy_from(&col);
-            m.fixed_view_mut::<1, 3>(6 + j, 0).copy_from(&col.transpose());
+            m.fixed_view_mut::<1, 3>(6 + j, 0)
+                .copy_from(&col.transpose());
         }
         // eta-eta: W' I_O W with I_O the composite inertia about the base origin.
         let i_o = self.i_b + i1 + i2 + skew_sq(&c1) * m1 + skew_sq(&c2) * m2;
@@ -224,7 +228,8 @@ impl Plant {
         ];
         for j in 0..2 {
             m.fixed_view_mut::<3, 1>(3, 6 + j).copy_from(&eq[j]);
-            m.fixed_view_mut::<1, 3>(6 + j, 3).copy_from(&eq[j].transpose());
+            m.fixed_view_mut::<1, 3>(6 + j, 3)
+                .copy_from(&eq[j].transpose());
         }
         // q-q (e_y' I_i e_y = J_i since the rods are perpendicular to e_y)
         let m66 = m1 * dc1[0].norm_squared() + m2 * dc2[0].norm_squared() + self.j_1 + self.j_2;

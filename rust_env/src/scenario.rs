@@ -47,7 +47,11 @@ impl SimConfig {
     pub fn validate(&self, prefix: &str) -> Result<(), ConfigError> {
         check::positive(&format!("{prefix}.dt"), self.dt)?;
         if self.dt > 0.1 {
-            return Err(ConfigError::out_of_range(format!("{prefix}.dt"), self.dt, "(0, 0.1]"));
+            return Err(ConfigError::out_of_range(
+                format!("{prefix}.dt"),
+                self.dt,
+                "(0, 0.1]",
+            ));
         }
         if self.control_divisor == 0 {
             return Err(ConfigError::out_of_range(
@@ -101,7 +105,10 @@ impl InitialConfig {
             check::finite(&format!("{prefix}.xi[{k}]"), self.xi[k])?;
             check::finite(&format!("{prefix}.xi_dot[{k}]"), self.xi_dot[k])?;
             check::non_negative(&format!("{prefix}.xi_offset[{k}]"), self.xi_offset[k])?;
-            check::non_negative(&format!("{prefix}.xi_dot_offset[{k}]"), self.xi_dot_offset[k])?;
+            check::non_negative(
+                &format!("{prefix}.xi_dot_offset[{k}]"),
+                self.xi_dot_offset[k],
+            )?;
         }
         if self.xi[4].abs() + self.xi_offset[4] >= 1.4 {
             return Err(ConfigError::out_of_range(

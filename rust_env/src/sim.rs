@@ -217,7 +217,7 @@ impl Sim {
         let mut taken = 0;
         while taken < n && !self.done() {
             let divisor = self.scenario.sim.control_divisor as u64;
-            if self.step % divisor == 0 || self.last.is_none() {
+            if self.step.is_multiple_of(divisor) || self.last.is_none() {
                 match self.control_update(ov) {
                     Some(rec) => {
                         on_control(&rec);
@@ -250,7 +250,8 @@ impl Sim {
             xi_dot += n_xi_dot;
         }
         let eps1_true = r.xi - self.state.xi;
-        if !(eps1_true.amax() <= sc.sim.max_abs_error) {
+        let bound = sc.sim.max_abs_error;
+        if !eps1_true.iter().all(|e| e.abs() <= bound) {
             return self.terminate(if eps1_true.iter().all(|e| e.is_finite()) {
                 Termination::ErrorBound
             } else {
@@ -288,11 +289,17 @@ impl Sim {
         }
         // The true lumped disturbance: what the nominal model misses, M_n a + h_n + G_n - tau.
         let (d, k1) = if exact {
-            (d_ext, Some(chol_n.solve(&(tau + d_ext - dyn_n.h - dyn_n.g))))
+            (
+                d_ext,
+                Some(chol_n.solve(&(tau + d_ext - dyn_n.h - dyn_n.g))),
+            )
         } else if self.mismatch {
             let s = &self.state;
             let dyn_t = self.plant.dynamics(&s.xi, &s.xi_dot);
-            let Some(acc) = dyn_t.m.cholesky().map(|c| c.solve(&(tau + d_ext - dyn_t.h - dyn_t.g)))
+            let Some(acc) = dyn_t
+                .m
+                .cholesky()
+                .map(|c| c.solve(&(tau + d_ext - dyn_t.h - dyn_t.g)))
             else {
                 return self.terminate(Termination::NonFinite);
             };
@@ -327,9 +334,9 @@ impl Sim {
         let t = self.t();
         let tau = self.last.as_ref().map(|r| r.tau).unwrap_or_default();
         let dist = &self.dist;
-        let next = self
-            .plant
-            .rk4_step_from(&self.state, t, dt, &tau, |s| dist.eval(s), self.k1.take());
+        let next =
+            self.plant
+                .rk4_step_from(&self.state, t, dt, &tau, |s| dist.eval(s), self.k1.take());
         self.step += 1;
         match next {
             Some(s) if s.is_finite() => {

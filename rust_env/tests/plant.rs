@@ -87,8 +87,16 @@ fn rotation_is_zyx_euler() {
     let eta = Vector3::new(phi, theta, psi);
     let rate = Vector3::new(0.4, -1.1, 0.8);
     let eps = 1e-6;
-    let rp = rotation(eta[0] + eps * rate[0], eta[1] + eps * rate[1], eta[2] + eps * rate[2]);
-    let rm = rotation(eta[0] - eps * rate[0], eta[1] - eps * rate[1], eta[2] - eps * rate[2]);
+    let rp = rotation(
+        eta[0] + eps * rate[0],
+        eta[1] + eps * rate[1],
+        eta[2] + eps * rate[2],
+    );
+    let rm = rotation(
+        eta[0] - eps * rate[0],
+        eta[1] - eps * rate[1],
+        eta[2] - eps * rate[2],
+    );
     let w = expected.transpose() * (rp - rm) / (2.0 * eps);
     let om = Vector3::new(w[(2, 1)], w[(0, 2)], w[(1, 0)]);
     assert!((om - euler_rate_matrix(phi, theta) * rate).norm() < 1e-8);
@@ -137,7 +145,11 @@ fn gravity_is_gradient_of_potential() {
             a[k] += eps;
             b[k] -= eps;
             let fd = (plant.potential_energy(&a) - plant.potential_energy(&b)) / (2.0 * eps);
-            assert!((g[k] - fd).abs() < 1e-7 * (1.0 + g.norm()), "G[{k}] {} vs {fd}", g[k]);
+            assert!(
+                (g[k] - fd).abs() < 1e-7 * (1.0 + g.norm()),
+                "G[{k}] {} vs {fd}",
+                g[k]
+            );
         }
     }
 }
@@ -235,7 +247,9 @@ fn energy_is_conserved_without_forces() {
 fn free_fall_accelerates_at_g() {
     let plant = Plant::default();
     let xi = Vec8::zeros();
-    let a = plant.acceleration(&xi, &Vec8::zeros(), &Vec8::zeros()).unwrap();
+    let a = plant
+        .acceleration(&xi, &Vec8::zeros(), &Vec8::zeros())
+        .unwrap();
     // The whole system falls at g, the arm does not move relative to the base.
     assert!((a[2] + 9.8).abs() < 1e-12);
     for k in [0, 1, 3, 4, 5, 6, 7] {

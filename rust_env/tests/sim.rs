@@ -1,0 +1,211 @@
+//! Closed-loop checks: the arbitrary-time claim, determinism, batch equivalence, config
+//! validation and divergence handling.
+
+use uam_env::controller::PostTa;
+use uam_env::{Batch, EstimatorKind, Overrides, Scenario, Sim, Termination};
+
+fn run_metrics(sc: &Scenario) -> uam_env::metrics::Metrics {
+    let mut sim = Sim::new(sc).expect("valid scenario");
+    sim.run(&Overrides::nominal(&sc.controller), |_| {})
+        .expect("valid overrides")
+}
+
+#[test]
+fn oracle_converges_by_the_arbitrary_time_and_the_time_moves_with_t_a() {
+    let mut times = Vec::new();
+    for t_a in [1.0, 2.0, 3.0, 5.0] {
+        let mut sc = Scenario::paper().with_estimator(EstimatorKind::Oracle);
+        sc.controller.t_a = t_a;
+        sc.sim.duration = t_a + 2.0;
+        // After t_a the 1-ms zero-order hold leaves ~1e-3 rad on q2 under the soft `hold`
+        // gains (sampling, not estimation: the oracle is exact at the sample instants), so
+        // "stays settled" is judged at 1e-2 while the claim at t_a is checked at 1e-3.
+        sc.sim.convergence_tol = 1e-2;
+        // Start away from the reference so there is something to converge.
+        sc.initial.xi = [0.3, -0.2, 0.1, 0.05, -0.05, 0.1, 0.2, -0.2];
+        let mut sim = Sim::new(&sc).unwrap();
+        let ov = Overrides::nominal(&sc.controller);
+        let mut max_at_ta = f64::NAN;
+        let mut early = 0.0f64;
+        sim.run(&ov, |r| {
+            let e = r.terms.eps1.amax();
+            if (r.t - t_a).abs() < 0.5e-3 {
+                max_at_ta = e;
+            }
+            if r.t < 0.5 * t_a {
+                early = early.max(e);
+            }
+        })
+        .unwrap();
+        let m = sim.metrics();
+        assert_eq!(m.terminated, None);
+        assert!(
+            max_at_ta < 1e-3,
+            "t_a = {t_a}: max |eps1| at t_a = {max_at_ta}"
+        );
+        assert!(early > 1e-2, "the error was large before t_a/2");
+        let tc = m.convergence_time_s.expect("settles");
+        assert!(tc <= t_a, "t_a = {t_a}: converged at {tc}");
+        times.push(tc);
+    }
+    // Convergence happens later for later t_a (and in the last part of [0, t_a]).
+    for w in times.windows(2) {
+        assert!(w[1] > w[0], "convergence times {times:?}");
+    }
+    for (tc, t_a) in times.iter().zip([1.0, 2.0, 3.0, 5.0]) {
+        assert!(
+            *tc > 0.3 * t_a,
+            "convergence {tc} is not driven by t_a = {t_a}"
+        );
+    }
+}
+
+#[test]
+fn same_seed_gives_bit_identical_runs_and_other_seeds_differ() {
+    let mut sc = Scenario::randomized();
+    sc.sim.duration = 2.0;
+    let ov = Overrides::nominal(&sc.controller);
+    let trace = |seed: u64| {
+        let mut sim = Sim::with_seed(&sc, seed).unwrap();
+        let mut v = Vec::new();
+        sim.run(&ov, |r| v.push((r.state.xi, r.tau, r.d_hat)))
+            .unwrap();
+        v
+    };
+    let a = trace(11);
+    let b = trace(11);
+    let c = trace(12);
+    assert!(a.iter().zip(&b).all(|(x, y)| x == y));
+    assert!(a.iter().zip(&c).any(|(x, y)| x != y));
+}
+
+#[test]
+fn batch_equals_single_runs_on_one_and_two_threads() {
+    let mut sc = Scenario::randomized();
+    sc.sim.duration = 1.0;
+    let seeds: Vec<u64> = (100..108).collect();
+    let ov = vec![Overrides::nominal(&sc.controller); seeds.len()];
+    let singles: Vec<_> = seeds
+        .iter()
+        .map(|&s| {
+            let mut sim = Sim::with_seed(&sc, s).unwrap();
+            for _ in 0..50 {
+                sim.step(10, &ov[0]).unwrap();
+            }
+            *sim.state()
+        })
+        .collect();
+    for threads in [1, 2] {
+        let pool = rayon::ThreadPoolBuilder::new()
+            .num_threads(threads)
+            .build()
+            .unwrap();
+        let states = pool.install(|| {
+            let mut batch = Batch::new(&sc, &seeds).unwrap();
+            for _ in 0..50 {
+                batch.step(10, &ov).unwrap();
+            }
+            batch.sims().iter().map(|s| *s.state()).collect::<Vec<_>>()
+        });
+        assert_eq!(states, singles, "{threads} threads");
+    }
+}
+
+#[test]
+fn invalid_configs_name_their_field() {
+    let cases: Vec<(&str, Box<dyn Fn(&mut Scenario)>)> = vec![
+        ("controller.t_a", Box::new(|s| s.controller.t_a = -1.0)),
+        ("sim.dt", Box::new(|s| s.sim.dt = 0.0)),
+        ("sim.dt", Box::new(|s| s.sim.dt = f64::NAN)),
+        (
+            "controller.s_hold",
+            Box::new(|s| s.controller.s_hold = 0.001),
+        ),
+        ("estimator.mu_max", Box::new(|s| s.estimator.mu_max = 1.5)),
+        ("estimator.k", Box::new(|s| s.estimator.k = 0)),
+        ("model.m_u", Box::new(|s| s.model.m_u = -1.0)),
+        (
+            "sim.control_divisor",
+            Box::new(|s| s.sim.control_divisor = 0),
+        ),
+    ];
+    for (field, mutate) in cases {
+        let mut sc = Scenario::paper();
+        mutate(&mut sc);
+        let err = Sim::new(&sc).expect_err(field);
+        assert!(err.field().starts_with(field), "{field}: got {err}");
+        assert!(err.to_string().contains(field), "{err}");
+    }
+    let mut sc = Scenario::paper();
+    sc.estimator.sigma1_sets[2].a = 0.5; // a > b
+    let err = sc.validate().unwrap_err();
+    assert!(err.field().starts_with("estimator.sigma1_sets[2]"), "{err}");
+}
+
+#[test]
+fn invalid_overrides_are_errors() {
+    let sc = Scenario::paper();
+    let mut sim = Sim::new(&sc).unwrap();
+    let mut ov = Overrides::nominal(&sc.controller);
+    ov.residual[3] = f64::NAN;
+    let err = sim.step(1, &ov).unwrap_err();
+    assert_eq!(err.field(), "overrides.residual[3]");
+    let mut ov = Overrides::nominal(&sc.controller);
+    ov.rho_1 = 0.0;
+    assert_eq!(sim.step(1, &ov).unwrap_err().field(), "overrides.rho_1");
+    assert_eq!(sim.steps_taken(), 0, "nothing moved");
+}
+
+#[test]
+fn divergence_ends_with_a_reason_not_a_nan() {
+    // A residual far beyond the controller's authority throws the base over.
+    let mut sc = Scenario::paper();
+    sc.sim.duration = 10.0;
+    let mut sim = Sim::new(&sc).unwrap();
+    let mut ov = Overrides::nominal(&sc.controller);
+    ov.residual[4] = 500.0;
+    sim.step(10_000, &ov).unwrap();
+    let why = sim.terminated().expect("diverged");
+    assert!(matches!(
+        why,
+        Termination::AttitudeSingularity | Termination::NonFinite | Termination::ErrorBound
+    ));
+    assert!(
+        sim.state().is_finite(),
+        "the last state handed out is finite"
+    );
+    let m = sim.metrics();
+    assert_eq!(m.terminated, Some(why));
+    // Stepping a finished episode does nothing.
+    assert_eq!(
+        sim.step(10, &Overrides::nominal(&sc.controller)).unwrap(),
+        0
+    );
+}
+
+#[test]
+fn scenario_round_trips_through_toml_and_json() {
+    for sc in [Scenario::paper(), Scenario::randomized()] {
+        let toml_text = sc.to_toml_string();
+        assert_eq!(
+            Scenario::from_toml_str(&toml_text).unwrap(),
+            sc,
+            "{toml_text}"
+        );
+        let json = sc.to_json_string();
+        assert_eq!(Scenario::from_json_str(&json).unwrap(), sc);
+    }
+    let err = Scenario::from_toml_str("[controller]\nt_a = 0.0\n").unwrap_err();
+    assert_eq!(err.field(), "controller.t_a");
+    let err = Scenario::from_toml_str("[controller]\nbogus = 1\n").unwrap_err();
+    assert!(err.to_string().contains("bogus"), "{err}");
+}
+
+#[test]
+fn literal_post_ta_mode_is_available_and_runs() {
+    let mut sc = Scenario::paper();
+    sc.controller.post_ta = PostTa::Literal;
+    sc.sim.duration = 5.0;
+    let m = run_metrics(&sc);
+    assert!(m.t_end > 0.0);
+}
