@@ -226,10 +226,10 @@ impl Plant {
             wt * (c1.cross(&dc1[0]) * m1 + c2.cross(&dc2[0]) * m2 + i1y + i2y),
             wt * (c2.cross(&dc2[1]) * m2 + i2y),
         ];
-        for j in 0..2 {
-            m.fixed_view_mut::<3, 1>(3, 6 + j).copy_from(&eq[j]);
+        for (j, col) in eq.iter().enumerate() {
+            m.fixed_view_mut::<3, 1>(3, 6 + j).copy_from(col);
             m.fixed_view_mut::<1, 3>(6 + j, 3)
-                .copy_from(&eq[j].transpose());
+                .copy_from(&col.transpose());
         }
         // q-q (e_y' I_i e_y = J_i since the rods are perpendicular to e_y)
         let m66 = m1 * dc1[0].norm_squared() + m2 * dc2[0].norm_squared() + self.j_1 + self.j_2;
