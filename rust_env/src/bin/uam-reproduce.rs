@@ -154,7 +154,7 @@ fn run() -> Result<(), String> {
             let mut k = 0usize;
             let metrics = sim
                 .run(&Overrides::nominal(&sc.controller), |r| {
-                    if k % DECIMATE == 0 {
+                    if k.is_multiple_of(DECIMATE) {
                         csv_row(&mut csv, r);
                     }
                     k += 1;
