@@ -113,7 +113,8 @@ fn batch_equals_single_runs_on_one_and_two_threads() {
 
 #[test]
 fn invalid_configs_name_their_field() {
-    let cases: Vec<(&str, Box<dyn Fn(&mut Scenario)>)> = vec![
+    type Mutation = Box<dyn Fn(&mut Scenario)>;
+    let cases: Vec<(&str, Mutation)> = vec![
         ("controller.t_a", Box::new(|s| s.controller.t_a = -1.0)),
         ("sim.dt", Box::new(|s| s.sim.dt = 0.0)),
         ("sim.dt", Box::new(|s| s.sim.dt = f64::NAN)),
