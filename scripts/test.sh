@@ -1,0 +1,19 @@
+#!/usr/bin/env bash
+# Every test, from a fresh clone: Rust lint + tests, then (once the Python package exists)
+# a venv with the package and its test extras, ruff and pytest.
+set -euo pipefail
+cd "$(dirname "$0")/.."
+
+cargo fmt --all -- --check
+cargo clippy --all-targets -- -D warnings
+cargo test --release
+
+if [ -f pyproject.toml ]; then
+  python3 -m venv .venv
+  # shellcheck disable=SC1091
+  source .venv/bin/activate
+  python -m pip install -q --upgrade pip
+  python -m pip install -q -e ".[test]"
+  ruff check .
+  python -m pytest -q tests
+fi
