@@ -50,19 +50,21 @@ fn paper_run(c: &mut Criterion) {
 fn batch(c: &mut Criterion) {
     let mut g = c.benchmark_group("batch");
     g.sample_size(10);
-    let sc = Scenario::randomized();
-    let seeds: Vec<u64> = (0..1024).collect();
-    let mut b0 = Batch::new(&sc, &seeds).unwrap();
-    let ov = vec![Overrides::nominal(&sc.controller); 1024];
-    b0.step(1000, &ov).unwrap();
-    g.throughput(Throughput::Elements(1024 * 10));
-    g.bench_function("1024x10_steps", |b| {
-        b.iter_batched_ref(
-            || b0.clone(),
-            |batch| batch.step(10, &ov).unwrap(),
-            BatchSize::LargeInput,
-        )
-    });
+    for (name, sc) in [
+        ("paper", Scenario::paper()),
+        ("randomized", Scenario::randomized()),
+    ] {
+        let seeds: Vec<u64> = (0..1024).collect();
+        let mut batch = Batch::new(&sc, &seeds).unwrap();
+        let ov = vec![Overrides::nominal(&sc.controller); 1024];
+        batch.step(1000, &ov).unwrap();
+        g.throughput(Throughput::Elements(1024 * 10));
+        // Stepping the same batch on: 10 steps are 0.01 s of a 40-s episode, so the
+        // benchmark's few hundred iterations stay mid-episode.
+        g.bench_function(format!("{name}_1024x10_steps"), |b| {
+            b.iter(|| batch.step(black_box(10), &ov).unwrap())
+        });
+    }
     g.finish();
 }
 

@@ -1,6 +1,7 @@
 //! The aerial manipulator: bodies, `M(xi)`, `C(xi, xi_dot) xi_dot`, `G(xi)`, energy and RK4
 //! (MODEL.md §1–3).
 
+use nalgebra::{Cholesky, SMatrix, U5};
 use serde::{Deserialize, Serialize};
 
 use crate::error::{check, ConfigError};
@@ -90,6 +91,47 @@ pub struct Dynamics {
     pub h: Vec8,
     /// Gravity vector `G(xi) = dV/dxi`.
     pub g: Vec8,
+}
+
+/// A factorisation of the plant's mass matrix that exploits its structure: every body
+/// translates with the base, so the position block is `m_tot I3` and `M x = f` reduces to a
+/// 5x5 Schur complement (Euler angles and joints). About half the work of a dense 8x8
+/// Cholesky, on the hot path four times per physics step.
+#[derive(Debug, Clone)]
+pub struct MassFactor {
+    inv_a: f64,
+    b: SMatrix<f64, 3, 5>,
+    schur: Cholesky<f64, U5>,
+}
+
+impl MassFactor {
+    /// Factorises `m`, which must be a mass matrix of this plant (position block `a I3`).
+    /// `None` if it is not numerically positive definite.
+    pub fn new(m: &Mat8) -> Option<Self> {
+        let a = m[(0, 0)];
+        if a.is_nan() || a <= 0.0 {
+            return None;
+        }
+        let inv_a = 1.0 / a;
+        let b: SMatrix<f64, 3, 5> = m.fixed_view::<3, 5>(0, 3).into_owned();
+        let d: SMatrix<f64, 5, 5> = m.fixed_view::<5, 5>(3, 3).into_owned();
+        let schur = (d - b.transpose() * b * inv_a).cholesky()?;
+        Some(MassFactor { inv_a, b, schur })
+    }
+
+    /// `M^-1 f`.
+    pub fn solve(&self, f: &Vec8) -> Vec8 {
+        let fp = f.fixed_rows::<3>(0).into_owned();
+        let fr = f.fixed_rows::<5>(3).into_owned();
+        let xr = self
+            .schur
+            .solve(&(fr - self.b.transpose() * fp * self.inv_a));
+        let xp = (fp - self.b * xr) * self.inv_a;
+        let mut x = Vec8::zeros();
+        x.fixed_rows_mut::<3>(0).copy_from(&xp);
+        x.fixed_rows_mut::<5>(3).copy_from(&xr);
+        x
+    }
 }
 
 /// The aerial manipulator with given bodies. Cheap to copy; everything derived from the
@@ -326,8 +368,7 @@ impl Plant {
     /// `None` if `M` is not numerically positive definite (a non-finite state).
     pub fn acceleration(&self, xi: &Vec8, xi_dot: &Vec8, f: &Vec8) -> Option<Vec8> {
         let d = self.dynamics(xi, xi_dot);
-        let chol = d.m.cholesky()?;
-        Some(chol.solve(&(f - d.h - d.g)))
+        Some(MassFactor::new(&d.m)?.solve(&(f - d.h - d.g)))
     }
 
     /// One classical RK4 step of length `dt` from time `t`. The control `tau` is held over

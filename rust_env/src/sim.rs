@@ -7,9 +7,9 @@ use rand_chacha::ChaCha8Rng;
 use crate::controller::{control, law_terms, LawTerms, Overrides};
 use crate::disturbance::{ExternalDisturbance, SensorNoise};
 use crate::error::{ConfigError, Termination};
-use crate::estimator::{AnyEstimator, Estimator, EstimatorInput};
+use crate::estimator::{AnyEstimator, Estimator, EstimatorInput, EstimatorKind};
 use crate::metrics::{Metrics, MetricsAccumulator, Sample};
-use crate::plant::{Plant, State};
+use crate::plant::{MassFactor, Plant, State};
 use crate::reference::RefSample;
 use crate::scenario::Scenario;
 use crate::types::Vec8;
@@ -260,7 +260,7 @@ impl Sim {
         }
         let terms = law_terms(&sc.controller, t, ov.rho_1, ov.rho_2, &r, &xi, &xi_dot);
         let dyn_n = self.model.dynamics(&xi, &xi_dot);
-        let Some(chol_n) = dyn_n.m.cholesky() else {
+        let Some(chol_n) = MassFactor::new(&dyn_n.m) else {
             return self.terminate(Termination::NonFinite);
         };
         let minv_delta = chol_n.solve(&terms.delta);
@@ -268,7 +268,8 @@ impl Sim {
         let exact = !self.mismatch && self.sensor.is_none();
         // The oracle knows the lumped disturbance, model mismatch included: with it E16
         // becomes exact feedback linearisation on the true model (see README).
-        let d_oracle = if self.mismatch {
+        let oracle = self.estimator.kind() == EstimatorKind::Oracle;
+        let d_oracle = if oracle && self.mismatch {
             let dyn_t = self.plant.dynamics(&xi, &xi_dot);
             let a = r.xi_ddot + terms.eps1 + terms.xi_term;
             d_ext + (dyn_n.m - dyn_t.m) * a + (dyn_n.h - dyn_t.h) + (dyn_n.g - dyn_t.g)
@@ -303,7 +304,12 @@ impl Sim {
             else {
                 return self.terminate(Termination::NonFinite);
             };
-            let dn = self.model.dynamics(&s.xi, &s.xi_dot);
+            // Without sensor noise the controller already evaluated the model here.
+            let dn = if self.sensor.is_none() {
+                dyn_n
+            } else {
+                self.model.dynamics(&s.xi, &s.xi_dot)
+            };
             (dn.m * acc + dn.h + dn.g - tau, Some(acc))
         } else {
             (d_ext, None)
