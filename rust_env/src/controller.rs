@@ -42,7 +42,7 @@ pub struct ControllerConfig {
 }
 
 /// The default frozen time to go, s: chosen by the sweep recorded in the README.
-pub const DEFAULT_S_HOLD: f64 = 1.0;
+pub const DEFAULT_S_HOLD: f64 = 0.5;
 
 impl Default for ControllerConfig {
     fn default() -> Self {
