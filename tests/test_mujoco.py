@@ -29,7 +29,7 @@ import pytest
 
 mujoco = pytest.importorskip("mujoco")
 
-from uam_gym import plant
+from uam_gym import plant  # noqa: E402
 
 RTOL = 1e-8
 INERTIA_EPS = 1e-14
@@ -94,9 +94,7 @@ def euler_rate_matrix(phi: float, theta: float) -> np.ndarray:
     return np.array([[1, 0, -sth], [0, cph, sph * cth], [0, -sph, cph * cth]])
 
 
-def euler_rate_matrix_dot(
-    phi: float, theta: float, dphi: float, dtheta: float
-) -> np.ndarray:
+def euler_rate_matrix_dot(phi: float, theta: float, dphi: float, dtheta: float) -> np.ndarray:
     """``d/dt W(phi, theta)``."""
     sph, cph = math.sin(phi), math.cos(phi)
     sth, cth = math.sin(theta), math.cos(theta)
@@ -178,9 +176,7 @@ class MuJoCoUAM:
         self.model = mujoco.MjModel.from_xml_string(mjcf(params))
         self.data = mujoco.MjData(self.model)
 
-    def _set(
-        self, xi: np.ndarray, xi_dot: np.ndarray, f_mj: np.ndarray | None = None
-    ) -> None:
+    def _set(self, xi: np.ndarray, xi_dot: np.ndarray, f_mj: np.ndarray | None = None) -> None:
         d = self.data
         d.qpos[:3] = xi[:3]
         d.qpos[3:7] = quat_zyx(*xi[3:6])
@@ -215,9 +211,7 @@ class MuJoCoUAM:
         m_mj = _full_mass(self.model, self.data)
         return jac.T @ (self.data.qfrc_bias + m_mj @ jacobian_dot_times(xi, xi_dot))
 
-    def acceleration(
-        self, xi: np.ndarray, xi_dot: np.ndarray, f: np.ndarray
-    ) -> np.ndarray:
+    def acceleration(self, xi: np.ndarray, xi_dot: np.ndarray, f: np.ndarray) -> np.ndarray:
         """``xi_ddot`` from MuJoCo's own forward dynamics under our generalised force ``f``."""
         jac = jacobian(xi)
         self._set(xi, xi_dot, np.linalg.solve(jac.T, f))
@@ -252,9 +246,7 @@ def special_states() -> list[tuple[np.ndarray, np.ndarray]]:
         s(xi=[(6, 0.8)]),  # one joint moved
         s(xi=[(6, 0.8), (7, -1.2)], xi_dot=[(6, 2.0), (7, -1.0)]),  # joints moving
         s(xi=[(3, 0.4), (4, -0.6), (5, 2.0)], xi_dot=[(3, 0.5), (4, 0.5), (5, 0.5)]),
-        s(
-            xi=[(4, 1.29), (6, -2.5)], xi_dot=[(3, 1.0), (5, -1.0), (7, 3.0)]
-        ),  # near the limit
+        s(xi=[(4, 1.29), (6, -2.5)], xi_dot=[(3, 1.0), (5, -1.0), (7, 3.0)]),  # near the limit
     ]
 
 
@@ -291,9 +283,7 @@ def rel_err(ours: np.ndarray, ref: np.ndarray, floor: float = 0.0) -> float:
 
 def _check(name: str, errors: list[tuple[float, int]], detail) -> None:
     worst, k = max(errors)
-    assert worst <= RTOL, (
-        f"{name}: worst relative error {worst:.3e} at state {k}:\n{detail(k)}"
-    )
+    assert worst <= RTOL, f"{name}: worst relative error {worst:.3e} at state {k}:\n{detail(k)}"
 
 
 @pytest.fixture(scope="module", params=PARAM_SETS, ids=[p[0] for p in PARAM_SETS])
@@ -331,20 +321,14 @@ def test_mujoco_kinematics_match_model_md():
     for xi, xi_dot in random_states(7, 20):
         sim._set(xi, xi_dot)
         rot = rotation(*xi[3:6])
-        np.testing.assert_allclose(
-            sim.data.xmat[1].reshape(3, 3), rot, rtol=0, atol=1e-14
-        )
+        np.testing.assert_allclose(sim.data.xmat[1].reshape(3, 3), rot, rtol=0, atol=1e-14)
         q1, q12 = xi[6], xi[6] + xi[7]
         e1 = np.array([-math.sin(q1), 0, -math.cos(q1)])
         e2 = np.array([-math.sin(q12), 0, -math.cos(q12)])
         c1 = r0 + p["l_1"] / 2 * e1
         c2 = r0 + p["l_1"] * e1 + p["l_2"] / 2 * e2
-        np.testing.assert_allclose(
-            sim.data.xipos[2], xi[:3] + rot @ c1, rtol=0, atol=1e-14
-        )
-        np.testing.assert_allclose(
-            sim.data.xipos[3], xi[:3] + rot @ c2, rtol=0, atol=1e-14
-        )
+        np.testing.assert_allclose(sim.data.xipos[2], xi[:3] + rot @ c1, rtol=0, atol=1e-14)
+        np.testing.assert_allclose(sim.data.xipos[3], xi[:3] + rot @ c2, rtol=0, atol=1e-14)
         # MuJoCo's body angular velocity is our W eta_dot (cvel is [world angular, linear]).
         omega_world = sim.data.cvel[1, :3]
         np.testing.assert_allclose(
@@ -360,26 +344,18 @@ def test_mujoco_kinematics_match_model_md():
 def test_mass_matrix_matches_mujoco(case):
     params, sim, seed = case
     states = all_states(seed)
-    pairs = [
-        (plant.mass_matrix(xi, params), sim.dynamics(xi, xi_dot)[0])
-        for xi, xi_dot in states
-    ]
+    pairs = [(plant.mass_matrix(xi, params), sim.dynamics(xi, xi_dot)[0]) for xi, xi_dot in states]
     for ours, _ in pairs:
         np.testing.assert_allclose(ours, ours.T, rtol=0, atol=1e-15)
         assert np.all(np.linalg.eigvalsh(ours) > 0)
     errors = [(rel_err(a, b), k) for k, (a, b) in enumerate(pairs)]
-    _check(
-        "M", errors, lambda k: np.array2string(pairs[k][0] - pairs[k][1], precision=3)
-    )
+    _check("M", errors, lambda k: np.array2string(pairs[k][0] - pairs[k][1], precision=3))
 
 
 def test_gravity_matches_mujoco(case):
     params, sim, seed = case
     states = all_states(seed)
-    pairs = [
-        (plant.gravity(xi, params), sim.dynamics(xi, xi_dot)[2])
-        for xi, xi_dot in states
-    ]
+    pairs = [(plant.gravity(xi, params), sim.dynamics(xi, xi_dot)[2]) for xi, xi_dot in states]
     errors = [(rel_err(a, b), k) for k, (a, b) in enumerate(pairs)]
     _check("G", errors, lambda k: f"ours {pairs[k][0]}\nmujoco {pairs[k][1]}")
 
@@ -388,8 +364,7 @@ def test_coriolis_matches_mujoco(case):
     params, sim, seed = case
     states = all_states(seed)
     pairs = [
-        (plant.coriolis(xi, xi_dot, params), sim.dynamics(xi, xi_dot)[1])
-        for xi, xi_dot in states
+        (plant.coriolis(xi, xi_dot, params), sim.dynamics(xi, xi_dot)[1]) for xi, xi_dot in states
     ]
     errors = [(rel_err(a, b, H_FLOOR), k) for k, (a, b) in enumerate(pairs)]
     _check("C xi_dot", errors, lambda k: f"ours {pairs[k][0]}\nmujoco {pairs[k][1]}")
@@ -407,9 +382,7 @@ def test_coriolis_plus_gravity_matches_mujoco_bias(case):
         for xi, xi_dot in states
     ]
     errors = [(rel_err(a, b), k) for k, (a, b) in enumerate(pairs)]
-    _check(
-        "C xi_dot + G", errors, lambda k: f"ours {pairs[k][0]}\nmujoco {pairs[k][1]}"
-    )
+    _check("C xi_dot + G", errors, lambda k: f"ours {pairs[k][0]}\nmujoco {pairs[k][1]}")
 
 
 def test_coriolis_is_quadratic_in_rates(case):
@@ -422,9 +395,7 @@ def test_coriolis_is_quadratic_in_rates(case):
             rtol=1e-12,
             atol=1e-12 * np.linalg.norm(h),
         )
-        np.testing.assert_array_equal(
-            plant.coriolis(xi, np.zeros(8), params), np.zeros(8)
-        )
+        np.testing.assert_array_equal(plant.coriolis(xi, np.zeros(8), params), np.zeros(8))
 
 
 # --- forward dynamics and energy -----------------------------------------------------------
@@ -473,9 +444,7 @@ def test_default_params_are_the_papers():
     xi_dot = np.linspace(-1.0, 1.0, 8)
     for p in (None, {}, plant.PAPER_PARAMS, dict(plant.PAPER_PARAMS)):
         np.testing.assert_array_equal(plant.mass_matrix(xi, p), plant.mass_matrix(xi))
-        np.testing.assert_array_equal(
-            plant.coriolis(xi, xi_dot, p), plant.coriolis(xi, xi_dot)
-        )
+        np.testing.assert_array_equal(plant.coriolis(xi, xi_dot, p), plant.coriolis(xi, xi_dot))
         np.testing.assert_array_equal(plant.gravity(xi, p), plant.gravity(xi))
     assert not np.array_equal(plant.mass_matrix(xi, PERTURBED), plant.mass_matrix(xi))
     assert plant.gravity(np.zeros(8))[2] == pytest.approx(2.2 * 9.8, rel=1e-15)
@@ -487,7 +456,7 @@ def test_bad_params_raise_value_error():
         plant.mass_matrix(xi, {"m_3": 1.0})
     with pytest.raises(ValueError, match="i_b"):
         plant.mass_matrix(xi, {"i_b": [1.0, 2.0]})
-    with pytest.raises(ValueError, match=r"shape \(8,\)"):
+    with pytest.raises(ValueError, match=r"xi has shape \(7,\)"):
         plant.gravity(np.zeros(7))
     with pytest.raises(ValueError, match="m_1"):
         plant.mass_matrix(xi, {"m_1": -1.0})

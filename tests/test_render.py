@@ -15,9 +15,7 @@ LINK1_RGB = (0xD6, 0x27, 0x28)
 BASE_RGB = (0x1F, 0x3B, 0x73)
 
 
-def colour_mask(
-    img: np.ndarray, rgb: tuple[int, int, int], tol: int = 40
-) -> np.ndarray:
+def colour_mask(img: np.ndarray, rgb: tuple[int, int, int], tol: int = 40) -> np.ndarray:
     return np.abs(img.astype(int) - np.array(rgb)).sum(axis=2) < tol
 
 

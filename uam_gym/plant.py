@@ -28,17 +28,17 @@ key       meaning                                                     paper valu
 Missing keys take the paper's values (:data:`PAPER_PARAMS`); ``params=None`` is the paper's
 bodies. An unknown key or an invalid value (e.g. a non-positive mass) raises ``ValueError``.
 
-Inputs are anything convertible to a float64 array of shape ``(8,)``; outputs are new
-float64 numpy arrays.
+Inputs are real arrays (or sequences) of shape ``(8,)`` with finite entries; anything else
+raises ``ValueError`` naming the argument. Outputs are new float64 numpy arrays.
 
 Example::
 
     >>> import numpy as np
     >>> from uam_gym import plant
     >>> xi, xi_dot = np.zeros(8), np.zeros(8)
-    >>> plant.gravity(xi)[2]          # total weight, N
-    21.56...
-    >>> plant.mass_matrix(xi, {"m_u": 2.0})[0, 0]
+    >>> round(float(plant.gravity(xi)[2]), 6)  # total weight, N
+    21.56
+    >>> round(float(plant.mass_matrix(xi, {"m_u": 2.0})[0, 0]), 6)  # total mass, kg
     2.7
 """
 
@@ -71,58 +71,21 @@ _PAPER: dict[str, Any] = {
     "r_0": [0.0, 0.0, -0.05],
     "g": 9.8,
 }
-_VECTOR_KEYS = ("i_b", "r_0")
 
 #: The paper's bodies (MODEL.md §2). A copy: changing it does not change the defaults.
-PAPER_PARAMS: dict[str, Any] = {
-    k: list(v) if isinstance(v, list) else v for k, v in _PAPER.items()
-}
+PAPER_PARAMS: dict[str, Any] = {k: list(v) if isinstance(v, list) else v for k, v in _PAPER.items()}
 
 ArrayLike = npt.ArrayLike
 
 
-def _full_params(params: Mapping[str, Any] | None) -> dict[str, Any]:
-    """``params`` completed with the paper's values, as plain floats and lists."""
-    out = {k: list(v) if isinstance(v, list) else v for k, v in _PAPER.items()}
-    if params is None:
-        return out
-    try:
-        params = dict(params)
-    except (TypeError, ValueError):
-        raise ValueError(
-            f"params must be a mapping of body parameters or None, got {type(params).__name__}"
-        ) from None
-    unknown = sorted(set(params) - set(_PAPER))
-    if unknown:
-        raise ValueError(
-            f"unknown body parameter(s) {unknown}; expected some of {sorted(_PAPER)}"
-        )
-    for key, value in params.items():
-        if key in _VECTOR_KEYS:
-            arr = np.asarray(value, dtype=np.float64)
-            if arr.shape != (3,):
-                raise ValueError(
-                    f"params[{key!r}] must have 3 components, got shape {arr.shape}"
-                )
-            out[key] = [float(v) for v in arr]
-        else:
-            try:
-                out[key] = float(value)
-            except (TypeError, ValueError):
-                raise ValueError(
-                    f"params[{key!r}] must be a number, got {value!r}"
-                ) from None
-    return out
-
-
-def _vec8(name: str, value: ArrayLike) -> np.ndarray:
-    try:
-        arr = np.ascontiguousarray(value, dtype=np.float64)
-    except (TypeError, ValueError):
-        raise ValueError(f"{name} must be a numeric array of shape (8,)") from None
-    if arr.shape != (8,):
-        raise ValueError(f"{name} must have shape (8,), got {arr.shape}")
-    return arr
+def _params(params: Mapping[str, Any] | None) -> Any:
+    """``params`` as the core takes it (a dict or None); the core fills in the paper's values
+    for missing keys and validates every key and value (a ``ValueError`` naming it)."""
+    if params is None or isinstance(params, dict):
+        return params
+    if isinstance(params, Mapping):
+        return dict(params)
+    return params  # the core names the type it got
 
 
 def mass_matrix(xi: ArrayLike, params: Mapping[str, Any] | None = None) -> np.ndarray:
@@ -132,7 +95,7 @@ def mass_matrix(xi: ArrayLike, params: Mapping[str, Any] | None = None) -> np.nd
         xi: generalised coordinates ``[x, y, z, phi, theta, psi, q1, q2]`` (m, rad).
         params: body parameters (see the module docs); ``None`` for the paper's.
     """
-    return np.asarray(_core.mass_matrix(_vec8("xi", xi), _full_params(params)))
+    return np.asarray(_core.mass_matrix(xi, _params(params)))
 
 
 def coriolis(
@@ -146,9 +109,7 @@ def coriolis(
         xi_dot: their rates (m/s, rad/s).
         params: body parameters; ``None`` for the paper's.
     """
-    return np.asarray(
-        _core.coriolis(_vec8("xi", xi), _vec8("xi_dot", xi_dot), _full_params(params))
-    )
+    return np.asarray(_core.coriolis(xi, xi_dot, _params(params)))
 
 
 def gravity(xi: ArrayLike, params: Mapping[str, Any] | None = None) -> np.ndarray:
@@ -158,12 +119,10 @@ def gravity(xi: ArrayLike, params: Mapping[str, Any] | None = None) -> np.ndarra
         xi: generalised coordinates (m, rad).
         params: body parameters; ``None`` for the paper's.
     """
-    return np.asarray(_core.gravity(_vec8("xi", xi), _full_params(params)))
+    return np.asarray(_core.gravity(xi, _params(params)))
 
 
-def energy(
-    xi: ArrayLike, xi_dot: ArrayLike, params: Mapping[str, Any] | None = None
-) -> float:
+def energy(xi: ArrayLike, xi_dot: ArrayLike, params: Mapping[str, Any] | None = None) -> float:
     """Total mechanical energy ``T + V`` in J (potential zero at ``z = 0``, body CoMs included).
 
     Args:
@@ -171,9 +130,7 @@ def energy(
         xi_dot: their rates (m/s, rad/s).
         params: body parameters; ``None`` for the paper's.
     """
-    return float(
-        _core.energy(_vec8("xi", xi), _vec8("xi_dot", xi_dot), _full_params(params))
-    )
+    return float(_core.energy(xi, xi_dot, _params(params)))
 
 
 def forward_dynamics(
@@ -193,9 +150,9 @@ def forward_dynamics(
     """
     return np.asarray(
         _core.forward_dynamics(
-            _vec8("xi", xi),
-            _vec8("xi_dot", xi_dot),
-            _vec8("f", f),
-            _full_params(params),
+            xi,
+            xi_dot,
+            f,
+            _params(params),
         )
     )
