@@ -18,6 +18,70 @@ use uam_env::{EstimatorKind, Overrides, Scenario, Sim};
 /// Keep one CSV row every this many control updates (10 ms at the default 1 ms).
 const DECIMATE: usize = 10;
 
+/// The paper's Table I (steady-state RMSE, STD): proposed (K-FRI), then reference (TSK).
+/// cm for x, y, z; rad otherwise.
+const PAPER_TABLE_I: [(&str, [f64; 4]); 8] = [
+    ("x", [5.14, 6.98, 5.53, 7.01]),
+    ("y", [5.99, 7.12, 6.40, 7.13]),
+    ("z", [3.81, 5.54, 3.97, 5.68]),
+    ("phi", [0.0493, 0.0782, 0.1155, 0.1324]),
+    ("theta", [0.0491, 0.0651, 0.0858, 0.0930]),
+    ("psi", [0.0282, 0.0287, 0.0595, 0.0624]),
+    ("q1", [0.1049, 0.1628, 0.1858, 0.1870]),
+    ("q2", [0.0332, 0.0357, 0.0426, 0.0409]),
+];
+
+/// Ours beside the paper's Table I, when both K-FRI and TSK ran.
+fn table_i(results: &[(EstimatorKind, String, uam_env::metrics::Metrics)]) -> Option<String> {
+    let get = |k| results.iter().find(|r| r.0 == k).map(|r| &r.2);
+    let (kfri, tsk) = (get(EstimatorKind::Kfri)?, get(EstimatorKind::Tsk)?);
+    let fmt = |v: f64| {
+        if v.is_finite() {
+            format!("{v:.4}")
+        } else {
+            "–".into()
+        }
+    };
+    let mut t = String::from(
+        "| state | K-FRI RMSE (ours) | K-FRI RMSE (paper) | TSK RMSE (ours) | TSK RMSE (paper) \
+         | K-FRI STD (ours) | K-FRI STD (paper) | TSK STD (ours) | TSK STD (paper) | lower RMSE (ours) |\n\
+         |---|---|---|---|---|---|---|---|---|---|\n",
+    );
+    for (name, p) in PAPER_TABLE_I {
+        let (kr, tr) = (kfri.steady_state_rmse[name], tsk.steady_state_rmse[name]);
+        let better = match (kr.is_finite(), tr.is_finite()) {
+            (true, true) if kr < tr => format!("K-FRI by {:.0} %", 100.0 * (tr - kr) / tr),
+            (true, true) => format!("TSK by {:.0} %", 100.0 * (kr - tr) / kr),
+            (true, false) => "K-FRI (TSK terminated)".into(),
+            (false, true) => "TSK (K-FRI terminated)".into(),
+            _ => "–".into(),
+        };
+        let _ = writeln!(
+            t,
+            "| {name}{} | {} | {} | {} | {} | {} | {} | {} | {} | {better} |",
+            if ["x", "y", "z"].contains(&name) {
+                " (cm)"
+            } else {
+                " (rad)"
+            },
+            fmt(kr),
+            p[0],
+            fmt(tr),
+            p[2],
+            fmt(kfri.steady_state_std[name]),
+            p[1],
+            fmt(tsk.steady_state_std[name]),
+            p[3],
+        );
+    }
+    let _ = writeln!(
+        t,
+        "\nRules added by K-FRI: {} (paper: 1056). Terminated: K-FRI {:?}, TSK {:?}.",
+        kfri.rules_added, kfri.terminated, tsk.terminated
+    );
+    Some(t)
+}
+
 struct Args {
     out: PathBuf,
     duration: Option<f64>,
@@ -163,6 +227,10 @@ fn run() -> Result<(), String> {
             Ok((kind, csv, metrics))
         })
         .collect::<Result<_, _>>()?;
+    if let Some(t) = table_i(&results) {
+        let path = args.out.join("table_i.md");
+        std::fs::write(&path, t).map_err(|e| format!("{}: {e}", path.display()))?;
+    }
     let mut summary = serde_json::Map::new();
     for (kind, csv, metrics) in results {
         let name = kind_name(kind);
