@@ -61,7 +61,9 @@ __all__ = [
     "mass_matrix",
 ]
 
-_PAPER: dict[str, Any] = {
+#: The paper's bodies (MODEL.md §2), which are also the core's defaults for missing keys
+#: (``tests/test_mujoco.py`` checks that the two agree).
+PAPER_PARAMS: dict[str, Any] = {
     "m_u": 1.5,
     "i_b": [0.01, 0.02, 0.03],
     "m_1": 0.35,
@@ -71,9 +73,6 @@ _PAPER: dict[str, Any] = {
     "r_0": [0.0, 0.0, -0.05],
     "g": 9.8,
 }
-
-#: The paper's bodies (MODEL.md §2). A copy: changing it does not change the defaults.
-PAPER_PARAMS: dict[str, Any] = {k: list(v) if isinstance(v, list) else v for k, v in _PAPER.items()}
 
 ArrayLike = npt.ArrayLike
 

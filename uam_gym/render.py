@@ -69,7 +69,7 @@ def _rotation(phi: float, theta: float, psi: float) -> np.ndarray:
 
 
 def _geometry(params: Mapping[str, Any] | None) -> tuple[float, float, np.ndarray]:
-    p = dict(_GEOMETRY)
+    p: dict[str, Any] = dict(_GEOMETRY)
     if params:
         p.update({k: params[k] for k in _GEOMETRY if k in params})
     r_0 = np.asarray(p["r_0"], dtype=np.float64)
@@ -80,7 +80,7 @@ def _geometry(params: Mapping[str, Any] | None) -> tuple[float, float, np.ndarra
 
 def _polyline(pieces: list[np.ndarray]) -> np.ndarray:
     """Several polylines as one, separated by NaN rows (one artist, one draw call)."""
-    out = []
+    out: list[np.ndarray] = []
     for piece in pieces:
         out.extend((piece, _NAN3))
     return np.concatenate(out[:-1])
