@@ -32,8 +32,8 @@ const PAPER_TABLE_I: [(&str, [f64; 4]); 8] = [
 ];
 
 /// Ours beside the paper's Table I, when both K-FRI and TSK ran.
-fn table_i(results: &[(EstimatorKind, String, uam_env::metrics::Metrics)]) -> Option<String> {
-    let get = |k| results.iter().find(|r| r.0 == k).map(|r| &r.2);
+fn table_i(results: &[(EstimatorKind, uam_env::metrics::Metrics)]) -> Option<String> {
+    let get = |k| results.iter().find(|r| r.0 == k).map(|r| &r.1);
     let (kfri, tsk) = (get(EstimatorKind::Kfri)?, get(EstimatorKind::Tsk)?);
     let fmt = |v: f64| {
         if v.is_finite() {
@@ -224,18 +224,26 @@ fn run() -> Result<(), String> {
                     k += 1;
                 })
                 .map_err(|e| e.to_string())?;
-            Ok((kind, csv, metrics))
+            let rules = sim.estimator().rule_base_json();
+            Ok((kind, csv, metrics, rules))
         })
         .collect::<Result<_, _>>()?;
-    if let Some(t) = table_i(&results) {
+    let metrics_only: Vec<_> = results.iter().map(|(k, _, m, _)| (*k, m.clone())).collect();
+    if let Some(t) = table_i(&metrics_only) {
         let path = args.out.join("table_i.md");
         std::fs::write(&path, t).map_err(|e| format!("{}: {e}", path.display()))?;
     }
     let mut summary = serde_json::Map::new();
-    for (kind, csv, metrics) in results {
+    for (kind, csv, metrics, rules) in results {
         let name = kind_name(kind);
         let path = args.out.join(format!("{name}.csv"));
         std::fs::write(&path, csv).map_err(|e| format!("{}: {e}", path.display()))?;
+        if !rules.is_null() {
+            // The final rule base, for inspection (antecedents and consequents).
+            let path = args.out.join(format!("{name}_rules.json"));
+            let text = serde_json::to_string(&rules).map_err(|e| e.to_string())?;
+            std::fs::write(&path, text).map_err(|e| format!("{}: {e}", path.display()))?;
+        }
         let v = serde_json::to_value(&metrics).map_err(|e| e.to_string())?;
         println!(
             "{name:>6}: t_end {:.3} s, terminated {:?}, rules added {}, ss RMSE x {:.4} cm, q1 {:.4} rad",
