@@ -7,6 +7,7 @@
 //! module docs cite its sections.
 #![warn(missing_docs)]
 
+pub mod agent;
 pub mod batch;
 pub mod controller;
 pub mod disturbance;
@@ -14,6 +15,8 @@ pub mod error;
 pub mod estimator;
 pub mod metrics;
 pub mod plant;
+#[cfg(feature = "python")]
+pub mod python;
 pub mod reference;
 pub mod scenario;
 pub mod sim;

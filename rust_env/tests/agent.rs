@@ -1,0 +1,384 @@
+//! The agent interface: the zero action is the paper's controller, a batch is its members
+//! stepped alone, both autoreset semantics, replay, and the checks on actions and config.
+
+use uam_env::agent::{
+    ActionMode, AgentBatch, AgentConfig, AgentEnv, AgentError, Autoreset, BatchOut, INFO_LEN,
+    OBS_CLIP, OBS_DIM,
+};
+use uam_env::{ConfigError, Overrides, Scenario, Sim};
+
+fn short(mut sc: Scenario, duration: f64) -> Scenario {
+    sc.sim.duration = duration;
+    sc
+}
+
+fn run_agent(env: &mut AgentEnv, seed: u64, action: &[f64]) -> (Vec<f64>, u64) {
+    env.reset(seed, None).unwrap();
+    let mut rewards = Vec::new();
+    loop {
+        let o = env.step(action).unwrap();
+        rewards.push(o.reward);
+        if o.terminated || o.truncated {
+            return (rewards, env.sim().steps_taken());
+        }
+    }
+}
+
+#[test]
+fn zero_residual_and_nominal_gains_are_the_papers_controller() {
+    let sc = short(Scenario::paper(), 4.0);
+    let mut reference = Sim::new(&sc).unwrap();
+    let m_ref = reference
+        .run(&Overrides::nominal(&sc.controller), |_| {})
+        .unwrap();
+    for mode in [ActionMode::Residual, ActionMode::Gains] {
+        let cfg = AgentConfig {
+            mode,
+            ..AgentConfig::default()
+        };
+        let mut env = AgentEnv::new(cfg, &sc).unwrap();
+        let zero = vec![0.0; mode.act_dim()];
+        let (rewards, steps) = run_agent(&mut env, 99, &zero);
+        assert_eq!(steps, 4000);
+        assert_eq!(rewards.len(), 400, "10 physics steps per agent step");
+        assert_eq!(env.metrics(), m_ref, "{mode:?}");
+        assert_eq!(env.sim().state(), reference.state(), "{mode:?}");
+    }
+}
+
+#[test]
+fn a_residual_moves_the_plant_and_is_clipped_to_its_authority() {
+    let sc = short(Scenario::paper(), 0.5);
+    let mut env = AgentEnv::new(AgentConfig::default(), &sc).unwrap();
+    run_agent(&mut env, 0, &[0.0; 8]);
+    let base = *env.sim().state();
+    run_agent(&mut env, 0, &[1.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0]);
+    let pushed = *env.sim().state();
+    assert!(pushed.xi[0] != base.xi[0]);
+    // 5 is clipped to 1: the same run.
+    run_agent(&mut env, 0, &[5.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0]);
+    assert_eq!(*env.sim().state(), pushed);
+    let ov = env.overrides(&[1.0, -1.0, 0.5, 0.0, 0.0, 0.0, 0.0, 1.0]);
+    assert_eq!(ov.residual[0], 2.0);
+    assert_eq!(ov.residual[1], -2.0);
+    assert_eq!(ov.residual[2], 1.0);
+    assert_eq!(ov.residual[7], 0.4);
+}
+
+#[test]
+fn gain_actions_map_log_linearly_onto_their_ranges() {
+    let cfg = AgentConfig {
+        mode: ActionMode::Gains,
+        ..AgentConfig::default()
+    };
+    let env = AgentEnv::new(cfg, &Scenario::paper()).unwrap();
+    let ov = env.overrides(&[1.0, -1.0, 0.5]);
+    assert!((ov.rho_1 - 3.5 * 3.0).abs() < 1e-12);
+    assert!((ov.rho_2 - 3.0 / 3.0).abs() < 1e-12);
+    assert!((ov.gamma_scale - 10f64.sqrt()).abs() < 1e-12);
+    let nominal = env.overrides(&[0.0, 0.0, 0.0]);
+    assert_eq!(nominal, Overrides::nominal(&Scenario::paper().controller));
+}
+
+#[test]
+fn observations_are_finite_bounded_and_start_with_the_initial_errors() {
+    let sc = short(Scenario::randomized(), 1.0);
+    let mut env = AgentEnv::new(AgentConfig::default(), &sc).unwrap();
+    env.reset(3, None).unwrap();
+    let mut obs = [0f32; OBS_DIM];
+    env.observe(&mut obs);
+    // q1 starts 1 rad from its reference: symlog(1 / 0.01) = ln(101).
+    let (e1, _) = env.sim().true_errors();
+    assert!((obs[6] as f64 - (1.0 + e1[6].abs() / 0.01).ln()).abs() < 1e-5);
+    assert_eq!(obs[24], 1.0, "full time to go at t = 0");
+    assert_eq!(obs[25], 0.0);
+    assert_eq!(&obs[16..24], &[0.0; 8], "no estimate before the first step");
+    while env.running() {
+        env.step(&[0.3, -0.2, 0.1, 0.0, 0.0, 0.0, 0.1, -0.1])
+            .unwrap();
+        env.observe(&mut obs);
+        assert!(obs
+            .iter()
+            .all(|x| x.is_finite() && x.abs() <= OBS_CLIP as f32));
+    }
+    assert!(
+        (obs[24] - 2.0 / 3.0).abs() < 1e-6,
+        "1 s of the 3 s to t_a gone"
+    );
+    assert_eq!(obs[25], 1.0);
+}
+
+#[test]
+fn divergence_terminates_with_a_penalty_and_a_finite_observation() {
+    let mut sc = short(Scenario::paper(), 2.0);
+    sc.sim.max_abs_error = 0.5; // q1 starts 1 rad off: the first control update ends it
+    let mut env = AgentEnv::new(AgentConfig::default(), &sc).unwrap();
+    env.reset(0, None).unwrap();
+    let o = env.step(&[0.0; 8]).unwrap();
+    assert!(o.terminated && !o.truncated);
+    assert!(o.reward < -100.0 && o.reward.is_finite());
+    assert_eq!(
+        env.termination(),
+        Some(uam_env::Termination::ErrorBound),
+        "error bound"
+    );
+    let mut obs = [0f32; OBS_DIM];
+    env.observe(&mut obs);
+    assert!(obs.iter().all(|x| x.is_finite()));
+    assert!(matches!(
+        env.step(&[0.0; 8]),
+        Err(AgentError::NeedsReset(_))
+    ));
+}
+
+#[test]
+fn bad_actions_and_configs_name_the_field() {
+    let sc = short(Scenario::paper(), 1.0);
+    let mut env = AgentEnv::new(AgentConfig::default(), &sc).unwrap();
+    assert!(matches!(
+        env.step(&[0.0; 8]),
+        Err(AgentError::NeedsReset(_))
+    ));
+    env.reset(0, None).unwrap();
+    let mut a = [0.0; 8];
+    a[3] = f64::NAN;
+    match env.step(&a) {
+        Err(AgentError::Config(e)) => assert_eq!(e.field(), "action[3]"),
+        other => panic!("{other:?}"),
+    }
+    match env.step(&[0.0; 3]) {
+        Err(AgentError::Config(e)) => assert_eq!(e.field(), "action"),
+        other => panic!("{other:?}"),
+    }
+    for (cfg, field) in [
+        (
+            AgentConfig {
+                agent_period: 0.0105,
+                ..AgentConfig::default()
+            },
+            "agent_period",
+        ),
+        (
+            AgentConfig {
+                agent_period: -1.0,
+                ..AgentConfig::default()
+            },
+            "agent_period",
+        ),
+        (
+            AgentConfig {
+                gain_range: [3.0, 0.5, 10.0],
+                ..AgentConfig::default()
+            },
+            "gain_range[1]",
+        ),
+        (
+            AgentConfig {
+                authority: [2.0, 2.0, 2.0, 0.4, 0.0, 0.4, 0.4, 0.4],
+                ..AgentConfig::default()
+            },
+            "authority[4]",
+        ),
+    ] {
+        let err: ConfigError = AgentEnv::new(cfg, &sc).unwrap_err();
+        assert_eq!(err.field(), field, "{err}");
+    }
+    let mut cfg = AgentConfig::default();
+    cfg.reward_weights.eps2 = f64::NAN;
+    let err = AgentEnv::new(cfg, &sc).unwrap_err();
+    assert_eq!(err.field(), "reward_weights.eps2");
+}
+
+struct Buffers {
+    obs: Vec<f32>,
+    reward: Vec<f64>,
+    terminated: Vec<bool>,
+    truncated: Vec<bool>,
+    info: Vec<f64>,
+    rule_count: Vec<i64>,
+    final_obs: Vec<f32>,
+}
+
+impl Buffers {
+    fn new(n: usize) -> Self {
+        Buffers {
+            obs: vec![0.0; n * OBS_DIM],
+            reward: vec![0.0; n],
+            terminated: vec![false; n],
+            truncated: vec![false; n],
+            info: vec![0.0; n * INFO_LEN],
+            rule_count: vec![0; n],
+            final_obs: vec![0.0; n * OBS_DIM],
+        }
+    }
+
+    fn out(&mut self, with_final: bool) -> BatchOut<'_> {
+        BatchOut {
+            obs: &mut self.obs,
+            reward: &mut self.reward,
+            terminated: &mut self.terminated,
+            truncated: &mut self.truncated,
+            info: &mut self.info,
+            rule_count: &mut self.rule_count,
+            final_obs: if with_final {
+                Some(&mut self.final_obs)
+            } else {
+                None
+            },
+        }
+    }
+}
+
+fn action(k: usize, step: usize) -> [f64; 8] {
+    let s = (k as f64 + 1.0) * 0.1 + step as f64 * 0.01;
+    [s.sin(), s.cos(), 0.0, 0.1, -0.1, 0.0, 0.2 * s.sin(), 0.0]
+}
+
+#[test]
+fn a_batch_is_its_members_stepped_alone_across_resets() {
+    let sc = short(Scenario::randomized(), 0.25);
+    let n = 5;
+    let seeds: Vec<u64> = (0..n as u64).map(|k| 100 + k).collect();
+    let next: Vec<u64> = (0..n as u64).map(|k| 200 + k).collect();
+    // Same-step (SB3): 30 steps cross one episode end (25 steps) for every member.
+    let mut batch = AgentBatch::new(AgentConfig::default(), &sc, n).unwrap();
+    let mut b = Buffers::new(n);
+    batch.reset(&seeds, None, None, b.out(false)).unwrap();
+    let mut singles: Vec<AgentEnv> = (0..n)
+        .map(|k| {
+            let mut e = AgentEnv::new(AgentConfig::default(), &sc).unwrap();
+            e.reset(seeds[k], None).unwrap();
+            e
+        })
+        .collect();
+    for step in 0..30 {
+        let acts: Vec<f64> = (0..n).flat_map(|k| action(k, step)).collect();
+        batch
+            .step(&acts, Autoreset::SameStep { seeds: &next }, b.out(true))
+            .unwrap();
+        for (k, env) in singles.iter_mut().enumerate() {
+            let o = env.step(&action(k, step)).unwrap();
+            assert_eq!(b.reward[k], o.reward);
+            assert_eq!(b.terminated[k], o.terminated);
+            assert_eq!(b.truncated[k], o.truncated);
+            let mut obs = [0f32; OBS_DIM];
+            env.observe(&mut obs);
+            let mut info = [0f64; INFO_LEN];
+            env.info(&mut info);
+            assert_eq!(&b.info[k * INFO_LEN..(k + 1) * INFO_LEN], &info[..]);
+            if o.truncated {
+                assert_eq!(step, 24);
+                assert_eq!(&b.final_obs[k * OBS_DIM..(k + 1) * OBS_DIM], &obs[..]);
+                let end = batch.take_end(k).expect("episode end recorded");
+                assert_eq!(format!("{:?}", end.metrics), format!("{:?}", env.metrics()));
+                assert!(batch.take_end(k).is_none(), "taken once");
+                env.reset(next[k], None).unwrap();
+                env.observe(&mut obs);
+            }
+            assert_eq!(
+                &b.obs[k * OBS_DIM..(k + 1) * OBS_DIM],
+                &obs[..],
+                "step {step}"
+            );
+        }
+    }
+    // Next-step (Gymnasium): the flagged member is reset instead of stepped.
+    let mut mask = vec![false; n];
+    mask[2] = true;
+    let acts: Vec<f64> = (0..n).flat_map(|k| action(k, 0)).collect();
+    batch
+        .step(
+            &acts,
+            Autoreset::NextStep {
+                mask: &mask,
+                seeds: &next,
+            },
+            b.out(false),
+        )
+        .unwrap();
+    assert_eq!(batch.envs()[2].sim().steps_taken(), 0);
+    assert_eq!(batch.envs()[2].seed(), next[2]);
+    assert_eq!(b.reward[2], 0.0);
+    assert_eq!(batch.envs()[1].sim().steps_taken(), 60);
+}
+
+#[test]
+fn a_batch_checks_every_action_before_anything_moves() {
+    let sc = short(Scenario::paper(), 1.0);
+    let mut batch = AgentBatch::new(AgentConfig::default(), &sc, 3).unwrap();
+    let mut b = Buffers::new(3);
+    let seeds = [0, 1, 2];
+    batch.reset(&seeds, None, None, b.out(false)).unwrap();
+    let mut acts = vec![0.0; 24];
+    acts[2 * 8 + 5] = f64::INFINITY;
+    let err = batch
+        .step(&acts, Autoreset::SameStep { seeds: &seeds }, b.out(true))
+        .unwrap_err();
+    match err {
+        AgentError::Config(e) => assert_eq!(e.field(), "actions[2][5]"),
+        other => panic!("{other:?}"),
+    }
+    assert!(batch.envs().iter().all(|e| e.sim().steps_taken() == 0));
+    assert!(AgentBatch::new(AgentConfig::default(), &sc, 0).is_err());
+    let err = batch
+        .step(
+            &acts[..8],
+            Autoreset::SameStep { seeds: &seeds },
+            b.out(true),
+        )
+        .unwrap_err();
+    assert!(matches!(err, AgentError::Config(e) if e.field() == "actions"));
+}
+
+#[test]
+fn replaying_the_recorded_actions_restores_the_episode_exactly() {
+    let sc = short(Scenario::randomized(), 1.0);
+    let mut env = AgentEnv::new(AgentConfig::default(), &sc).unwrap();
+    env.set_recording(true);
+    env.reset(11, None).unwrap();
+    for step in 0..37 {
+        env.step(&action(0, step)).unwrap();
+    }
+    let log = env.episode_actions().unwrap().to_vec();
+    assert_eq!(log.len(), 37 * 8);
+    let mut copy = AgentEnv::new(AgentConfig::default(), &sc).unwrap();
+    copy.replay(11, None, &log).unwrap();
+    assert_eq!(copy.sim().state(), env.sim().state());
+    assert_eq!(
+        format!("{:?}", copy.metrics()),
+        format!("{:?}", env.metrics())
+    );
+    let (a, b) = (
+        env.step(&action(0, 37)).unwrap(),
+        copy.step(&action(0, 37)).unwrap(),
+    );
+    assert_eq!(a, b);
+}
+
+#[test]
+fn a_reset_on_another_scenario_lasts_one_episode() {
+    let sc = short(Scenario::randomized(), 0.1);
+    let paper = short(Scenario::paper(), 0.2);
+    let mut env = AgentEnv::new(AgentConfig::default(), &sc).unwrap();
+    let (r, steps) = {
+        env.reset(5, Some(&paper)).unwrap();
+        let mut n = 0;
+        while env.running() {
+            env.step(&[0.0; 8]).unwrap();
+            n += 1;
+        }
+        (n, env.sim().steps_taken())
+    };
+    assert_eq!((r, steps), (20, 200));
+    let (_, steps) = run_agent(&mut env, 5, &[0.0; 8]);
+    assert_eq!(steps, 100, "back on the base scenario");
+}
+
+#[test]
+fn scenarios_round_trip_through_json_bit_for_bit() {
+    // The Python layer builds scenarios as JSON: parsing must give back the same numbers.
+    for sc in [Scenario::paper(), Scenario::randomized()] {
+        let back = Scenario::from_json_str(&sc.to_json_string()).unwrap();
+        assert_eq!(back, sc);
+    }
+}
