@@ -1,0 +1,101 @@
+"""The ``uam-gym`` command: reproduce, train, evaluate, tune, bench.
+
+Each subcommand is a thin argument parser over a module of the package (``reproduce``,
+``train``, ``evaluation``, ``tune``, ``bench``), imported only when the subcommand runs so that
+``uam-gym reproduce`` does not pay for importing torch.
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+from collections.abc import Sequence
+
+
+def _ints(text: str) -> list[int]:
+    """``"0-4,10,12"`` → ``[0, 1, 2, 3, 4, 10, 12]`` (ranges inclusive)."""
+    out: list[int] = []
+    for part in text.split(","):
+        part = part.strip()
+        if not part:
+            continue
+        if "-" in part[1:]:
+            lo, hi = part.split("-", 1) if not part.startswith("-") else (part, "")
+            a, b = int(lo), int(hi)
+            if b < a:
+                raise argparse.ArgumentTypeError(f"empty range {part!r}")
+            out.extend(range(a, b + 1))
+        else:
+            out.append(int(part))
+    if not out:
+        raise argparse.ArgumentTypeError(f"no seeds in {text!r}")
+    return out
+
+
+def _names(text: str) -> list[str]:
+    return [p.strip() for p in text.split(",") if p.strip()]
+
+
+def _cmd_reproduce(args: argparse.Namespace) -> int:
+    from uam_gym import reproduce
+
+    reproduce.run(
+        args.out,
+        estimators=args.estimators,
+        duration=args.duration,
+        s_hold=args.s_hold,
+        post_ta=args.post_ta,
+        scenario=args.scenario,
+    )
+    return 0
+
+
+def _cmd_bench(args: argparse.Namespace) -> int:
+    from uam_gym import bench
+
+    return int(bench.main(args.rest) or 0)
+
+
+def build_parser() -> argparse.ArgumentParser:
+    p = argparse.ArgumentParser(
+        prog="uam-gym",
+        description="Benchmark of an aerial manipulator: the paper's reproduction, training, "
+        "paired evaluation and tuning of controllers.",
+    )
+    sub = p.add_subparsers(dest="command", required=True, metavar="COMMAND")
+
+    r = sub.add_parser(
+        "reproduce",
+        help="the paper's comparison (Rust core) with Table I and Figs 2-4",
+        description="Runs the core's uam-reproduce on the paper scenario and draws the "
+        "figures: DIR/summary.json, DIR/table_i.md, DIR/<estimator>.csv, DIR/fig*.png.",
+    )
+    r.add_argument("--out", default="out/reproduce", help="output directory")
+    r.add_argument("--estimators", type=_names, default=["kfri", "tsk", "none", "oracle"],
+                   help="comma-separated subset of kfri,tsk,none,oracle")
+    r.add_argument("--duration", type=float, default=None, help="flight time, s (paper: 40)")
+    r.add_argument("--s-hold", type=float, default=None, help="post-t_a time to go, s")
+    r.add_argument("--post-ta", choices=["hold", "literal"], default=None)
+    r.add_argument("--scenario", default=None, help="scenario file (TOML or JSON)")
+    r.set_defaults(func=_cmd_reproduce)
+
+    b = sub.add_parser("bench", help="steps/s of the environments (uam_gym.bench)",
+                       add_help=False)
+    b.add_argument("rest", nargs=argparse.REMAINDER)
+    b.set_defaults(func=_cmd_bench)
+    return p
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    args = build_parser().parse_args(argv)
+    try:
+        return int(args.func(args) or 0)
+    except KeyboardInterrupt:
+        return 130
+    except (RuntimeError, ValueError, FileNotFoundError) as e:
+        print(f"uam-gym {args.command}: error: {e}", file=sys.stderr)
+        return 2
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,205 @@
+"""Figures in the manner of the paper's Figs 2–4, drawn from reproduction traces.
+
+A trace is the CSV that ``uam-reproduce`` writes per estimator (``t``, then ``xi_*``,
+``xi_d_*``, ``d_*``, ``d_hat_*``, ``tau_*`` for the eight states ``x … q2`` and ``rules``),
+read by :func:`read_trace`. Each ``fig_*`` function takes ``{label: trace}`` so runs are drawn
+over each other (K-FRI and the reference TSK, as in the paper), marks ``t_a`` and writes a PNG.
+"""
+
+from __future__ import annotations
+
+import csv
+from collections.abc import Mapping
+from pathlib import Path
+
+import matplotlib
+
+matplotlib.use("Agg")
+import matplotlib.pyplot as plt
+import numpy as np
+
+STATES = ("x", "y", "z", "phi", "theta", "psi", "q1", "q2")
+"""The generalised coordinates, in the core's order."""
+
+_SYMBOL = {
+    "x": "x",
+    "y": "y",
+    "z": "z",
+    "phi": r"\phi",
+    "theta": r"\theta",
+    "psi": r"\psi",
+    "q1": "q_1",
+    "q2": "q_2",
+}
+_POS = ("x", "y", "z")
+_ATT = ("phi", "theta", "psi")
+_JOINTS = ("q1", "q2")
+_STYLE = {"kfri": "-", "tsk": "--", "oracle": ":", "none": "-."}
+_LABEL = {"kfri": "TSK with K-FRI", "tsk": "TSK without K-FRI (reference)", "oracle": "oracle",
+          "none": "no estimate"}
+
+Trace = dict[str, np.ndarray]
+
+
+def read_trace(path: str | Path) -> Trace:
+    """The columns of a reproduction CSV as float arrays, keyed by the header's names."""
+    with open(path, newline="") as f:
+        rows = list(csv.reader(f))
+    if not rows:
+        raise ValueError(f"{path}: empty trace")
+    header, body = rows[0], rows[1:]
+    data = np.array(body, dtype=float).reshape(len(body), len(header))
+    return {name: data[:, k] for k, name in enumerate(header)}
+
+
+def _unit(state: str, force: bool = False) -> str:
+    if force:
+        return "N" if state in _POS else "N·m"
+    return "m" if state in _POS else "rad"
+
+
+def _label(name: str) -> str:
+    return _LABEL.get(name, name)
+
+
+def _style(name: str) -> str:
+    return _STYLE.get(name, "-")
+
+
+def _mark_ta(ax, t_a: float | None) -> None:
+    if t_a is not None:
+        ax.axvline(t_a, color="0.5", lw=0.8, ls=":")
+
+
+def _finish(fig, axes, path: Path, title: str) -> Path:
+    """Grid, one legend for the figure under its title, layout, PNG."""
+    for ax in np.ravel(axes):
+        ax.grid(True, lw=0.3, alpha=0.6)
+    fig.suptitle(title, fontsize=11, y=0.99)
+    handles, labels = np.ravel(axes)[0].get_legend_handles_labels()
+    if handles:
+        fig.legend(handles, labels, loc="upper center", bbox_to_anchor=(0.5, 0.96),
+                   ncol=min(len(labels), 4), frameon=False, fontsize=9)
+    fig.tight_layout(rect=(0, 0, 1, 0.92))
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+    return path
+
+
+def fig_estimation_errors(traces: Mapping[str, Trace], path: str | Path,
+                          t_a: float | None = None) -> Path:
+    """Fig. 2: the estimation error ``d - d_hat`` per channel, grouped position / attitude /
+    arm; left the whole run, right the steady state ``t >= t_a`` (the transient's spikes would
+    hide it)."""
+    from matplotlib.lines import Line2D
+
+    fig, axes = plt.subplots(3, 2, figsize=(12, 8), sharex="col")
+    groups = (_POS, _ATT, _JOINTS)
+    titles = ("position channels", "attitude channels", "joint channels")
+    for row, (group, title) in enumerate(zip(groups, titles, strict=True)):
+        unit = "N" if group is _POS else "N·m"
+        for col in (0, 1):
+            ax = axes[row, col]
+            for name, tr in traces.items():
+                keep = tr["t"] >= (t_a or 0.0) if col == 1 else slice(None)
+                for k, s in enumerate(group):
+                    ax.plot(tr["t"][keep], (tr[f"d_{s}"] - tr[f"d_hat_{s}"])[keep], _style(name),
+                            lw=0.8, color=f"C{k}")
+            ax.set_title(f"{title}, {'whole run' if col == 0 else 't ≥ t_a'}", fontsize=9)
+            if col == 0:
+                _mark_ta(ax, t_a)
+                ax.set_ylabel(f"$d - \\hat d$ ({unit})")
+        axes[row, 0].legend(
+            [Line2D([], [], color=f"C{k}") for k in range(len(group))],
+            [f"${_SYMBOL[s]}$" for s in group], fontsize=8, loc="upper right",
+        )
+    for ax in axes[-1]:
+        ax.set_xlabel("t (s)")
+    style = [Line2D([], [], color="k", ls=_style(n), lw=0.9) for n in traces]
+    fig.legend(style, [_label(n) for n in traces], loc="upper center",
+               bbox_to_anchor=(0.5, 0.96), ncol=len(style), frameon=False, fontsize=9)
+    for ax in np.ravel(axes):
+        ax.grid(True, lw=0.3, alpha=0.6)
+    fig.suptitle("Estimation errors (cf. paper Fig. 2)", fontsize=11, y=0.99)
+    fig.tight_layout(rect=(0, 0, 1, 0.93))
+    Path(path).parent.mkdir(parents=True, exist_ok=True)
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+    return Path(path)
+
+
+def fig_base_tracking(traces: Mapping[str, Trace], path: str | Path,
+                      t_a: float | None = None) -> Path:
+    """Fig. 3: position and attitude, desired against actual, and their errors."""
+    fig, axes = plt.subplots(4, 3, figsize=(12, 9), sharex=True)
+    for col, s in enumerate(_POS + _ATT):
+        ax = axes[2 * (col // 3), col % 3]
+        err = axes[2 * (col // 3) + 1, col % 3]
+        first = next(iter(traces.values()))
+        ax.plot(first["t"], first[f"xi_d_{s}"], color="k", lw=1.0, label="desired")
+        for k, (name, tr) in enumerate(traces.items()):
+            ax.plot(tr["t"], tr[f"xi_{s}"], _style(name), color=f"C{k}", lw=0.9,
+                    label=_label(name))
+            err.plot(tr["t"], tr[f"xi_d_{s}"] - tr[f"xi_{s}"], _style(name), color=f"C{k}",
+                     lw=0.9)
+        ax.set_ylabel(f"${_SYMBOL[s]}$ ({_unit(s)})")
+        err.set_ylabel(f"$\\varepsilon_{{1,{_SYMBOL[s]}}}$ ({_unit(s)})")
+        _mark_ta(ax, t_a)
+        _mark_ta(err, t_a)
+    for ax in axes[-1]:
+        ax.set_xlabel("t (s)")
+    return _finish(fig, axes, Path(path), "Position and attitude tracking (cf. paper Fig. 3)")
+
+
+def fig_joint_tracking(traces: Mapping[str, Trace], path: str | Path,
+                       t_a: float | None = None) -> Path:
+    """Fig. 4: the arm's joints, desired against actual, and their tracking errors."""
+    fig, axes = plt.subplots(2, 2, figsize=(10, 6), sharex=True)
+    first = next(iter(traces.values()))
+    for col, s in enumerate(_JOINTS):
+        ax, err = axes[0, col], axes[1, col]
+        ax.plot(first["t"], first[f"xi_d_{s}"], color="k", lw=1.0, label="desired")
+        for k, (name, tr) in enumerate(traces.items()):
+            ax.plot(tr["t"], tr[f"xi_{s}"], _style(name), color=f"C{k}", lw=0.9,
+                    label=_label(name))
+            err.plot(tr["t"], tr[f"xi_d_{s}"] - tr[f"xi_{s}"], _style(name), color=f"C{k}",
+                     lw=0.9)
+        ax.set_ylabel(f"${_SYMBOL[s]}$ (rad)")
+        err.set_ylabel(f"$\\varepsilon_{{1,{_SYMBOL[s]}}}$ (rad)")
+        err.set_xlabel("t (s)")
+        _mark_ta(ax, t_a)
+        _mark_ta(err, t_a)
+    return _finish(fig, axes, Path(path), "Joint tracking and errors (cf. paper Fig. 4)")
+
+
+def fig_rule_count(traces: Mapping[str, Trace], path: str | Path,
+                   t_a: float | None = None) -> Path:
+    """The size of the rule base over time (K-FRI grows it from the 25-rule grid)."""
+    fig, ax = plt.subplots(figsize=(7, 3.5))
+    for k, (name, tr) in enumerate(traces.items()):
+        ax.step(tr["t"], tr["rules"], _style(name), where="post", color=f"C{k}", lw=1.0,
+                label=_label(name))
+    _mark_ta(ax, t_a)
+    ax.set_xlabel("t (s)")
+    ax.set_ylabel("rules in the base")
+    ax.set_title("Rule count over time", fontsize=10)
+    ax.legend(fontsize=8)
+    ax.grid(True, lw=0.3, alpha=0.6)
+    fig.tight_layout()
+    Path(path).parent.mkdir(parents=True, exist_ok=True)
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+    return Path(path)
+
+
+def reproduction_figures(traces: Mapping[str, Trace], out: str | Path,
+                         t_a: float | None = None) -> list[Path]:
+    """All four figures of a reproduction into ``out``; returns their paths."""
+    out = Path(out)
+    return [
+        fig_estimation_errors(traces, out / "fig2_estimation_errors.png", t_a),
+        fig_base_tracking(traces, out / "fig3_position_attitude.png", t_a),
+        fig_joint_tracking(traces, out / "fig4_joints.png", t_a),
+        fig_rule_count(traces, out / "fig5_rule_count.png", t_a),
+    ]
