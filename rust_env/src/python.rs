@@ -14,7 +14,8 @@ use std::panic::{catch_unwind, AssertUnwindSafe};
 
 use numpy::ndarray::Array2;
 use numpy::{
-    IntoPyArray, PyArray1, PyArrayDyn, PyArrayMethods, PyReadwriteArray1, PyReadwriteArray2,
+    IntoPyArray, PyArray1, PyArrayDyn, PyArrayMethods, PyReadonlyArray1, PyReadwriteArray1,
+    PyReadwriteArray2,
 };
 use pyo3::create_exception;
 use pyo3::exceptions::{PyRuntimeError, PyValueError};
@@ -319,7 +320,6 @@ fn info_dict<'py>(py: Python<'py>, env: &AgentEnv) -> PyResult<Bound<'py, PyDict
         )?;
     }
     d.set_item("rule_count", env.rule_count())?;
-    d.set_item("t", env.sim().t())?;
     Ok(d)
 }
 
@@ -781,6 +781,14 @@ struct PyAgentBatch {
     scenario_json: String,
 }
 
+fn contiguous<'a, T: numpy::Element>(
+    a: &'a PyReadonlyArray1<'_, T>,
+    name: &str,
+) -> PyResult<&'a [T]> {
+    a.as_slice()
+        .map_err(|_| PyValueError::new_err(format!("{name} must be C-contiguous")))
+}
+
 fn slice_mut<'a, T: numpy::Element>(
     a: &'a mut PyReadwriteArray1<'_, T>,
     name: &str,
@@ -838,8 +846,8 @@ impl PyAgentBatch {
     fn reset(
         &mut self,
         py: Python<'_>,
-        seeds: Vec<u64>,
-        mask: Option<Vec<bool>>,
+        seeds: PyReadonlyArray1<'_, u64>,
+        mask: Option<PyReadonlyArray1<'_, bool>>,
         scenario_json: Option<&str>,
         mut obs: PyReadwriteArray2<'_, f32>,
         mut reward: PyReadwriteArray1<'_, f64>,
@@ -859,8 +867,10 @@ impl PyAgentBatch {
                 rule_count: slice_mut(&mut rule_count, "rule_count")?,
                 final_obs: None,
             };
+            let seeds = contiguous(&seeds, "seeds")?;
+            let mask = mask.as_ref().map(|m| contiguous(m, "mask")).transpose()?;
             let inner = &mut self.inner;
-            py.detach(|| inner.reset(&seeds, mask.as_deref(), sc.as_ref(), out))
+            py.detach(|| inner.reset(seeds, mask, sc.as_ref(), out))
                 .map_err(|e| config_err(&e))
         })
     }
@@ -876,8 +886,8 @@ impl PyAgentBatch {
         &mut self,
         py: Python<'_>,
         actions: &Bound<'_, PyAny>,
-        seeds: &Bound<'_, PyAny>,
-        mask: Option<Vec<bool>>,
+        seeds: PyReadonlyArray1<'_, u64>,
+        mask: Option<PyReadonlyArray1<'_, bool>>,
         mut obs: PyReadwriteArray2<'_, f32>,
         mut reward: PyReadwriteArray1<'_, f64>,
         mut terminated: PyReadwriteArray1<'_, bool>,
@@ -905,11 +915,8 @@ impl PyAgentBatch {
                     )));
                 }
             }
-            let seeds: Vec<u64> = if let Ok(s) = seeds.downcast::<PyArray1<u64>>() {
-                s.to_vec()?
-            } else {
-                seeds.extract()?
-            };
+            let seeds = contiguous(&seeds, "seeds")?;
+            let mask = mask.as_ref().map(|m| contiguous(m, "mask")).transpose()?;
             let mut final_obs = final_obs;
             let out = BatchOut {
                 obs: slice2_mut(&mut obs, "obs")?,

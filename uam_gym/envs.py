@@ -1,0 +1,239 @@
+"""The single environments: ``uam_gym/UAMResidual-v0`` and ``uam_gym/UAMGains-v0``.
+
+The simulation, the action maps, the observation and the reward are in the Rust core
+(``uam_env::agent``); this module holds the Gymnasium API, seeding and rendering.
+"""
+
+from __future__ import annotations
+
+import json
+from typing import Any, ClassVar
+
+import gymnasium as gym
+import numpy as np
+from gymnasium import spaces
+
+from uam_gym import _config, _core
+
+#: Observation length and bound (see the environments' docstrings for the layout).
+OBS_DIM: int = _core.OBS_DIM
+OBS_CLIP: float = _core.OBS_CLIP
+#: Samples of the desired path handed to the renderer.
+PATH_SAMPLES = 400
+
+_COMMON_DOC = """
+    ## Observation Space
+
+    ``Box(-10, 10, (36,), float32)``, always finite. With ``symlog(x) = sign(x) ln(1 + |x|)``
+    (mm-level errors resolved, 100-m errors still below 10) and every entry clipped to ±10:
+
+    | index | observation                                                   | units     |
+    |-------|---------------------------------------------------------------|-----------|
+    | 0-7   | ``symlog(eps1 / 0.01)``, ``eps1 = xi_d - xi``                 | m, rad    |
+    | 8-15  | ``symlog(eps2 / 0.1)``, ``eps2 = xi_d_dot - xi_dot``          | m/s, rad/s|
+    | 16-23 | ``symlog(d_hat / 0.1)``, the lumped-disturbance estimate      | N, N m    |
+    | 24    | time to go to ``t_a``: ``clip((t_a - t) / (t_a - t_0), 0, 1)``| -         |
+    | 25    | episode progress ``t / T``                                    | -         |
+    | 26-35 | ``sin, cos`` of the reference phases of x, y, q1, q2 and yaw  | -         |
+
+    Channels in the order of ``xi = [x, y, z, phi, theta, psi, q1, q2]``.
+
+    The errors are the plant's true errors at the end of the step (sensor noise, when the
+    scenario has it, perturbs what the controller and estimator measure, not this
+    observation); ``d_hat`` is the estimate of the last control update.
+
+    ## Rewards
+
+    ``r = -(w_eps1 |eps1|^2 + w_eps2 |eps2|^2 + w_action |a|^2) - w_termination [terminated]``
+    with the SI errors at the end of the step (clipped to ±100 per component) and the clipped
+    action ``a``. Defaults: ``reward_weights = {"eps1": 1.0, "eps2": 0.1, "action": 0.01,
+    "termination": 100.0}``; the termination penalty keeps an agent from preferring to end a
+    run of negative rewards early.
+
+    ## Starting State
+
+    ``reset(seed=...)`` draws the episode seed from ``self.np_random`` and hands it to the core,
+    which draws from it (on independent streams) the disturbance families, the plant-parameter
+    mismatch, the sensor noise and the initial offsets of the scenario: a seed fully determines
+    an episode. The ``"randomized"`` scenario starts at ``xi(0) = U[-w, w]`` with
+    ``w = [0.05, 0.05, 0.05, 0.02, 0.02, 0.02, 0.05, 0.05]`` (m, rad), ``xi_dot(0) = 0``; the
+    ``"paper"`` scenario starts at rest at the origin with the paper's disturbance and nothing
+    random. ``reset(options={"scenario": "paper"})`` runs one episode of another scenario (a
+    name or a scenario dict) with this environment's ``estimator``, ``post_ta`` and
+    ``disturbance`` keywords; with the defaults that is exactly the paper's run.
+
+    ## Episode End
+
+    - Truncation: the scenario's duration (40 s, 4000 agent steps at the default period).
+    - Termination (divergence), with ``info["terminated_reason"]``: ``"error_bound"`` (some
+      ``|eps1_i| > 100``), ``"attitude_singularity"`` (``|theta| > 1.4``, the ZYX chart's
+      singularity) or ``"non_finite"``.
+
+    ``info`` after every step and reset: ``eps1``, ``eps2`` (SI, unscaled, at the end of the
+    step), the true lumped disturbance ``d``, ``d_hat`` and the applied generalised force
+    ``tau`` (of the last control update; zero at reset), and ``rule_count``; at the episode's
+    end also ``metrics`` (MODEL.md §7: steady-state RMSE/STD per state, cm for x, y, z;
+    convergence time; estimation RMSE; effort; rules added).
+
+    ## Arguments
+
+    ```python
+    gym.make("{env_id}", scenario="randomized", estimator="kfri", post_ta="hold",
+             disturbance=None, reward_weights=None, agent_period=0.01, {extra_arg}=None,
+             render_mode=None)
+    ```
+
+    - ``scenario``: ``"randomized"`` (default: the seeded training family), ``"paper"`` (the
+      paper's section IV-A) or a scenario dict in the core's schema (``uam_gym._core.
+      default_scenario("paper")`` shows it; a partial dict is completed with the paper's values).
+    - ``estimator``: ``"kfri"`` (TSK with K-FRI, the paper's method; default), ``"tsk"``
+      (without K-FRI), ``"none"`` (``d_hat = 0``) or ``"oracle"`` (``d_hat = d``).
+    - ``post_ta``: ``"hold"`` (default: the law keeps its gains after ``t_a``) or
+      ``"literal"`` (the paper as printed; oscillates and diverges, room for a learned fix).
+    - ``disturbance``: a dict deep-merged into the scenario's disturbance section, e.g.
+      ``{"gusts": {"rate_hz": 0.5}, "sensor_noise": None}`` (``None`` switches a family off;
+      families: ``paper`` (bool), ``multisine``, ``gusts``, ``noise``, ``mismatch``,
+      ``sensor_noise``).
+    - ``reward_weights``: a dict with any of ``eps1``, ``eps2``, ``action``, ``termination``.
+    - ``agent_period``: seconds per agent step, an integer multiple of the physics step
+      (1 ms); default 0.01 s = 10 physics steps, during which the action is held.
+    {extra_doc}
+    - ``render_mode``: ``None`` or ``"rgb_array"`` (a 3-D drawing of base, rotors and arm with
+      the desired path; works with ``gymnasium.wrappers.RecordVideo``).
+
+    An unknown keyword or an invalid value raises ``uam_gym.ConfigError`` (a ``ValueError``)
+    whose message starts with the field and states the allowed range. An action of the wrong
+    shape, a non-numeric dtype or a NaN/inf entry raises ``ValueError``; finite entries outside
+    ``[-1, 1]`` are **clipped** (the action space's bounds).
+
+    ## Version History
+
+    - v0: initial version.
+"""
+
+
+class UAMEnv(gym.Env[np.ndarray, np.ndarray]):
+    """Base class of the aerial-manipulator environments (see the subclasses)."""
+
+    metadata: ClassVar[dict[str, Any]] = {"render_modes": ["rgb_array"], "render_fps": 100}
+    _mode: ClassVar[str]
+
+    def __init__(self, render_mode: str | None = None, **kwargs: Any) -> None:
+        if render_mode is not None and render_mode not in self.metadata["render_modes"]:
+            raise _config.config_error(
+                "render_mode", f"got {render_mode!r}: allowed None, 'rgb_array'"
+            )
+        self.render_mode = render_mode
+        self._settings = _config.settings(self._mode, kwargs)
+        self._core = _core.AgentEnv(self._settings.config_json, self._settings.scenario_json)
+        period = json.loads(self._settings.config_json)["agent_period"]
+        self.metadata = {**self.metadata, "render_fps": max(1, round(1.0 / period))}
+        self.action_space = spaces.Box(-1.0, 1.0, (self._core.act_dim,), np.float32)
+        self.observation_space = spaces.Box(-OBS_CLIP, OBS_CLIP, (OBS_DIM,), np.float32)
+        self._path: np.ndarray | None = None
+
+    @property
+    def agent_period(self) -> float:
+        """Seconds of simulated time per step."""
+        return float(json.loads(self._settings.config_json)["agent_period"])
+
+    @property
+    def t(self) -> float:
+        """Simulated time of the current episode, s."""
+        return self._core.t
+
+    @property
+    def episode_seed(self) -> int:
+        """The seed the core drew the current episode from."""
+        return self._core.seed
+
+    def scenario(self) -> dict[str, Any]:
+        """The scenario of the current episode, as the core's JSON dict."""
+        return json.loads(self._core.scenario_json())
+
+    def reset(
+        self, *, seed: int | None = None, options: dict[str, Any] | None = None
+    ) -> tuple[np.ndarray, dict[str, Any]]:
+        super().reset(seed=seed)
+        scenario = _config.reset_scenario(self._settings, options)
+        self._path = None
+        return self._core.reset(int(self.np_random.integers(2**63)), scenario)
+
+    def step(self, action: Any) -> tuple[np.ndarray, float, bool, bool, dict[str, Any]]:
+        return self._core.step(action)
+
+    def state(self) -> tuple[np.ndarray, np.ndarray]:
+        """The plant's true ``(xi, xi_dot)`` now."""
+        return self._core.xi(), self._core.xi_dot()
+
+    def body_params(self) -> dict[str, Any]:
+        """The true (possibly perturbed) body parameters of the current episode."""
+        return self._core.body_params()
+
+    def reference_path(self, n: int = PATH_SAMPLES) -> np.ndarray:
+        """``n`` samples of the desired position over the episode, shape ``(n, 3)``."""
+        return self._core.reference_path(n)
+
+    def render(self) -> np.ndarray | None:  # type: ignore[override]
+        if self.render_mode != "rgb_array":
+            return None
+        # Imported here: matplotlib is slow to import and only rendering needs it.
+        from uam_gym.render import render_frame
+
+        if self._path is None:
+            self._path = self.reference_path()
+        return render_frame(self._core.xi(), self._core.body_params(), self._path, self._core.t)
+
+
+class UAMResidualEnv(UAMEnv):
+    __doc__ = """The paper's controller with a learned residual generalised force.
+
+    ## Description
+
+    An unmanned aerial manipulator (a fully actuated quadrotor base carrying a planar
+    two-joint arm, 8 generalised coordinates ``xi = [x, y, z, phi, theta, psi, q1, q2]``)
+    tracks a climbing sinusoidal path under a lumped disturbance, controlled by the
+    arbitrary-time backstepping law of Chen et al. with a TSK fuzzy disturbance estimator
+    whose rule base grows by K-closest fuzzy rule interpolation (K-FRI). The agent adds a
+    generalised force to the controller's output every agent period; the zero action *is* the
+    paper's controller, the reference policy to beat. The simulation (RK4 at 1 ms, the
+    controller and estimator every physics step) runs in Rust.
+
+    ## Action Space
+
+    ``Box(-1, 1, (8,), float32)``: the residual ``tau_res_i = authority_i a_i`` added to the
+    paper's control (E16), held over the agent period. Default ``authority =
+    [2, 2, 2, 0.4, 0.4, 0.4, 0.4, 0.4]`` (N on x, y, z; N m on the Euler and joint channels):
+    twice the paper's disturbance amplitude on every channel.
+""" + _COMMON_DOC.replace("{env_id}", "uam_gym/UAMResidual-v0").replace(
+        "{extra_arg}", "authority"
+    ).replace(
+        "{extra_doc}",
+        "- ``authority``: 8 positive numbers, the residual per unit action (N, N m).",
+    )
+    _mode = "residual"
+
+
+class UAMGainsEnv(UAMEnv):
+    __doc__ = """The paper's controller with learned gain schedules.
+
+    ## Description
+
+    The aerial manipulator and controller of ``uam_gym/UAMResidual-v0``; here the agent
+    schedules, every agent period, the controller's gains ``rho_1`` (virtual control, E14),
+    ``rho_2`` (E17) and a common scale of the estimator's adaptive gains ``Gamma`` (E18). The
+    zero action gives the scenario's nominal gains, i.e. the paper's controller.
+
+    ## Action Space
+
+    ``Box(-1, 1, (3,), float32)``, log-scaled: ``rho_1 = rho_1_nom r_0^a_0``,
+    ``rho_2 = rho_2_nom r_1^a_1``, ``Gamma = Gamma_nom r_2^a_2`` with ``gain_range =
+    (r_0, r_1, r_2) = (3, 3, 10)`` by default (``rho`` within a factor 3 of nominal, the
+    ``Gamma`` scale within ``[0.1, 10]``).
+""" + _COMMON_DOC.replace("{env_id}", "uam_gym/UAMGains-v0").replace(
+        "{extra_arg}", "gain_range"
+    ).replace(
+        "{extra_doc}",
+        "- ``gain_range``: 3 numbers ``>= 1``, the factors ``r`` of the maps above.",
+    )
+    _mode = "gains"

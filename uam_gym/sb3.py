@@ -1,0 +1,162 @@
+"""A Stable-Baselines3 ``VecEnv`` over the Rust batch (needs ``stable-baselines3``).
+
+SB3's semantics: an environment whose episode ends is reset in the same step; its last
+observation is in ``infos[k]["terminal_observation"]`` and ``infos[k]["TimeLimit.truncated"]``
+tells a time limit from a divergence. Seeds follow SB3: ``venv.seed(s)`` then ``reset()``
+seeds environment k with ``s + k``, and the run is bit-identical to
+``DummyVecEnv([lambda: gym.make(id) for _ in range(n)])`` seeded the same way::
+
+    from stable_baselines3 import PPO
+    from uam_gym.sb3 import UAMSB3VecEnv
+
+    venv = UAMSB3VecEnv("uam_gym/UAMResidual-v0", num_envs=8, seed=0)
+    PPO("MlpPolicy", venv).learn(10_000)
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from typing import Any
+
+import gymnasium as gym
+import numpy as np
+from gymnasium import spaces
+from stable_baselines3.common.vec_env import VecEnv
+from stable_baselines3.common.vec_env.base_vec_env import (
+    VecEnvIndices,
+    VecEnvObs,
+    VecEnvStepReturn,
+)
+
+from uam_gym import _config, _core
+from uam_gym.vector import INFO_KEYS, Buffers, SeedStreams
+
+#: Registered ids and their action modes.
+MODES = {"uam_gym/UAMResidual-v0": "residual", "uam_gym/UAMGains-v0": "gains"}
+
+
+class UAMSB3VecEnv(VecEnv):
+    """``num_envs`` environments of ``env_id`` (a registered ``uam_gym`` id) with the
+    environments' keywords, stepped in parallel in Rust. ``seed`` (optional) is applied as
+    ``venv.seed(seed)`` would be."""
+
+    def __init__(
+        self, env_id: str, num_envs: int = 1, seed: int | None = None, **kwargs: Any
+    ) -> None:
+        if env_id not in MODES:
+            raise _config.config_error(
+                "env_id", f"got {env_id!r}: allowed {', '.join(repr(m) for m in MODES)}"
+            )
+        if isinstance(num_envs, bool) or not isinstance(num_envs, int | np.integer):
+            raise _config.config_error("num_envs", f"got {num_envs!r}: allowed an integer >= 1")
+        self.env_id = env_id
+        self._settings = _config.settings(MODES[env_id], kwargs)
+        self._core = _core.AgentBatch(
+            self._settings.config_json, self._settings.scenario_json, int(num_envs)
+        )
+        n = int(num_envs)
+        self._buf = Buffers(n)
+        self._streams = SeedStreams(n)
+        self._next_seeds = np.zeros(n, np.uint64)
+        self._actions: np.ndarray | None = None
+        self.render_mode = None
+        obs_space = spaces.Box(-_core.OBS_CLIP, _core.OBS_CLIP, (_core.OBS_DIM,), np.float32)
+        act_space = spaces.Box(-1.0, 1.0, (self._core.act_dim,), np.float32)
+        super().__init__(n, obs_space, act_space)
+        if seed is not None:
+            self.seed(seed)
+
+    def reset(self) -> VecEnvObs:
+        b = self._buf
+        groups: dict[str | None, list[int]] = {}
+        for k in range(self.num_envs):
+            self._streams.seed(k, self._seeds[k])
+            b.seeds[k] = self._streams.draw(k)
+            # Drawn now, used when this episode ends: the same numbers, in the same order, as
+            # a single environment's next reset() would draw.
+            self._next_seeds[k] = self._streams.draw(k)
+            scenario = _config.reset_scenario(self._settings, self._options[k] or None)
+            groups.setdefault(scenario, []).append(k)
+        for scenario, members in groups.items():
+            mask = np.zeros(self.num_envs, np.bool_)
+            mask[members] = True
+            self._core.reset(b.seeds, mask, scenario, *b.outputs())
+        info = b.info.copy()
+        rc = b.rule_count.tolist()
+        self.reset_infos = [
+            {**{key: info[k, row] for row, key in enumerate(INFO_KEYS)}, "rule_count": rc[k]}
+            for k in range(self.num_envs)
+        ]
+        self._reset_seeds()
+        self._reset_options()
+        return b.obs.copy()
+
+    def step_async(self, actions: np.ndarray) -> None:
+        self._actions = actions
+
+    def step_wait(self) -> VecEnvStepReturn:
+        b = self._buf
+        if self._actions is None:
+            raise RuntimeError("step_wait() without step_async()")
+        actions, self._actions = self._actions, None
+        self._core.step(actions, self._next_seeds, None, *b.outputs(), b.final_obs)
+        term, trunc = b.terminated, b.truncated
+        dones = term | trunc
+        info = b.info.copy()
+        rc = b.rule_count.tolist()
+        time_limit = (trunc & ~term).tolist()
+        infos: list[dict[str, Any]] = [
+            {
+                **{key: info[k, row] for row, key in enumerate(INFO_KEYS)},
+                "rule_count": rc[k],
+                "TimeLimit.truncated": time_limit[k],
+            }
+            for k in range(self.num_envs)
+        ]
+        for k in np.flatnonzero(dones):
+            k = int(k)
+            end = self._core.take_end(k)
+            if end is not None:
+                reason, metrics = end
+                if reason is not None:
+                    infos[k]["terminated_reason"] = reason
+                infos[k]["metrics"] = metrics
+            infos[k]["terminal_observation"] = b.final_obs[k].copy()
+            self.reset_infos[k] = {}
+            self._next_seeds[k] = self._streams.draw(k)
+        return b.obs.copy(), b.reward.astype(np.float32), dones, infos
+
+    def close(self) -> None:
+        pass
+
+    def _indices(self, indices: VecEnvIndices) -> list[int]:
+        return list(self._get_indices(indices))
+
+    def get_attr(self, attr_name: str, indices: VecEnvIndices = None) -> list[Any]:
+        if attr_name == "render_mode":
+            return [None for _ in self._indices(indices)]
+        if attr_name in ("observation_space", "action_space"):
+            return [getattr(self, attr_name) for _ in self._indices(indices)]
+        if attr_name == "np_random":
+            return [self._streams.rngs[k] for k in self._indices(indices)]
+        raise AttributeError(f"UAMSB3VecEnv members have no attribute {attr_name!r}")
+
+    def set_attr(self, attr_name: str, value: Any, indices: VecEnvIndices = None) -> None:
+        raise AttributeError(f"UAMSB3VecEnv members do not support setting {attr_name!r}")
+
+    def env_method(
+        self,
+        method_name: str,
+        *method_args: Any,
+        indices: VecEnvIndices = None,
+        **method_kwargs: Any,
+    ) -> list[Any]:
+        raise AttributeError(f"UAMSB3VecEnv members have no method {method_name!r}")
+
+    def env_is_wrapped(
+        self, wrapper_class: type[gym.Wrapper], indices: VecEnvIndices = None
+    ) -> list[bool]:
+        return [False for _ in self._indices(indices)]
+
+    def get_images(self) -> Sequence[np.ndarray | None]:
+        return [None for _ in range(self.num_envs)]

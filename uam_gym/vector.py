@@ -1,0 +1,234 @@
+"""The vector environments: N copies stepped inside Rust in one call, in parallel, with the
+interpreter released (``gym.make_vec(id, num_envs=N, vectorization_mode="vector_entry_point")``).
+
+Autoreset follows Gymnasium 1.x ``NEXT_STEP``: the step after an episode ends resets that
+environment (reward 0, both flags false) instead of stepping it. Seeding follows Gymnasium's
+convention: ``reset(seed=s)`` seeds environment k with ``s + k``, and environment k then runs
+exactly as a single environment reset with seed ``s + k``, episode after episode.
+"""
+
+from __future__ import annotations
+
+import json
+from collections.abc import Sequence
+from typing import Any, ClassVar
+
+import numpy as np
+from gymnasium import spaces
+from gymnasium.utils import seeding
+from gymnasium.vector import AutoresetMode, VectorEnv
+from gymnasium.vector.utils import batch_space
+
+from uam_gym import _config, _core
+
+INFO_KEYS = ("eps1", "eps2", "d", "d_hat", "tau")
+NDOF: int = _core.NDOF
+
+
+def _draw(rng: np.random.Generator) -> int:
+    # The same draw as UAMEnv.reset, so that vector member k == single env seeded s + k.
+    return int(rng.integers(2**63))
+
+
+class Buffers:
+    """Preallocated outputs of the Rust batch (C-contiguous, reused every step)."""
+
+    def __init__(self, n: int) -> None:
+        self.obs = np.zeros((n, _core.OBS_DIM), np.float32)
+        self.final_obs = np.zeros((n, _core.OBS_DIM), np.float32)
+        self.reward = np.zeros(n, np.float64)
+        self.terminated = np.zeros(n, np.bool_)
+        self.truncated = np.zeros(n, np.bool_)
+        self.info = np.zeros((n, len(INFO_KEYS), NDOF), np.float64)
+        self.rule_count = np.zeros(n, np.int64)
+        self.seeds = np.zeros(n, np.uint64)
+
+    def outputs(self) -> tuple[np.ndarray, ...]:
+        return (
+            self.obs,
+            self.reward,
+            self.terminated,
+            self.truncated,
+            self.info,
+            self.rule_count,
+        )
+
+
+class SeedStreams:
+    """One generator per member, as each single environment has its ``np_random``."""
+
+    def __init__(self, n: int) -> None:
+        self.rngs: list[np.random.Generator | None] = [None] * n
+
+    def seed(self, k: int, seed: int | None) -> None:
+        if seed is not None or self.rngs[k] is None:
+            self.rngs[k] = seeding.np_random(seed)[0]
+
+    def draw(self, k: int) -> int:
+        rng = self.rngs[k]
+        if rng is None:
+            rng = self.rngs[k] = seeding.np_random()[0]
+        return _draw(rng)
+
+
+def seed_list(seed: int | Sequence[int | None] | None, n: int) -> list[int | None]:
+    """Gymnasium's vector seeding: None, an int ``s`` (member k gets ``s + k``) or a list."""
+    if seed is None:
+        return [None] * n
+    if isinstance(seed, int | np.integer):
+        return [int(seed) + k for k in range(n)]
+    seeds = list(seed)
+    if len(seeds) != n:
+        raise ValueError(
+            f"seed: a list of seeds must have num_envs = {n} entries, got {len(seeds)}"
+        )
+    return seeds
+
+
+class UAMVectorEnv(VectorEnv):
+    """N aerial-manipulator environments stepped in parallel in Rust.
+
+    Members behave exactly as the single environments (see ``uam_gym.envs.UAMResidualEnv``
+    for spaces, reward, keywords); this class adds ``num_envs`` and ``copy`` (default True:
+    return copies of the preallocated output buffers, as ``SyncVectorEnv`` does; False returns
+    the buffers themselves, overwritten by the next call).
+
+    ``info`` follows the Gymnasium vector convention: ``info["eps1"]`` is ``(N, 8)`` with the
+    mask ``info["_eps1"]``; at an episode's end ``info["metrics"]`` and
+    ``info["terminated_reason"]`` (with their masks) are set for the members that ended.
+    """
+
+    metadata: ClassVar[dict[str, Any]] = {
+        "render_modes": [],
+        "autoreset_mode": AutoresetMode.NEXT_STEP,
+    }
+    _mode: ClassVar[str]
+
+    def __init__(self, num_envs: int = 1, *, copy: bool = True, **kwargs: Any) -> None:
+        if kwargs.get("render_mode") is not None:
+            raise _config.config_error(
+                "render_mode", "the vector environment does not render: allowed None"
+            )
+        kwargs.pop("render_mode", None)
+        if isinstance(num_envs, bool) or not isinstance(num_envs, int | np.integer):
+            raise _config.config_error("num_envs", f"got {num_envs!r}: allowed an integer >= 1")
+        self._settings = _config.settings(self._mode, kwargs)
+        self._core = _core.AgentBatch(
+            self._settings.config_json, self._settings.scenario_json, int(num_envs)
+        )
+        self.num_envs = int(num_envs)
+        self.copy = copy
+        self.render_mode = None
+        self.single_action_space = spaces.Box(-1.0, 1.0, (self._core.act_dim,), np.float32)
+        self.single_observation_space = spaces.Box(
+            -_core.OBS_CLIP, _core.OBS_CLIP, (_core.OBS_DIM,), np.float32
+        )
+        self.action_space = batch_space(self.single_action_space, self.num_envs)
+        self.observation_space = batch_space(self.single_observation_space, self.num_envs)
+        self._buf = Buffers(self.num_envs)
+        self._streams = SeedStreams(self.num_envs)
+        self._autoreset = np.zeros(self.num_envs, np.bool_)
+
+    @property
+    def agent_period(self) -> float:
+        """Seconds of simulated time per step."""
+        return float(json.loads(self._settings.config_json)["agent_period"])
+
+    def reset(
+        self,
+        *,
+        seed: int | Sequence[int | None] | None = None,
+        options: dict[str, Any] | None = None,
+    ) -> tuple[np.ndarray, dict[str, Any]]:
+        """Resets every member (or those of ``options["reset_mask"]``); ``seed`` as in
+        Gymnasium (``s`` gives member k the seed ``s + k``). ``options["scenario"]`` as in the
+        single environment, for every member reset."""
+        n = self.num_envs
+        options = dict(options or {})
+        mask = options.pop("reset_mask", None)
+        if mask is not None:
+            mask = np.asarray(mask)
+            if mask.shape != (n,) or mask.dtype != np.bool_:
+                raise ValueError(
+                    f"options['reset_mask'] must be a bool array of shape ({n},), "
+                    f"got {mask.dtype} {mask.shape}"
+                )
+        scenario = _config.reset_scenario(self._settings, options)
+        seeds = seed_list(seed, n)
+        members = range(n) if mask is None else np.flatnonzero(mask)
+        for k in members:
+            self._streams.seed(int(k), seeds[k])
+            self._buf.seeds[k] = self._streams.draw(int(k))
+        b = self._buf
+        self._core.reset(b.seeds, mask, scenario, *b.outputs())
+        if mask is None:
+            self._autoreset[:] = False
+        else:
+            self._autoreset[mask] = False
+        return self._result_obs(), self._infos(mask)
+
+    def step(
+        self, actions: Any
+    ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, dict[str, Any]]:
+        """Steps every member; a member whose episode ended at the previous step is reset
+        instead (``NEXT_STEP``). Actions: shape ``(num_envs, act_dim)``, finite, clipped to
+        ``[-1, 1]``."""
+        b = self._buf
+        resetting = np.flatnonzero(self._autoreset)
+        for k in resetting:
+            b.seeds[k] = self._streams.draw(int(k))
+        self._core.step(actions, b.seeds, self._autoreset, *b.outputs())
+        infos = self._infos(None)
+        ended = np.flatnonzero(b.terminated | b.truncated)
+        for k in ended:
+            end = self._core.take_end(int(k))
+            if end is None:
+                continue
+            reason, metrics = end
+            extra: dict[str, Any] = {"metrics": metrics}
+            if reason is not None:
+                extra["terminated_reason"] = reason
+            infos = self._add_info(infos, extra, int(k))
+        np.logical_or(b.terminated, b.truncated, out=self._autoreset)
+        if self.copy:
+            return (
+                b.obs.copy(),
+                b.reward.copy(),
+                b.terminated.copy(),
+                b.truncated.copy(),
+                infos,
+            )
+        return b.obs, b.reward, b.terminated, b.truncated, infos
+
+    def _result_obs(self) -> np.ndarray:
+        return self._buf.obs.copy() if self.copy else self._buf.obs
+
+    def _infos(self, mask: np.ndarray | None) -> dict[str, Any]:
+        b = self._buf
+        present = np.ones(self.num_envs, np.bool_) if mask is None else mask.copy()
+        info = b.info.copy()
+        infos: dict[str, Any] = {}
+        for row, key in enumerate(INFO_KEYS):
+            values = info[:, row]
+            if mask is not None:
+                values = np.where(mask[:, None], values, 0.0)
+            infos[key] = values
+            infos[f"_{key}"] = present.copy()
+        rc = b.rule_count.copy()
+        if mask is not None:
+            rc[~mask] = 0
+        infos["rule_count"] = rc
+        infos["_rule_count"] = present
+        return infos
+
+
+class UAMResidualVectorEnv(UAMVectorEnv):
+    """Vector ``uam_gym/UAMResidual-v0`` (see ``UAMResidualEnv`` and ``UAMVectorEnv``)."""
+
+    _mode = "residual"
+
+
+class UAMGainsVectorEnv(UAMVectorEnv):
+    """Vector ``uam_gym/UAMGains-v0`` (see ``UAMGainsEnv`` and ``UAMVectorEnv``)."""
+
+    _mode = "gains"
