@@ -8,6 +8,7 @@ Each subcommand is a thin argument parser over a module of the package (``reprod
 from __future__ import annotations
 
 import argparse
+import shlex
 import sys
 from collections.abc import Sequence
 
@@ -50,6 +51,25 @@ def _cmd_reproduce(args: argparse.Namespace) -> int:
     return 0
 
 
+def _cmd_evaluate(args: argparse.Namespace) -> int:
+    from uam_gym import evaluation
+
+    controllers = [evaluation.parse_controller(c) for c in args.controllers]
+    names = [c.name for c in controllers]
+    if len(set(names)) != len(names):
+        raise ValueError(f"controller labels repeat: {names} (label them as LABEL=SPEC)")
+    reference = args.reference or names[0]
+    if reference not in names:
+        raise ValueError(f"--reference {reference!r} is not among the controllers {names}")
+    rows = evaluation.evaluate(controllers, args.seeds, args.scenarios,
+                               progress=not args.no_progress)
+    summary = evaluation.summarize(rows, reference, seed=args.bootstrap_seed)
+    command = "uam-gym " + shlex.join(args.argv)
+    for p in evaluation.write(args.out, rows, summary, command, figure=not args.no_figure):
+        print(f"wrote {p}")
+    return 0
+
+
 def _cmd_bench(args: argparse.Namespace) -> int:
     from uam_gym import bench
 
@@ -79,6 +99,28 @@ def build_parser() -> argparse.ArgumentParser:
     r.add_argument("--scenario", default=None, help="scenario file (TOML or JSON)")
     r.set_defaults(func=_cmd_reproduce)
 
+    e = sub.add_parser(
+        "evaluate",
+        help="paired seeded evaluation of controllers and policies",
+        description="Runs every controller on the same seeded episodes and writes "
+        "DIR/episodes.csv, DIR/episodes.json, DIR/summary.json, DIR/summary.md, DIR/rmse.png. "
+        "Controllers: paper[:EST[:POST]] (EST in kfri,tsk,none,oracle; POST in hold,literal), "
+        "tuned:FILE.json[:EST[:POST]] (a uam-gym tune result), [ppo|sac|td3:]FILE.zip (an SB3 "
+        "policy); label any as LABEL=SPEC.",
+    )
+    e.add_argument("--controllers", type=_names, required=True,
+                   help="comma-separated controller specs")
+    e.add_argument("--seeds", type=_ints, default=list(range(1000, 1030)),
+                   help="episode seeds, e.g. 1000-1029 (default; never used in training)")
+    e.add_argument("--scenarios", type=_names, default=["paper", "randomized"],
+                   help="comma-separated: paper (one deterministic run), randomized")
+    e.add_argument("--reference", default=None, help="label of the reference (default: first)")
+    e.add_argument("--bootstrap-seed", type=int, default=0)
+    e.add_argument("--out", default="out/evaluate", help="output directory")
+    e.add_argument("--no-progress", action="store_true", help="no progress bar")
+    e.add_argument("--no-figure", action="store_true", help="skip rmse.png")
+    e.set_defaults(func=_cmd_evaluate)
+
     b = sub.add_parser("bench", help="steps/s of the environments (uam_gym.bench)",
                        add_help=False)
     b.add_argument("rest", nargs=argparse.REMAINDER)
@@ -87,7 +129,9 @@ def build_parser() -> argparse.ArgumentParser:
 
 
 def main(argv: Sequence[str] | None = None) -> int:
+    argv = list(sys.argv[1:] if argv is None else argv)
     args = build_parser().parse_args(argv)
+    args.argv = argv
     try:
         return int(args.func(args) or 0)
     except KeyboardInterrupt:

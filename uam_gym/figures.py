@@ -203,3 +203,52 @@ def reproduction_figures(traces: Mapping[str, Trace], out: str | Path,
         fig_joint_tracking(traces, out / "fig4_joints.png", t_a),
         fig_rule_count(traces, out / "fig5_rule_count.png", t_a),
     ]
+
+
+def fig_rmse_bars(summary: Mapping, path: str | Path) -> Path:
+    """Mean steady-state position and joint RMSE per controller, with 95 % intervals, one row
+    per scenario of an evaluation summary (``uam_gym.evaluation.summarize``)."""
+    scen = summary["scenarios"]
+    keys = (("pos_rmse_cm", "position RMSE (cm)"), ("joint_rmse_rad", "joint RMSE (rad)"),
+            ("att_rmse_rad", "attitude RMSE (rad)"))
+    fig, axes = plt.subplots(len(scen), len(keys), figsize=(4.2 * len(keys), 0.6 + 2.8 * len(scen)),
+                             squeeze=False)
+    for row, (sc, block) in enumerate(scen.items()):
+        names = list(block["controllers"])
+        for col, (key, label) in enumerate(keys):
+            ax = axes[row, col]
+            m = [block["controllers"][n]["mean"][key] for n in names]
+            est = np.array([d["estimate"] if d["estimate"] is not None else np.nan for d in m],
+                           dtype=float)
+            lo = np.array([d["lo"] if d["lo"] is not None else np.nan for d in m], dtype=float)
+            hi = np.array([d["hi"] if d["hi"] is not None else np.nan for d in m], dtype=float)
+            # Log axis: the controllers' errors span orders of magnitude (oracle to none);
+            # an interval reaching below zero is drawn down to a tenth of its mean; a single
+            # episode has no interval.
+            lo = np.where(np.isnan(lo), est, np.where(lo > 0, lo, est / 10))
+            hi = np.where(np.isnan(hi), est, hi)
+            err = np.vstack([np.nan_to_num(est - lo), np.nan_to_num(hi - est)])
+            y = np.arange(len(names))
+            for k in y:
+                if np.isfinite(est[k]) and est[k] > 0:
+                    ax.errorbar(est[k], k, xerr=err[:, k : k + 1], fmt="o", color=f"C{k}",
+                                capsize=3, ms=5)
+                else:
+                    ax.text(0.02, k, "all terminated", va="center", fontsize=7,
+                            transform=ax.get_yaxis_transform())
+            ax.set_xscale("log")
+            ax.set_ylim(len(names) - 0.5, -0.5)
+            ax.set_yticks(y, names if col == 0 else [""] * len(names), fontsize=8)
+            ax.set_xlabel(label, fontsize=9)
+            ax.grid(True, axis="x", lw=0.3, alpha=0.6)
+            if col == 0:
+                n = len(block["seeds"])
+                ax.set_title(f"scenario {sc} ({n} episode{'s' if n != 1 else ''})", fontsize=9,
+                             loc="left")
+    fig.suptitle("Steady-state tracking error over [t_a, T], mean with 95 % interval",
+                 fontsize=10)
+    fig.tight_layout()
+    Path(path).parent.mkdir(parents=True, exist_ok=True)
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+    return Path(path)

@@ -1,0 +1,522 @@
+"""Paired, seeded evaluation of controllers: ``uam-gym evaluate``.
+
+Every controller runs on the *same* episodes: for the ``randomized`` scenario one episode per
+seed (an episode is fully determined by its seed, so controller A's episode 7 and controller
+B's episode 7 see the same disturbance, mismatch, sensor noise and initial offset), and the
+``paper`` scenario's single deterministic run. The per-episode figures are the core's MODEL.md
+§7 metrics (``info["metrics"]`` at the episode's end) plus a few derived here
+(:func:`episode_row`); the summary gives means with 95 % t-intervals and, against a reference
+controller, paired differences with their intervals (:mod:`uam_gym.stats`).
+
+Controllers are named by a spec (:func:`parse_controller`):
+
+=================================  ==========================================================
+``paper``                           the paper's controller, K-FRI, ``post_ta = hold`` (the
+                                    environments' zero action; the usual reference)
+``paper:EST[:POST]``                 with estimator ``EST`` in kfri, tsk, none, oracle and
+                                    post-``t_a`` mode ``POST`` in hold, literal
+``tuned:FILE.json[:EST[:POST]]``     the analytic controller with the gains of a ``uam-gym tune``
+                                    result (``rho_1``, ``rho_2``, ``s_hold``, ``gamma_scale``)
+``[ALGO:]FILE.zip``                  a Stable-Baselines3 policy (PPO, SAC, TD3; detected from
+                                    the zip when ``ALGO`` is omitted) acting on the residual or
+                                    the gains environment, whichever its action space fits
+=================================  ==========================================================
+
+Any spec may be given a label as ``LABEL=SPEC``.
+"""
+
+from __future__ import annotations
+
+import csv
+import json
+import math
+import time
+import zipfile
+from collections.abc import Callable, Mapping, Sequence
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from uam_gym import stats
+
+STATES = ("x", "y", "z", "phi", "theta", "psi", "q1", "q2")
+ESTIMATORS = ("kfri", "tsk", "none", "oracle")
+POST_TA = ("hold", "literal")
+SCENARIOS = ("paper", "randomized")
+RESIDUAL_ID = "uam_gym/UAMResidual-v0"
+GAINS_ID = "uam_gym/UAMGains-v0"
+TUNED_KEYS = ("rho_1", "rho_2", "s_hold", "gamma_scale")
+
+Policy = Callable[[np.ndarray], np.ndarray]
+"""Observations ``(N, 36)`` → actions ``(N, act_dim)``."""
+
+
+@dataclass
+class Controller:
+    """What runs an episode: an environment (id and keywords) and a policy on it (None: the
+    zero action, i.e. the analytic controller alone)."""
+
+    name: str
+    spec: str
+    env_id: str = RESIDUAL_ID
+    estimator: str = "kfri"
+    post_ta: str = "hold"
+    gains: dict[str, float] | None = None
+    policy: Policy | None = field(default=None, repr=False)
+
+    def env_kwargs(self, scenario: str) -> dict[str, Any]:
+        """The environment keywords of this controller on ``scenario``."""
+        sc: Any = scenario
+        if self.gains is not None:
+            sc = tuned_scenario(scenario, self.gains)
+        return {"scenario": sc, "estimator": self.estimator, "post_ta": self.post_ta}
+
+
+def tuned_scenario(scenario: str, gains: Mapping[str, float]) -> dict[str, Any]:
+    """The named scenario with a tuned controller: ``rho_1``, ``rho_2`` and ``s_hold`` replace
+    the scenario's, and the estimator's ``Gamma`` is multiplied by ``gamma_scale``."""
+    from uam_gym import _core
+
+    sc = json.loads(_core.default_scenario(scenario))
+    ctrl = sc["controller"]
+    for k in ("rho_1", "rho_2", "s_hold"):
+        if k in gains:
+            ctrl[k] = float(gains[k])
+    if "gamma_scale" in gains:
+        scale = float(gains["gamma_scale"])
+        sc["estimator"]["gamma"] = [g * scale for g in sc["estimator"]["gamma"]]
+    return sc
+
+
+def load_gains(path: str | Path) -> dict[str, float]:
+    """The gains of a ``uam-gym tune`` result (``best.json``, or any JSON with the keys
+    ``rho_1, rho_2, s_hold, gamma_scale`` at its top or under ``"best_params"``)."""
+    data = json.loads(Path(path).read_text())
+    if "best_params" in data:
+        data = data["best_params"]
+    missing = [k for k in TUNED_KEYS if k not in data]
+    if missing:
+        raise ValueError(f"{path}: no {', '.join(missing)} (allowed keys: {', '.join(TUNED_KEYS)})")
+    return {k: float(data[k]) for k in TUNED_KEYS}
+
+
+def sb3_algorithm(path: str | Path) -> str:
+    """``"ppo"``, ``"sac"`` or ``"td3"``, from the policy class recorded in an SB3 zip."""
+    with zipfile.ZipFile(path) as z:
+        data = json.loads(z.read("data"))
+    module = str(data.get("policy_class", {}).get("__module__", ""))
+    for algo in ("sac", "td3"):
+        if f".{algo}." in module:
+            return algo
+    return "ppo"
+
+
+def load_sb3(path: str | Path, algo: str | None = None):
+    """An SB3 model from ``path`` (``PPO.load`` and friends)."""
+    import stable_baselines3 as sb3
+
+    algo = (algo or sb3_algorithm(path)).lower()
+    classes = {"ppo": sb3.PPO, "sac": sb3.SAC, "td3": sb3.TD3}
+    if algo not in classes:
+        raise ValueError(f"unknown algorithm {algo!r}: allowed {', '.join(classes)}")
+    return classes[algo].load(str(path), device="cpu")
+
+
+def parse_controller(text: str) -> Controller:
+    """A :class:`Controller` from its spec (see the module's docstring)."""
+    label, sep, spec = text.partition("=")
+    if not sep:
+        label, spec = text, text
+    parts = spec.split(":")
+    head = parts[0]
+
+    def est_post(rest: Sequence[str]) -> tuple[str, str]:
+        if len(rest) > 2:
+            raise ValueError(f"controller {spec!r}: too many fields")
+        est = rest[0] if rest else "kfri"
+        post = rest[1] if len(rest) > 1 else "hold"
+        if est in POST_TA and len(rest) == 1:
+            est, post = "kfri", est
+        if est not in ESTIMATORS:
+            raise ValueError(f"controller {spec!r}: estimator {est!r}: allowed {ESTIMATORS}")
+        if post not in POST_TA:
+            raise ValueError(f"controller {spec!r}: post_ta {post!r}: allowed {POST_TA}")
+        return est, post
+
+    if head == "paper":
+        est, post = est_post(parts[1:])
+        return Controller(label, spec, estimator=est, post_ta=post)
+    if head == "tuned":
+        if len(parts) < 2:
+            raise ValueError(f"controller {spec!r}: tuned needs a file, tuned:FILE.json")
+        est, post = est_post(parts[2:])
+        return Controller(label, spec, estimator=est, post_ta=post, gains=load_gains(parts[1]))
+    algo = None
+    path = spec
+    if head.lower() in ("ppo", "sac", "td3") and len(parts) > 1:
+        algo, path = head, ":".join(parts[1:])
+    if path.endswith(".zip") or Path(path).is_file():
+        model = load_sb3(path, algo)
+        dim = int(model.action_space.shape[0])
+        env_id = {8: RESIDUAL_ID, 3: GAINS_ID}.get(dim)
+        if env_id is None:
+            raise ValueError(f"{path}: action dimension {dim} fits neither env (8 or 3)")
+
+        def policy(obs: np.ndarray, _m=model) -> np.ndarray:
+            act, _ = _m.predict(obs, deterministic=True)
+            return np.asarray(act, dtype=np.float32)
+
+        return Controller(label, spec, env_id=env_id, policy=policy)
+    raise ValueError(
+        f"unknown controller {spec!r}: allowed paper[:EST[:POST]], tuned:FILE.json, "
+        "[ppo|sac|td3:]FILE.zip"
+    )
+
+
+# ---------------------------------------------------------------------------------------
+# One batch of episodes
+
+
+def _member(info: Mapping[str, Any], k: int) -> dict[str, Any]:
+    """Member ``k`` of a Gymnasium vector info dict (nested dicts of masked arrays)."""
+    out: dict[str, Any] = {}
+    for key, v in info.items():
+        if key.startswith("_"):
+            continue
+        if isinstance(v, Mapping):
+            out[key] = _member(v, k)
+        else:
+            x = v[k]
+            out[key] = x.item() if isinstance(x, np.generic) else x
+    return out
+
+
+def run_episodes(
+    controller: Controller,
+    scenario: str,
+    seeds: Sequence[int],
+    progress: Callable[[int], None] | None = None,
+) -> list[dict[str, Any]]:
+    """One episode per seed, in one Rust batch; returns per episode ``seed``,
+    ``terminated_reason``, ``return`` and the core's ``metrics``."""
+    import gymnasium as gym
+
+    import uam_gym  # noqa: F401  (registers the ids)
+
+    n = len(seeds)
+    env = gym.make_vec(
+        controller.env_id,
+        num_envs=n,
+        vectorization_mode="vector_entry_point",
+        **controller.env_kwargs(scenario),
+    )
+    try:
+        obs, _ = env.reset(seed=[int(s) for s in seeds])
+        act_dim = int(env.single_action_space.shape[0])
+        zero = np.zeros((n, act_dim), np.float32)
+        done = np.zeros(n, bool)
+        ret = np.zeros(n)
+        out: list[dict[str, Any] | None] = [None] * n
+        steps = 0
+        while not done.all():
+            act = zero if controller.policy is None else controller.policy(obs)
+            obs, reward, term, trunc, info = env.step(act)
+            ret += np.where(done, 0.0, reward)
+            ended = (term | trunc) & ~done
+            for k in np.flatnonzero(ended):
+                m = _member(info["metrics"], int(k))
+                reason = None
+                if "terminated_reason" in info and info["_terminated_reason"][k]:
+                    reason = str(info["terminated_reason"][k])
+                out[k] = {"seed": int(seeds[k]), "terminated_reason": reason,
+                          "return": float(ret[k]), "metrics": m}
+            done |= ended
+            steps += 1
+            if progress is not None and steps % 100 == 0:
+                progress(100 * n)
+        return [o for o in out if o is not None]
+    finally:
+        env.close()
+
+
+# ---------------------------------------------------------------------------------------
+# Per-episode figures
+
+
+def _norm(values: Sequence[float | None]) -> float:
+    v = np.array([math.nan if x is None else x for x in values], dtype=float)
+    return float(np.sqrt(np.sum(v * v)))
+
+
+def episode_row(metrics: Mapping[str, Any], t_a: float) -> dict[str, Any]:
+    """The flat per-episode record of the summary tables, from the core's §7 ``metrics``.
+
+    Steady-state figures (over ``[t_a, T]``; cm for x, y, z, rad otherwise) of an episode
+    that *terminated* are set to NaN: a divergence is counted in ``terminated``, not averaged
+    into an RMSE over a truncated window. Group figures are Euclidean norms of the per-state
+    ones, i.e. the RMS of the error vector's length: ``pos_rmse_cm = sqrt(x² + y² + z²)``,
+    ``att_rmse_rad`` over phi, theta, psi, ``joint_rmse_rad`` over q1, q2; ``peak_*`` the
+    largest per-state peak ``|eps1_i|`` after ``t_a``. ``settled_by_ta`` is 1 when
+    ``max_i |eps1_i|`` stays below the convergence tolerance from ``t_a`` on (convergence
+    time ``<= t_a``). Effort: norms of the per-channel RMS force (N) and torque (N m), also
+    NaN for a terminated episode (a diverging run's force says nothing about the controller).
+    """
+    term = metrics.get("terminated")
+    ss = {k: (math.nan if term else metrics["steady_state_rmse"].get(k)) for k in STATES}
+    peak = {k: (math.nan if term else metrics["steady_state_peak"].get(k)) for k in STATES}
+    conv = metrics.get("convergence_time_s")
+    eff = {k: (math.nan if term else metrics["effort_rms"][k]) for k in STATES}
+    row: dict[str, Any] = {
+        "t_end": float(metrics["t_end"]),
+        "terminated": 1 if term else 0,
+        "terminated_reason": term or "",
+        "pos_rmse_cm": _norm([ss[k] for k in STATES[:3]]),
+        "att_rmse_rad": _norm([ss[k] for k in STATES[3:6]]),
+        "joint_rmse_rad": _norm([ss[k] for k in STATES[6:]]),
+        "peak_pos_after_ta_cm": max((peak[k] for k in STATES[:3]), default=math.nan),
+        "peak_joint_after_ta_rad": max((peak[k] for k in STATES[6:]), default=math.nan),
+        "settled_by_ta": 1 if (conv is not None and not term and conv <= t_a + 1e-9) else 0,
+        "convergence_time_s": math.nan if conv is None else float(conv),
+        "max_abs_eps1_at_ta": math.nan if metrics.get("max_abs_eps1_at_ta") is None
+        else float(metrics["max_abs_eps1_at_ta"]),
+        "effort_force_rms_N": _norm([eff[k] for k in STATES[:3]]),
+        "effort_torque_rms_Nm": _norm([eff[k] for k in STATES[3:]]),
+        "estimation_rmse_force_N": _norm([metrics["estimation_rmse"][k] for k in STATES[:3]]),
+        "rules_added": int(metrics["rules_added"]),
+    }
+    for k in STATES:
+        v = ss[k]
+        row[f"ss_rmse_{k}"] = math.nan if v is None else float(v)
+    # Python's max over NaN is order-dependent; make a NaN peak NaN.
+    for key in ("peak_pos_after_ta_cm", "peak_joint_after_ta_rad"):
+        group = STATES[:3] if "pos" in key else STATES[6:]
+        if any(peak[k] is None or not math.isfinite(peak[k]) for k in group):
+            row[key] = math.nan
+    return row
+
+
+# ---------------------------------------------------------------------------------------
+# The whole evaluation
+
+
+SUMMARY_COLUMNS = (
+    ("pos_rmse_cm", "pos. RMSE (cm)", 3),
+    ("att_rmse_rad", "att. RMSE (rad)", 4),
+    ("joint_rmse_rad", "joint RMSE (rad)", 4),
+    ("peak_pos_after_ta_cm", "peak pos. after t_a (cm)", 2),
+    ("peak_joint_after_ta_rad", "peak joint after t_a (rad)", 3),
+    ("effort_force_rms_N", "force RMS (N)", 2),
+    ("effort_torque_rms_Nm", "torque RMS (N m)", 3),
+)
+DIFF_COLUMNS = ("pos_rmse_cm", "att_rmse_rad", "joint_rmse_rad", "peak_pos_after_ta_cm",
+                "effort_force_rms_N")
+
+
+def _t_a(scenario: str) -> float:
+    from uam_gym import _core
+
+    return float(json.loads(_core.default_scenario(scenario))["controller"]["t_a"])
+
+
+def evaluate(
+    controllers: Sequence[Controller],
+    seeds: Sequence[int],
+    scenarios: Sequence[str] = SCENARIOS,
+    progress: bool = True,
+) -> list[dict[str, Any]]:
+    """Runs every controller on every scenario: ``randomized`` on every seed, ``paper`` once
+    (it has no randomness; its seed is the first). Returns one flat row per episode."""
+    jobs = [(c, s, list(seeds) if s != "paper" else [int(seeds[0])])
+            for s in scenarios for c in controllers]
+    total = sum(len(js) for _, _, js in jobs) * 4000
+    bar = None
+    if progress:
+        from tqdm.auto import tqdm
+
+        bar = tqdm(total=total, unit="step", desc="evaluate", dynamic_ncols=True)
+    rows: list[dict[str, Any]] = []
+    try:
+        for c, sc, js in jobs:
+            t_a = _t_a(sc)
+            if bar is not None:
+                bar.set_postfix_str(f"{c.name} on {sc}")
+            t0 = time.perf_counter()
+            eps = run_episodes(c, sc, js, bar.update if bar is not None else None)
+            wall = time.perf_counter() - t0
+            for ep in eps:
+                row = {"controller": c.name, "spec": c.spec, "scenario": sc, "seed": ep["seed"],
+                       "return": ep["return"]}
+                row.update(episode_row(ep["metrics"], t_a))
+                row["_metrics"] = ep["metrics"]
+                row["_wall_s"] = wall / max(len(eps), 1)
+                rows.append(row)
+    finally:
+        if bar is not None:
+            bar.close()
+    return rows
+
+
+def _by(rows: Sequence[Mapping[str, Any]], controller: str, scenario: str, key: str,
+        seeds: Sequence[int]) -> np.ndarray:
+    idx = {r["seed"]: r[key] for r in rows
+           if r["controller"] == controller and r["scenario"] == scenario}
+    return np.array([idx.get(s, math.nan) for s in seeds], dtype=float)
+
+
+def summarize(rows: Sequence[Mapping[str, Any]], reference: str, seed: int = 0) -> dict[str, Any]:
+    """Means with 95 % intervals per controller and scenario, and paired differences (absolute,
+    t-interval; relative, seeded bootstrap) against ``reference`` on the same seeds."""
+    out: dict[str, Any] = {"reference": reference, "confidence": stats.CONFIDENCE,
+                           "scenarios": {}}
+    names = list(dict.fromkeys(r["controller"] for r in rows))
+    for sc in dict.fromkeys(r["scenario"] for r in rows):
+        seeds = sorted({r["seed"] for r in rows if r["scenario"] == sc})
+        per: dict[str, Any] = {}
+        for name in names:
+            def col(key: str, _name: str = name, _sc: str = sc, _seeds=seeds) -> np.ndarray:
+                return _by(rows, _name, _sc, key, _seeds)
+
+            term = col("terminated")
+            n = int(np.isfinite(term).sum())
+            entry: dict[str, Any] = {
+                "n": n,
+                "terminated": stats.proportion_ci(int(np.nansum(term)), n).as_dict(),
+                "settled_by_ta": stats.proportion_ci(int(np.nansum(col("settled_by_ta"))),
+                                                     n).as_dict(),
+                "mean": {},
+                "diff_vs_reference": {},
+                "relative_vs_reference": {},
+            }
+            keys = [k for k, _, _ in SUMMARY_COLUMNS] + [f"ss_rmse_{s}" for s in STATES] + [
+                "return", "convergence_time_s"]
+            for key in keys:
+                entry["mean"][key] = stats.mean_ci(col(key)).as_dict()
+            if name != reference:
+                for key in [*DIFF_COLUMNS, *(f"ss_rmse_{s}" for s in STATES)]:
+                    a, b = col(key), _by(rows, reference, sc, key, seeds)
+                    entry["diff_vs_reference"][key] = stats.paired_difference(a, b).as_dict()
+                    entry["relative_vs_reference"][key] = stats.paired_relative_change(
+                        a, b, seed=seed).as_dict()
+                entry["terminations_vs_reference"] = int(np.nansum(term)) - int(
+                    np.nansum(_by(rows, reference, sc, "terminated", seeds)))
+            per[name] = entry
+        out["scenarios"][sc] = {"seeds": seeds, "controllers": per}
+    return out
+
+
+def _iv(d: Mapping[str, Any], digits: int = 4, percent: bool = False) -> str:
+    return stats.Interval(d["estimate"], d["lo"], d["hi"], d["n"]).format(digits, percent)
+
+
+def markdown(summary: Mapping[str, Any], rows: Sequence[Mapping[str, Any]],
+             command: str | None = None) -> str:
+    """The summary tables as markdown."""
+    ref = summary["reference"]
+    specs = {r["controller"]: r["spec"] for r in rows}
+    lines: list[str] = []
+    if command:
+        lines += [f"Generated by `{command}`.", ""]
+    lines += [
+        f"Reference: **{ref}**. Means over episodes with 95 % Student-t intervals; paired "
+        "differences are per seed against the reference (t-interval on the mean difference; "
+        "relative change `mean(a)/mean(b) - 1` with a seeded paired-bootstrap percentile "
+        "interval). Steady-state figures are over `[t_a, T]` and only for episodes that ran "
+        "to the end (a terminated episode counts in *terminated*). Group RMSEs are the "
+        "Euclidean norms of the per-state RMSEs (cm for position, rad otherwise).",
+        "",
+        "| controller | spec |",
+        "|---|---|",
+    ]
+    lines += [f"| {n} | `{s}` |" for n, s in specs.items()]
+    for sc, block in summary["scenarios"].items():
+        ctrls = block["controllers"]
+        nseeds = len(block["seeds"])
+        single = nseeds == 1
+        lines += ["", f"## Scenario `{sc}` ({nseeds} episode{'s' if nseeds != 1 else ''}"
+                  f"{', seeds ' + _seed_text(block['seeds']) if not single else ''})", ""]
+        head = ["controller", "terminated", "settled by t_a"] + [h for _, h, _ in SUMMARY_COLUMNS]
+        lines += ["| " + " | ".join(head) + " |", "|" + "---|" * len(head)]
+        for name, e in ctrls.items():
+            t = e["terminated"]
+            s = e["settled_by_ta"]
+            cells = [name, f"{round(t['estimate'] * t['n'])}/{t['n']}",
+                     f"{round(s['estimate'] * s['n'])}/{s['n']}"]
+            cells += [_iv(e["mean"][k], d) for k, _, d in SUMMARY_COLUMNS]
+            lines.append("| " + " | ".join(cells) + " |")
+        lines += ["", "Steady-state RMSE per state (cm for x, y, z; rad otherwise):", ""]
+        head = ["controller", *STATES]
+        lines += ["| " + " | ".join(head) + " |", "|" + "---|" * len(head)]
+        for name, e in ctrls.items():
+            cells = [name] + [_iv(e["mean"][f"ss_rmse_{s}"], 3 if s in STATES[:3] else 4)
+                              for s in STATES]
+            lines.append("| " + " | ".join(cells) + " |")
+        others = [n for n in ctrls if n != ref]
+        if others and not single:
+            lines += ["", f"Paired difference against **{ref}** (negative = lower than the "
+                      "reference), absolute and relative:", ""]
+            head = ["controller", "Δ terminated"] + [
+                f"Δ {dict((k, h) for k, h, _ in SUMMARY_COLUMNS)[k]}" for k in DIFF_COLUMNS
+            ] + ["rel. pos. RMSE", "rel. joint RMSE"]
+            lines += ["| " + " | ".join(head) + " |", "|" + "---|" * len(head)]
+            for name in others:
+                e = ctrls[name]
+                digits = dict((k, d) for k, _, d in SUMMARY_COLUMNS)
+                cells = [name, f"{e['terminations_vs_reference']:+d}"]
+                cells += [_iv(e["diff_vs_reference"][k], digits[k]) for k in DIFF_COLUMNS]
+                cells += [_iv(e["relative_vs_reference"][k], percent=True)
+                          for k in ("pos_rmse_cm", "joint_rmse_rad")]
+                lines.append("| " + " | ".join(cells) + " |")
+            lines += ["", "Relative change of the steady-state RMSE per state against "
+                      f"**{ref}** (bootstrap 95 % interval):", ""]
+            head = ["controller", *STATES]
+            lines += ["| " + " | ".join(head) + " |", "|" + "---|" * len(head)]
+            for name in others:
+                e = ctrls[name]
+                cells = [name] + [_iv(e["relative_vs_reference"][f"ss_rmse_{s}"], percent=True)
+                                  for s in STATES]
+                lines.append("| " + " | ".join(cells) + " |")
+    return "\n".join(lines) + "\n"
+
+
+def _seed_text(seeds: Sequence[int]) -> str:
+    s = list(seeds)
+    if s == list(range(s[0], s[0] + len(s))):
+        return f"{s[0]}-{s[-1]}"
+    return ",".join(map(str, s))
+
+
+def _plain(v: Any) -> Any:
+    if isinstance(v, float) and not math.isfinite(v):
+        return None
+    if isinstance(v, Mapping):
+        return {k: _plain(x) for k, x in v.items()}
+    if isinstance(v, list | tuple):
+        return [_plain(x) for x in v]
+    return v
+
+
+def write(out: str | Path, rows: Sequence[Mapping[str, Any]], summary: Mapping[str, Any],
+          command: str | None = None, figure: bool = True) -> list[Path]:
+    """``episodes.csv`` (one flat row per episode), ``episodes.json`` (the same with the
+    core's full metrics), ``summary.json``, ``summary.md`` and ``rmse.png`` into ``out``."""
+    out = Path(out)
+    out.mkdir(parents=True, exist_ok=True)
+    flat = [{k: v for k, v in r.items() if not k.startswith("_")} for r in rows]
+    cols = list(flat[0]) if flat else []
+    with open(out / "episodes.csv", "w", newline="") as f:
+        w = csv.DictWriter(f, fieldnames=cols)
+        w.writeheader()
+        for r in flat:
+            w.writerow({k: (repr(v) if isinstance(v, float) else v) for k, v in r.items()})
+    records = [dict(f, metrics=r["_metrics"]) for f, r in zip(flat, rows, strict=True)]
+    (out / "episodes.json").write_text(json.dumps(_plain(records), indent=1) + "\n")
+    (out / "summary.json").write_text(json.dumps(_plain(summary), indent=1) + "\n")
+    (out / "summary.md").write_text(markdown(summary, rows, command))
+    paths = [out / n for n in ("episodes.csv", "episodes.json", "summary.json", "summary.md")]
+    if figure:
+        from uam_gym import figures
+
+        paths.append(figures.fig_rmse_bars(summary, out / "rmse.png"))
+    return paths
