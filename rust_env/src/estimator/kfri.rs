@@ -8,9 +8,18 @@ use crate::types::{Vec8, NDOF};
 
 /// Rule similarity `beta_l = min_j S_lj` (E7) of the rule with antecedents `t` to the
 /// observation `b`, with `S_lj = 1 / (1 + d_lj)` (E6) and `d_lj` the E5 distance.
+///
+/// Computed as `1 / (1 + max(sum_1, sum_2) / 3)` with `sum_j = |a1 - b_j| + |a2 - b_j| +
+/// |a3 - b_j|`: since IEEE division and addition are correctly rounded, hence monotone,
+/// `min_j 1 / (1 + sum_j / 3)` and this expression are the same number, bit for bit, at a
+/// third of the divisions (this is the whole-base scan of an unmatched step).
 #[inline]
 pub(crate) fn beta(t: &[Triangle; 2], b: [f64; 2]) -> f64 {
-    t[0].similarity(b[0]).min(t[1].similarity(b[1]))
+    let sum = |t: &Triangle, x: f64| (t.a - x).abs() + (t.b - x).abs() + (t.c - x).abs();
+    let s0 = sum(&t[0], b[0]);
+    let s1 = sum(&t[1], b[1]);
+    let d = if s0 >= s1 { s0 } else { s1 } / 3.0;
+    1.0 / (1.0 + d)
 }
 
 /// Best first: larger beta, then lower index. A total order (indices are distinct).
@@ -114,4 +123,28 @@ pub(crate) fn weighted_consequent(base: &RuleBase, best: &[(usize, f64)], x: [f6
         }
     }
     d / sum
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// The fast `beta` is bit-identical to E5–E7 as written, `min_j 1 / (1 + d_j)`.
+    #[test]
+    fn beta_equals_the_min_of_the_similarities_bitwise() {
+        let mut state = 3u64;
+        let mut next = || {
+            state = state
+                .wrapping_mul(6_364_136_223_846_793_005)
+                .wrapping_add(1_442_695_040_888_963_407);
+            ((state >> 11) as f64 / (1u64 << 53) as f64 - 0.5) * 20.0
+        };
+        for _ in 0..100_000 {
+            let mk = |p: f64, l: f64, r: f64| Triangle::new(p - l.abs(), p, p + r.abs());
+            let t = [mk(next(), next(), next()), mk(next(), next(), next())];
+            let b = [next(), next()];
+            let spec = t[0].similarity(b[0]).min(t[1].similarity(b[1]));
+            assert_eq!(beta(&t, b).to_bits(), spec.to_bits());
+        }
+    }
 }

@@ -66,12 +66,29 @@ impl Hasher for CellHasher {
 type CellMap = HashMap<(i64, i64), Vec<u32>, BuildHasherDefault<CellHasher>>;
 
 /// The sparse uniform grid over `(sigma_1, sigma_2)`.
-#[derive(Debug, Clone)]
+#[derive(Debug)]
 pub(crate) struct GridIndex {
     /// `1 / cell size` per input.
     inv_h: [f64; 2],
     cells: CellMap,
     wide: Vec<u32>,
+}
+
+impl Clone for GridIndex {
+    fn clone(&self) -> Self {
+        GridIndex {
+            inv_h: self.inv_h,
+            cells: self.cells.clone(),
+            wide: self.wide.clone(),
+        }
+    }
+
+    /// Reuses the allocations of `self` (used by `reset`).
+    fn clone_from(&mut self, source: &Self) {
+        self.inv_h = source.inv_h;
+        self.cells.clone_from(&source.cells);
+        self.wide.clone_from(&source.wide);
+    }
 }
 
 impl GridIndex {
@@ -96,7 +113,15 @@ impl GridIndex {
     /// integer cast saturates), which is all the index needs to be correct for any `x`.
     #[inline]
     fn cell(&self, j: usize, x: f64) -> i64 {
-        (x * self.inv_h[j]).floor() as i64
+        // floor without a libm call: truncate (saturating, NaN -> 0), then step down for
+        // negative non-integers. Still monotone, including at the saturation ends.
+        let t = x * self.inv_h[j];
+        let i = t as i64;
+        if (i as f64) > t {
+            i.saturating_sub(1)
+        } else {
+            i
+        }
     }
 
     fn insert(&mut self, idx: u32, t: &[Triangle; 2]) {
@@ -127,11 +152,28 @@ impl GridIndex {
 }
 
 /// The rule base: antecedents, consequent parameters and the spatial index.
-#[derive(Debug, Clone)]
+#[derive(Debug)]
 pub(crate) struct RuleBase {
     pub(crate) antecedents: Vec<[Triangle; 2]>,
     pub(crate) params: Vec<Params>,
     index: GridIndex,
+}
+
+impl Clone for RuleBase {
+    fn clone(&self) -> Self {
+        RuleBase {
+            antecedents: self.antecedents.clone(),
+            params: self.params.clone(),
+            index: self.index.clone(),
+        }
+    }
+
+    /// Reuses the allocations of `self`, so a reset keeps the grown vectors' capacity.
+    fn clone_from(&mut self, source: &Self) {
+        self.antecedents.clone_from(&source.antecedents);
+        self.params.clone_from(&source.params);
+        self.index.clone_from(&source.index);
+    }
 }
 
 impl RuleBase {

@@ -6,8 +6,7 @@ use serde::{Deserialize, Serialize};
 use super::kfri::{self, Closest};
 use super::rule_base::RuleBase;
 use super::{
-    join, observation, validate_common, Estimator, EstimatorConfig, EstimatorInput, EstimatorKind,
-    Triangle,
+    join, validate_common, Estimator, EstimatorConfig, EstimatorInput, EstimatorKind, Triangle,
 };
 use crate::error::ConfigError;
 use crate::types::{Vec8, NDOF};
@@ -278,7 +277,12 @@ impl Estimator for TskEstimator {
         {
             return Vec8::zeros();
         }
-        let [s1, s2] = observation(input.eps1, input.eps2);
+        // Finite here, so a plain comparison is the maximum (cheaper than f64::max).
+        let max_abs = |v: &Vec8| {
+            v.iter()
+                .fold(0.0_f64, |m, x| if x.abs() > m { x.abs() } else { m })
+        };
+        let (s1, s2) = (max_abs(input.eps1), max_abs(input.eps2));
         let x = [s1, s2, 1.0];
 
         let matched = self.collect_active(s1, s2);
