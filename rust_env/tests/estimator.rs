@@ -286,6 +286,25 @@ fn e8_e9_interpolated_consequent_and_triangle() {
     assert_close!(r.sigma2.a, 0.0);
     assert_eq!(r.sigma2.b, 1.0);
     assert_close!(r.sigma2.c, 1.0 + 1534.0 / 1279.0);
+
+    // The new rule fires at once, so it adapts in the same step: with Gamma_i = 1, z_i = 1,
+    // gamma_scale = 1, dt = 0.1 and zeta = 1, each parameter moves by -0.1 X_k, and
+    // d_hat_i = (i+1) 17390/1279 - 0.1 |X|^2 with |X|^2 = 6.25 + 1 + 1 = 8.25.
+    let c = EstimatorConfig {
+        k: 3,
+        gamma: [1.0; NDOF],
+        ..EstimatorConfig::default()
+    };
+    let mut est = TskEstimator::from_rules(&c, small_rules()).unwrap();
+    let d = step_at(&mut est, 2.5, 1.0, &Vec8::from_element(1.0), 1.0, 0.1);
+    let r = est.rule(4).unwrap();
+    for i in 0..NDOF {
+        let s = (i + 1) as f64;
+        assert_close!(r.params[i][0], s * 1054.0 / 1279.0 - 0.25);
+        assert_close!(r.params[i][1], s * 990.0 / 1279.0 - 0.1);
+        assert_close!(r.params[i][2], s * 13765.0 / 1279.0 - 0.1);
+        assert_close!(d[i], s * 17390.0 / 1279.0 - 0.825);
+    }
 }
 
 // ---------------------------------------------------------------------------------------------
@@ -312,11 +331,18 @@ fn matching_threshold() {
     step_at(&mut e, 0.08, 0.0, &z, 1.0, 1e-3);
     assert_eq!(e.rule_count(), 25);
 
+    // At 0.7 a rule is interpolated (all parameters 0, so its are 0) with its peak at the
+    // observation (W = 1), and fires together with rule 12 (W = 0.6): zeta = (0.6, 1) / 1.6.
+    // With z_i = 1, gamma_scale = 1, dt = 0.01 each rule moves by -0.01 Gamma_i X zeta_l, so
+    // d_hat_i = -0.01 Gamma_i |X|^2 (0.6^2 + 1) / 1.6^2, |X|^2 = 0.08^2 + 0 + 1 = 1.0064.
     let mut e = at(0.7, EstimatorKind::Kfri);
     assert!(!e.is_matched(0.08, 0.0));
-    step_at(&mut e, 0.08, 0.0, &z, 1.0, 1e-3);
+    let d = step_at(&mut e, 0.08, 0.0, &Vec8::from_element(1.0), 1.0, 0.01);
     assert_eq!(e.rule_count(), 26);
     assert_eq!(e.rules_added(), 1);
+    for i in 0..NDOF {
+        assert_close!(d[i], -0.01 * DEFAULT_GAMMA[i] * 1.0064 * 1.36 / 2.56);
+    }
 
     // The reference never interpolates.
     let mut e = at(0.7, EstimatorKind::Tsk);
