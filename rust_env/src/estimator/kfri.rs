@@ -87,15 +87,13 @@ pub(crate) fn interpolate(
     b: [f64; 2],
 ) -> ([Triangle; 2], Params) {
     let (w, sum) = weights(best);
-    let mut params = [[0.0; 3]; NDOF];
+    let mut params: Params = [[0.0; NDOF]; 3];
     let mut left = [0.0; 2];
     let mut right = [0.0; 2];
     for (l, wl) in w {
         let p = &base.params[l];
-        for (acc, pl) in params.iter_mut().zip(p) {
-            for (a, v) in acc.iter_mut().zip(pl) {
-                *a += wl * v;
-            }
+        for (a, v) in params.iter_mut().flatten().zip(p.iter().flatten()) {
+            *a += wl * v;
         }
         for (j, t) in base.antecedents[l].iter().enumerate() {
             left[j] += wl * t.left_half_width();
@@ -118,8 +116,9 @@ pub(crate) fn weighted_consequent(base: &RuleBase, best: &[(usize, f64)], x: [f6
     }
     let (w, sum) = weights(best);
     for (l, wl) in w {
-        for (i, pi) in base.params[l].iter().enumerate() {
-            d[i] += wl * (pi[0] * x[0] + pi[1] * x[1] + pi[2] * x[2]);
+        let p = &base.params[l];
+        for i in 0..NDOF {
+            d[i] += wl * (p[0][i] * x[0] + p[1][i] * x[1] + p[2][i] * x[2]);
         }
     }
     d / sum

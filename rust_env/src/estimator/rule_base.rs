@@ -14,9 +14,20 @@ use std::hash::{BuildHasherDefault, Hasher};
 use super::Triangle;
 use crate::types::NDOF;
 
-/// Consequent parameters of one rule: `params[i] = [a_i1, a_i2, a_i0]` for channel `i`, in the
-/// order of `X = [sigma_1, sigma_2, 1]`.
-pub(crate) type Params = [[f64; 3]; NDOF];
+/// Consequent parameters of one rule, stored coefficient-major so that the per-step update
+/// vectorises across the eight channels: `params[k][i] = a_ik` with `k` in the order of
+/// `X = [sigma_1, sigma_2, 1]` (so `params[2][i]` is the constant `a_i0`).
+pub(crate) type Params = [[f64; NDOF]; 3];
+
+/// From the public channel-major layout `p[i] = [a_i1, a_i2, a_i0]`.
+pub(crate) fn to_stored(p: &[[f64; 3]; NDOF]) -> Params {
+    std::array::from_fn(|k| std::array::from_fn(|i| p[i][k]))
+}
+
+/// To the public channel-major layout `p[i] = [a_i1, a_i2, a_i0]`.
+pub(crate) fn to_public(p: &Params) -> [[f64; 3]; NDOF] {
+    std::array::from_fn(|i| std::array::from_fn(|k| p[k][i]))
+}
 
 /// A rule registered in more cells than this goes to the wide list instead.
 pub(crate) const MAX_CELLS_PER_RULE: i128 = 64;
@@ -275,7 +286,7 @@ mod tests {
                 b1 + scale * (0.01 + lcg(&mut s)),
             );
             let t2 = Triangle::new(b2 - scale * 3.0 * lcg(&mut s), b2, b2 + scale * 0.5);
-            rules.push(([t1, t2], [[0.0; 3]; NDOF]));
+            rules.push(([t1, t2], [[0.0; NDOF]; 3]));
         }
         let base = RuleBase::new(rules.clone());
         assert!(!base.index.wide.is_empty());
@@ -299,7 +310,7 @@ mod tests {
                 Triangle::new(1e300, 1e300, 1e300),
                 Triangle::new(-1e300, -1e300, -1e300),
             ],
-            [[0.0; 3]; NDOF],
+            [[0.0; NDOF]; 3],
         );
         let mut got = Vec::new();
         far.for_each_firing(1e300, -1e300, |l, m1, m2| got.push((l, m1, m2)));

@@ -4,7 +4,7 @@
 use serde::{Deserialize, Serialize};
 
 use super::kfri::{self, Closest};
-use super::rule_base::RuleBase;
+use super::rule_base::{to_public, to_stored, RuleBase};
 use super::{
     join, validate_common, Estimator, EstimatorConfig, EstimatorInput, EstimatorKind, Triangle,
 };
@@ -119,7 +119,11 @@ impl TskEstimator {
                 ))
             }
         };
-        let base = RuleBase::new(rules.into_iter().map(|r| ([r.sigma1, r.sigma2], r.params)));
+        let base = RuleBase::new(
+            rules
+                .into_iter()
+                .map(|r| ([r.sigma1, r.sigma2], to_stored(&r.params))),
+        );
         Ok(TskEstimator {
             interpolate,
             k: cfg.k,
@@ -154,7 +158,7 @@ impl TskEstimator {
         Some(Rule {
             sigma1: t[0],
             sigma2: t[1],
-            params: *p,
+            params: to_public(p),
         })
     }
 
@@ -167,7 +171,7 @@ impl TskEstimator {
             .map(|(t, p)| Rule {
                 sigma1: t[0],
                 sigma2: t[1],
-                params: *p,
+                params: to_public(p),
             })
     }
 
@@ -294,7 +298,7 @@ impl Estimator for TskEstimator {
         }
 
         // Adaptive law (E18), forward Euler, then E12 from the updated parameters.
-        let mut d_hat = Vec8::zeros();
+        let mut d = [0.0; NDOF];
         let sum_w: f64 = self.active.iter().map(|&(_, w)| w).sum();
         if sum_w > 0.0 {
             let mut g = [0.0; NDOF];
@@ -303,21 +307,22 @@ impl Estimator for TskEstimator {
             }
             for &(l, w) in &self.active {
                 let zeta = w / sum_w;
-                let p = &mut self.base.params[l];
+                let [p1, p2, p0] = &mut self.base.params[l];
+                // a_lik += dt * (-Gamma_i gamma_scale z_i X_k zeta_l), then
+                // d_hat_i += zeta_l (a_li1 sigma_1 + a_li2 sigma_2 + a_li0).
                 for i in 0..NDOF {
                     let c = g[i] * zeta;
-                    let pi = &mut p[i];
-                    pi[0] += c * x[0];
-                    pi[1] += c * x[1];
-                    pi[2] += c * x[2];
-                    d_hat[i] += zeta * (pi[0] * x[0] + pi[1] * x[1] + pi[2] * x[2]);
+                    p1[i] += c * x[0];
+                    p2[i] += c * x[1];
+                    p0[i] += c * x[2];
+                    d[i] += zeta * (p1[i] * x[0] + p2[i] * x[1] + p0[i] * x[2]);
                 }
             }
         }
         if fallback {
-            d_hat = kfri::weighted_consequent(&self.base, self.closest.best(), x);
+            return kfri::weighted_consequent(&self.base, self.closest.best(), x);
         }
-        d_hat
+        Vec8::from(d)
     }
 
     fn rule_count(&self) -> usize {
