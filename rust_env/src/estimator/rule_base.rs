@@ -14,9 +14,20 @@ use std::hash::{BuildHasherDefault, Hasher};
 use super::Triangle;
 use crate::types::NDOF;
 
-/// Consequent parameters of one rule: `params[i] = [a_i1, a_i2, a_i0]` for channel `i`, in the
-/// order of `X = [sigma_1, sigma_2, 1]`.
-pub(crate) type Params = [[f64; 3]; NDOF];
+/// Consequent parameters of one rule, stored coefficient-major so that the per-step update
+/// vectorises across the eight channels: `params[k][i] = a_ik` with `k` in the order of
+/// `X = [sigma_1, sigma_2, 1]` (so `params[2][i]` is the constant `a_i0`).
+pub(crate) type Params = [[f64; NDOF]; 3];
+
+/// From the public channel-major layout `p[i] = [a_i1, a_i2, a_i0]`.
+pub(crate) fn to_stored(p: &[[f64; 3]; NDOF]) -> Params {
+    std::array::from_fn(|k| std::array::from_fn(|i| p[i][k]))
+}
+
+/// To the public channel-major layout `p[i] = [a_i1, a_i2, a_i0]`.
+pub(crate) fn to_public(p: &Params) -> [[f64; 3]; NDOF] {
+    std::array::from_fn(|i| std::array::from_fn(|k| p[k][i]))
+}
 
 /// A rule registered in more cells than this goes to the wide list instead.
 pub(crate) const MAX_CELLS_PER_RULE: i128 = 64;
@@ -66,12 +77,29 @@ impl Hasher for CellHasher {
 type CellMap = HashMap<(i64, i64), Vec<u32>, BuildHasherDefault<CellHasher>>;
 
 /// The sparse uniform grid over `(sigma_1, sigma_2)`.
-#[derive(Debug, Clone)]
+#[derive(Debug)]
 pub(crate) struct GridIndex {
     /// `1 / cell size` per input.
     inv_h: [f64; 2],
     cells: CellMap,
     wide: Vec<u32>,
+}
+
+impl Clone for GridIndex {
+    fn clone(&self) -> Self {
+        GridIndex {
+            inv_h: self.inv_h,
+            cells: self.cells.clone(),
+            wide: self.wide.clone(),
+        }
+    }
+
+    /// Reuses the allocations of `self` (used by `reset`).
+    fn clone_from(&mut self, source: &Self) {
+        self.inv_h = source.inv_h;
+        self.cells.clone_from(&source.cells);
+        self.wide.clone_from(&source.wide);
+    }
 }
 
 impl GridIndex {
@@ -96,7 +124,15 @@ impl GridIndex {
     /// integer cast saturates), which is all the index needs to be correct for any `x`.
     #[inline]
     fn cell(&self, j: usize, x: f64) -> i64 {
-        (x * self.inv_h[j]).floor() as i64
+        // floor without a libm call: truncate (saturating, NaN -> 0), then step down for
+        // negative non-integers. Still monotone, including at the saturation ends.
+        let t = x * self.inv_h[j];
+        let i = t as i64;
+        if (i as f64) > t {
+            i.saturating_sub(1)
+        } else {
+            i
+        }
     }
 
     fn insert(&mut self, idx: u32, t: &[Triangle; 2]) {
@@ -127,11 +163,28 @@ impl GridIndex {
 }
 
 /// The rule base: antecedents, consequent parameters and the spatial index.
-#[derive(Debug, Clone)]
+#[derive(Debug)]
 pub(crate) struct RuleBase {
     pub(crate) antecedents: Vec<[Triangle; 2]>,
     pub(crate) params: Vec<Params>,
     index: GridIndex,
+}
+
+impl Clone for RuleBase {
+    fn clone(&self) -> Self {
+        RuleBase {
+            antecedents: self.antecedents.clone(),
+            params: self.params.clone(),
+            index: self.index.clone(),
+        }
+    }
+
+    /// Reuses the allocations of `self`, so a reset keeps the grown vectors' capacity.
+    fn clone_from(&mut self, source: &Self) {
+        self.antecedents.clone_from(&source.antecedents);
+        self.params.clone_from(&source.params);
+        self.index.clone_from(&source.index);
+    }
 }
 
 impl RuleBase {
@@ -233,7 +286,7 @@ mod tests {
                 b1 + scale * (0.01 + lcg(&mut s)),
             );
             let t2 = Triangle::new(b2 - scale * 3.0 * lcg(&mut s), b2, b2 + scale * 0.5);
-            rules.push(([t1, t2], [[0.0; 3]; NDOF]));
+            rules.push(([t1, t2], [[0.0; NDOF]; 3]));
         }
         let base = RuleBase::new(rules.clone());
         assert!(!base.index.wide.is_empty());
@@ -257,7 +310,7 @@ mod tests {
                 Triangle::new(1e300, 1e300, 1e300),
                 Triangle::new(-1e300, -1e300, -1e300),
             ],
-            [[0.0; 3]; NDOF],
+            [[0.0; NDOF]; 3],
         );
         let mut got = Vec::new();
         far.for_each_firing(1e300, -1e300, |l, m1, m2| got.push((l, m1, m2)));
