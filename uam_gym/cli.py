@@ -70,6 +70,16 @@ def _cmd_evaluate(args: argparse.Namespace) -> int:
     return 0
 
 
+def _cmd_train(args: argparse.Namespace) -> int:
+    from uam_gym import train
+
+    train.train(args.env, args.algo, args.seed, args.timesteps, args.out, config=args.config,
+                n_envs=args.n_envs, checkpoint_freq=args.checkpoint_freq,
+                progress_bar=not args.no_progress, verbose=args.verbose,
+                command="uam-gym " + shlex.join(args.argv))
+    return 0
+
+
 def _cmd_bench(args: argparse.Namespace) -> int:
     from uam_gym import bench
 
@@ -98,6 +108,28 @@ def build_parser() -> argparse.ArgumentParser:
     r.add_argument("--post-ta", choices=["hold", "literal"], default=None)
     r.add_argument("--scenario", default=None, help="scenario file (TOML or JSON)")
     r.set_defaults(func=_cmd_reproduce)
+
+    t = sub.add_parser(
+        "train",
+        help="train an SB3 policy on the Rust-batched vector env",
+        description="Stable-Baselines3 on the residual or gains environment (randomised "
+        "scenario by default), with hyperparameters from an rl-zoo3 YAML file "
+        "(baselines/configs/ALGO.yml by default). Writes DIR/model.zip, DIR/checkpoints/, "
+        "DIR/tb/ (tensorboard), DIR/config.yml and DIR/train.json.",
+    )
+    t.add_argument("--env", choices=["residual", "gains"], required=True)
+    t.add_argument("--algo", choices=["ppo", "sac", "td3"], default="ppo")
+    t.add_argument("--seed", type=int, default=0)
+    t.add_argument("--timesteps", type=int, default=None,
+                   help="agent steps (default: the config's n_timesteps)")
+    t.add_argument("--config", default=None,
+                   help="rl-zoo3 YAML (default baselines/configs/ALGO.yml)")
+    t.add_argument("--n-envs", type=int, default=None, help="default: the config's n_envs")
+    t.add_argument("--checkpoint-freq", type=int, default=100_000, help="agent steps")
+    t.add_argument("--out", default="runs/train", help="output directory")
+    t.add_argument("--no-progress", action="store_true", help="no progress bar")
+    t.add_argument("--verbose", type=int, default=0)
+    t.set_defaults(func=_cmd_train)
 
     e = sub.add_parser(
         "evaluate",

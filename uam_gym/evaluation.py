@@ -116,7 +116,9 @@ def sb3_algorithm(path: str | Path) -> str:
 def load_sb3(path: str | Path, algo: str | None = None):
     """An SB3 model from ``path`` (``PPO.load`` and friends)."""
     import stable_baselines3 as sb3
+    import torch
 
+    torch.set_num_threads(1)  # see uam_gym.train: a second thread only slows small MLPs here
     algo = (algo or sb3_algorithm(path)).lower()
     classes = {"ppo": sb3.PPO, "sac": sb3.SAC, "td3": sb3.TD3}
     if algo not in classes:

@@ -1,0 +1,187 @@
+"""``uam-gym train``: Stable-Baselines3 on the Rust-batched SB3 ``VecEnv``.
+
+Hyperparameters live in rl-zoo3's YAML format, one file per algorithm under
+``baselines/configs/`` with one entry per environment id, so the same file drives both this
+trainer and ``python -m rl_zoo3.train --algo ppo --env uam_gym/UAMResidual-v0 --gym-packages
+uam_gym --conf-file baselines/configs/ppo.yml``. Keys understood here, as rl-zoo3 reads them:
+``n_envs``, ``n_timesteps``, ``policy``, ``policy_kwargs`` (a Python expression string with
+``nn`` = ``torch.nn``), ``env_kwargs``, ``normalize``, ``noise_type`` / ``noise_std``,
+``train_freq`` (list → tuple), ``lin_<x>`` linear schedules; everything else goes to the
+algorithm's constructor.
+
+Observation normalisation lives in the environment (symlog features), so a saved zip is used
+as is: ``PPO.load(path).predict(obs)`` on the raw observations of ``gym.make(id)``. A config's
+``normalize`` may only normalise *rewards* (``norm_obs`` must be false): that shapes training
+and leaves the policy's inputs alone.
+"""
+
+from __future__ import annotations
+
+import json
+import platform
+import sys
+import time
+from collections.abc import Mapping
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import yaml
+
+ENV_IDS = {"residual": "uam_gym/UAMResidual-v0", "gains": "uam_gym/UAMGains-v0"}
+ALGOS = ("ppo", "sac", "td3")
+CONFIG_DIR = Path(__file__).resolve().parent.parent / "baselines" / "configs"
+"""The shipped configs (in a source checkout)."""
+
+
+def default_config(algo: str) -> Path:
+    return CONFIG_DIR / f"{algo}.yml"
+
+
+def read_config(path: str | Path, env_id: str) -> dict[str, Any]:
+    """The hyperparameters of ``env_id`` in an rl-zoo3 YAML file (or its ``default`` entry)."""
+    data = yaml.safe_load(Path(path).read_text())
+    if not isinstance(data, Mapping):
+        raise ValueError(f"{path}: not a mapping of env ids to hyperparameters")
+    if env_id in data:
+        return dict(data[env_id])
+    if "default" in data:
+        return dict(data["default"])
+    raise ValueError(f"{path}: no entry for {env_id} (and no 'default')")
+
+
+def _linear(value: float):
+    def schedule(progress_remaining: float) -> float:
+        return progress_remaining * value
+
+    return schedule
+
+
+def _eval_expr(text: str) -> Any:
+    from torch import nn
+
+    # The same expression strings rl-zoo3 evaluates (it has torch.nn as nn in scope).
+    return eval(text, {"__builtins__": {"dict": dict, "list": list}, "nn": nn, "dict": dict})
+
+
+def model_kwargs(hp: Mapping[str, Any], n_actions: int) -> dict[str, Any]:
+    """The algorithm's constructor keywords from rl-zoo3 hyperparameters."""
+    from stable_baselines3.common.noise import NormalActionNoise, OrnsteinUhlenbeckActionNoise
+
+    skip = {"n_envs", "n_timesteps", "env_kwargs", "normalize", "noise_type", "noise_std",
+            "policy", "env_wrapper", "vec_env_wrapper", "callback", "frame_stack"}
+    out: dict[str, Any] = {}
+    for k, v in hp.items():
+        if k in skip:
+            continue
+        if isinstance(v, str) and v.startswith("lin_"):
+            v = _linear(float(v[4:]))
+        elif k == "policy_kwargs" and isinstance(v, str):
+            v = _eval_expr(v)
+        elif k == "train_freq" and isinstance(v, list):
+            v = tuple(v)
+        out[k] = v
+    noise = hp.get("noise_type")
+    if noise:
+        std = float(hp["noise_std"]) * np.ones(n_actions)
+        cls = NormalActionNoise if "normal" in noise else OrnsteinUhlenbeckActionNoise
+        out["action_noise"] = cls(mean=np.zeros(n_actions), sigma=std)
+    return out
+
+
+def _normalize_kwargs(hp: Mapping[str, Any]) -> dict[str, Any] | None:
+    norm = hp.get("normalize", False)
+    if not norm:
+        return None
+    kw = _eval_expr(norm) if isinstance(norm, str) else {}
+    kw = dict(kw) if isinstance(kw, Mapping) else {}
+    if kw.get("norm_obs", True):
+        raise ValueError(
+            "normalize: norm_obs must be False (the environments normalise their observations; "
+            "a shipped policy must act on raw observations)"
+        )
+    if "gamma" in hp:
+        kw.setdefault("gamma", hp["gamma"])
+    return kw
+
+
+def train(
+    env: str,
+    algo: str,
+    seed: int,
+    timesteps: int | None,
+    out: str | Path,
+    config: str | Path | None = None,
+    n_envs: int | None = None,
+    checkpoint_freq: int = 100_000,
+    progress_bar: bool = True,
+    verbose: int = 0,
+    command: str | None = None,
+) -> Path:
+    """Trains ``algo`` on ``env`` (``residual`` or ``gains``) and returns the saved zip.
+
+    ``out`` receives ``model.zip``, ``checkpoints/`` (every ``checkpoint_freq`` steps),
+    ``tb/`` (tensorboard), ``config.yml`` (the hyperparameters used) and ``train.json``
+    (command, seed, steps, wall time, versions).
+    """
+    import stable_baselines3 as sb3
+    import torch
+    from stable_baselines3.common.callbacks import CheckpointCallback
+    from stable_baselines3.common.vec_env import VecMonitor, VecNormalize
+
+    from uam_gym.sb3 import UAMSB3VecEnv
+
+    if env not in ENV_IDS:
+        raise ValueError(f"--env {env!r}: allowed {', '.join(ENV_IDS)}")
+    if algo not in ALGOS:
+        raise ValueError(f"--algo {algo!r}: allowed {', '.join(ALGOS)}")
+    # One torch thread: the small MLPs gain nothing from a second, and on a loaded 2-core
+    # machine OpenMP's waiting makes a 1024-sample backward pass 30x slower (measured 1.3 ms
+    # with one thread, 39 ms with two); the Rust batch has its own threads.
+    torch.set_num_threads(1)
+    env_id = ENV_IDS[env]
+    cfg_path = Path(config) if config is not None else default_config(algo)
+    hp = read_config(cfg_path, env_id)
+    n = int(n_envs if n_envs is not None else hp.get("n_envs", 1))
+    steps = int(timesteps if timesteps is not None else float(hp["n_timesteps"]))
+    out = Path(out)
+    out.mkdir(parents=True, exist_ok=True)
+
+    venv = UAMSB3VecEnv(env_id, num_envs=n, seed=seed, **dict(hp.get("env_kwargs") or {}))
+    venv = VecMonitor(venv)
+    norm = _normalize_kwargs(hp)
+    if norm is not None:
+        venv = VecNormalize(venv, **norm)
+    cls = {"ppo": sb3.PPO, "sac": sb3.SAC, "td3": sb3.TD3}[algo]
+    kwargs = model_kwargs(hp, int(venv.action_space.shape[0]))
+    model = cls(hp.get("policy", "MlpPolicy"), venv, seed=seed, tensorboard_log=str(out / "tb"),
+                verbose=verbose, device="cpu", **kwargs)
+    ckpt = CheckpointCallback(save_freq=max(checkpoint_freq // n, 1),
+                              save_path=str(out / "checkpoints"), name_prefix=f"{algo}_{env}")
+    (out / "config.yml").write_text(yaml.safe_dump({env_id: dict(hp, n_envs=n,
+                                                                 n_timesteps=steps)}))
+    t0 = time.perf_counter()
+    model.learn(total_timesteps=steps, callback=ckpt, progress_bar=progress_bar,
+                tb_log_name=f"{algo}_{env}_seed{seed}")
+    wall = time.perf_counter() - t0
+    path = out / "model.zip"
+    model.save(path)
+
+    (out / "train.json").write_text(json.dumps({
+        "command": command,
+        "env_id": env_id,
+        "algo": algo,
+        "seed": seed,
+        "timesteps": int(model.num_timesteps),
+        "n_envs": n,
+        "config": str(cfg_path),
+        "hyperparameters": {k: v for k, v in hp.items()},
+        "wall_time_s": round(wall, 1),
+        "steps_per_s": round(model.num_timesteps / wall, 1),
+        "versions": {"python": platform.python_version(), "stable_baselines3": sb3.__version__,
+                     "torch": torch.__version__, "platform": platform.platform()},
+    }, indent=1, default=str) + "\n")
+    venv.close()
+    print(f"trained {model.num_timesteps} steps in {wall:.0f} s "
+          f"({model.num_timesteps / wall:.0f} steps/s); wrote {path}", file=sys.stderr)
+    return path
