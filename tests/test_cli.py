@@ -59,3 +59,25 @@ def test_reproduce_a_few_seconds(tmp_path, capsys):
                  "fig5_rule_count"):
         assert (out / f"{name}.png").stat().st_size > 10_000
     assert "wrote" in capsys.readouterr().out
+
+
+def test_tune_two_trials_then_evaluate_the_tuned_controller(tmp_path):
+    out = tmp_path / "tune"
+    assert cli.main(["tune", "--trials", "2", "--seeds", "100-101", "--out", str(out),
+                     "--no-progress"]) == 0
+    best = json.loads((out / "best.json").read_text())
+    assert set(best["best_params"]) == {"rho_1", "rho_2", "s_hold", "gamma_scale"}
+    assert best["best_value"] <= 1.0  # the paper's gains are trial 0 and score 1
+    assert (out / "trials.csv").read_text().startswith("trial,rho_1")
+    ev_out = tmp_path / "ev"
+    assert cli.main(["evaluate", "--controllers", f"paper,tuned=tuned:{out}/best.json",
+                     "--seeds", "1000-1001", "--scenarios", "randomized", "--out",
+                     str(ev_out), "--no-progress", "--no-figure"]) == 0
+    text = (ev_out / "summary.md").read_text()
+    assert "| tuned |" in text and "Paired difference against **paper**" in text
+
+
+def test_evaluate_rejects_an_unknown_controller(tmp_path, capsys):
+    rc = cli.main(["evaluate", "--controllers", "pid", "--seeds", "1", "--out", str(tmp_path)])
+    assert rc == 2
+    assert "unknown controller 'pid'" in capsys.readouterr().err

@@ -80,6 +80,17 @@ def _cmd_train(args: argparse.Namespace) -> int:
     return 0
 
 
+def _cmd_tune(args: argparse.Namespace) -> int:
+    from uam_gym import tune
+
+    res = tune.tune(args.trials, args.seeds, args.out, sampler_seed=args.sampler_seed,
+                    scenario=args.scenario, estimator=args.estimator,
+                    progress=not args.no_progress, command="uam-gym " + shlex.join(args.argv))
+    print(f"best objective {res['best_value']:.4f} (paper = 1) with {res['best_params']}")
+    print(f"wrote {args.out}/best.json, {args.out}/trials.csv")
+    return 0
+
+
 def _cmd_bench(args: argparse.Namespace) -> int:
     from uam_gym import bench
 
@@ -152,6 +163,24 @@ def build_parser() -> argparse.ArgumentParser:
     e.add_argument("--no-progress", action="store_true", help="no progress bar")
     e.add_argument("--no-figure", action="store_true", help="skip rmse.png")
     e.set_defaults(func=_cmd_evaluate)
+
+    u = sub.add_parser(
+        "tune",
+        help="tune the analytic controller's gains with Optuna",
+        description="Optuna (seeded TPE) over rho_1, rho_2, s_hold and the Gamma scale on "
+        "training seeds; the objective is the steady-state position and joint RMSE relative "
+        "to the paper's gains on the same seeds. Writes DIR/best.json (for "
+        "`uam-gym evaluate --controllers tuned:DIR/best.json`) and DIR/trials.csv.",
+    )
+    u.add_argument("--trials", type=int, default=60)
+    u.add_argument("--seeds", type=_ints, default=list(range(100, 120)),
+                   help="tuning seeds (default 100-119; keep them apart from evaluation's)")
+    u.add_argument("--sampler-seed", type=int, default=0)
+    u.add_argument("--scenario", choices=["randomized", "paper"], default="randomized")
+    u.add_argument("--estimator", choices=["kfri", "tsk", "none", "oracle"], default="kfri")
+    u.add_argument("--out", default="out/tune", help="output directory")
+    u.add_argument("--no-progress", action="store_true")
+    u.set_defaults(func=_cmd_tune)
 
     b = sub.add_parser("bench", help="steps/s of the environments (uam_gym.bench)",
                        add_help=False)

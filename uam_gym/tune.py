@@ -1,0 +1,140 @@
+"""``uam-gym tune``: the analytic controller's gains tuned with Optuna on training seeds.
+
+A benchmark that compares a learned policy only with the paper's hand-set gains flatters the
+policy; this tunes ``rho_1``, ``rho_2`` (E14/E17), ``s_hold`` (the post-``t_a`` time to go)
+and a scale on the estimator's ``Gamma`` (E18) for the same criterion the learned policies are
+judged by: the steady-state position and joint RMSE on the randomised scenario.
+
+Objective (lower is better), over the tuning seeds, each episode paired with the paper
+controller's episode of the same seed::
+
+    J = mean_i [ pos_rmse_i / pos_rmse_paper_i + joint_rmse_i / joint_rmse_paper_i ] / 2
+
+so the paper's gains score 1.0; an episode that terminates scores ``TERMINATION_COST``.
+The sampler is Optuna's TPE seeded with ``--sampler-seed``, and every trial's episodes are
+seeded, so a tuning run is reproducible. Use seeds disjoint from the evaluation seeds.
+"""
+
+from __future__ import annotations
+
+import csv
+import json
+import math
+import time
+from collections.abc import Sequence
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from uam_gym import evaluation as ev
+
+SPACE = {
+    # name: (low, high), all sampled on a log scale
+    "rho_1": (1.0, 12.0),
+    "rho_2": (1.0, 12.0),
+    "s_hold": (0.05, 2.0),
+    "gamma_scale": (0.1, 10.0),
+}
+"""Search ranges. The paper's values: rho_1 = 3.5, rho_2 = 3, s_hold = 0.5 (our default),
+gamma_scale = 1."""
+PAPER = {"rho_1": 3.5, "rho_2": 3.0, "s_hold": 0.5, "gamma_scale": 1.0}
+TERMINATION_COST = 100.0
+"""Objective of a terminated episode (the paper's gains score 1 per episode)."""
+
+
+def _scores(rows: Sequence[dict[str, Any]], ref: dict[int, tuple[float, float]]) -> np.ndarray:
+    out = []
+    for r in rows:
+        if r["terminated"]:
+            out.append(TERMINATION_COST)
+            continue
+        p0, q0 = ref[r["seed"]]
+        out.append(0.5 * (r["pos_rmse_cm"] / p0 + r["joint_rmse_rad"] / q0))
+    return np.array(out, dtype=float)
+
+
+def _episodes(gains: dict[str, float] | None, seeds: Sequence[int], scenario: str,
+              estimator: str) -> list[dict[str, Any]]:
+    c = ev.Controller("trial", "tuned", estimator=estimator, gains=gains)
+    t_a = ev._t_a(scenario)
+    return [dict(seed=e["seed"], **ev.episode_row(e["metrics"], t_a))
+            for e in ev.run_episodes(c, scenario, seeds)]
+
+
+def tune(
+    trials: int,
+    seeds: Sequence[int],
+    out: str | Path,
+    sampler_seed: int = 0,
+    scenario: str = "randomized",
+    estimator: str = "kfri",
+    progress: bool = True,
+    command: str | None = None,
+) -> dict[str, Any]:
+    """Runs the study and writes ``DIR/best.json`` (``best_params`` is what
+    ``uam-gym evaluate --controllers tuned:DIR/best.json`` reads) and ``DIR/trials.csv``."""
+    import optuna
+
+    out = Path(out)
+    out.mkdir(parents=True, exist_ok=True)
+    seeds = [int(s) for s in seeds]
+    ref_rows = _episodes(None, seeds, scenario, estimator)
+    bad = [r["seed"] for r in ref_rows if r["terminated"]]
+    if bad:
+        raise ValueError(f"the paper controller terminates on seeds {bad}: choose other seeds")
+    ref = {r["seed"]: (r["pos_rmse_cm"], r["joint_rmse_rad"]) for r in ref_rows}
+    log: list[dict[str, Any]] = []
+
+    def objective(trial: optuna.Trial) -> float:
+        gains = {k: trial.suggest_float(k, lo, hi, log=True) for k, (lo, hi) in SPACE.items()}
+        rows = _episodes(gains, seeds, scenario, estimator)
+        s = _scores(rows, ref)
+        value = float(s.mean())
+        ok = [r for r in rows if not r["terminated"]]
+        rec = {"trial": trial.number, **gains, "objective": value,
+               "terminated": sum(r["terminated"] for r in rows),
+               "pos_rmse_cm": float(np.mean([r["pos_rmse_cm"] for r in ok])) if ok else math.nan,
+               "joint_rmse_rad": float(np.mean([r["joint_rmse_rad"] for r in ok])) if ok
+               else math.nan,
+               "effort_force_rms_N": float(np.mean([r["effort_force_rms_N"] for r in ok])) if ok
+               else math.nan}
+        log.append(rec)
+        for k in ("terminated", "pos_rmse_cm", "joint_rmse_rad", "effort_force_rms_N"):
+            trial.set_user_attr(k, rec[k])
+        return value
+
+    optuna.logging.set_verbosity(optuna.logging.WARNING)
+    study = optuna.create_study(direction="minimize",
+                                sampler=optuna.samplers.TPESampler(seed=sampler_seed))
+    # The paper's gains are the first trial, so the best is never worse than the paper.
+    study.enqueue_trial(PAPER)
+    t0 = time.perf_counter()
+    study.optimize(objective, n_trials=trials, show_progress_bar=progress)
+    wall = time.perf_counter() - t0
+    best = study.best_trial
+    result = {
+        "best_params": {k: best.params[k] for k in SPACE},
+        "best_value": best.value,
+        "best_trial": best.number,
+        "best_user_attrs": best.user_attrs,
+        "paper_params": PAPER,
+        "paper_reference": {"pos_rmse_cm": float(np.mean([v[0] for v in ref.values()])),
+                            "joint_rmse_rad": float(np.mean([v[1] for v in ref.values()]))},
+        "objective": "mean over seeds of (pos/pos_paper + joint/joint_paper)/2; "
+                     f"terminated episode = {TERMINATION_COST}",
+        "search_space_log": SPACE,
+        "n_trials": trials,
+        "seeds": seeds,
+        "scenario": scenario,
+        "estimator": estimator,
+        "sampler": f"optuna TPESampler(seed={sampler_seed})",
+        "wall_time_s": round(wall, 1),
+        "command": command,
+    }
+    (out / "best.json").write_text(json.dumps(result, indent=1) + "\n")
+    with open(out / "trials.csv", "w", newline="") as f:
+        w = csv.DictWriter(f, fieldnames=list(log[0]))
+        w.writeheader()
+        w.writerows(log)
+    return result
