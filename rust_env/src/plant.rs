@@ -240,8 +240,9 @@ impl Plant {
         let i1 = (Mat3::identity() - arm.e[0] * arm.e[0].transpose()) * self.j_1;
         let i2 = (Mat3::identity() - arm.e[1] * arm.e[1].transpose()) * self.j_2;
         let ey = Vec3::y();
-        let i1y = i1 * ey;
-        let i2y = i2 * ey;
+        // The rods are perpendicular to e_y, so I_i e_y = J_i e_y.
+        let i1y = ey * self.j_1;
+        let i2y = ey * self.j_2;
         let cm = c1 * m1 + c2 * m2;
 
         let mut m = Mat8::zeros();
@@ -249,7 +250,13 @@ impl Plant {
         m.fixed_view_mut::<3, 3>(0, 0)
             .copy_from(&(Mat3::identity() * self.m_tot));
         // p-eta: -R [cm]x W
-        let pe = -(r * cm.cross_matrix() * w);
+        // [cm]x W column by column: cm x w_j.
+        let cmx_w = Mat3::from_columns(&[
+            cm.cross(&w.column(0).into_owned()),
+            cm.cross(&w.column(1).into_owned()),
+            cm.cross(&w.column(2).into_owned()),
+        ]);
+        let pe = -(r * cmx_w);
         m.fixed_view_mut::<3, 3>(0, 3).copy_from(&pe);
         m.fixed_view_mut::<3, 3>(3, 0).copy_from(&pe.transpose());
         // p-q
@@ -305,8 +312,13 @@ impl Plant {
         let om1 = omega + ey * ds1;
         let om2 = omega + ey * ds2;
         let n0 = self.i_b * alpha + omega.cross(&(self.i_b * omega));
-        let n1 = i1 * (alpha + omega.cross(&(ey * ds1))) + om1.cross(&(i1 * om1));
-        let n2 = i2 * (alpha + omega.cross(&(ey * ds2))) + om2.cross(&(i2 * om2));
+        // Thin rod: I v = J (v - e (e . v)), cheaper than the 3x3 product.
+        let rod = |j: f64, e: &Vec3, v: Vec3| (v - e * e.dot(&v)) * j;
+        let [e1, e2] = arm.e;
+        let n1 = rod(self.j_1, &e1, alpha + omega.cross(&(ey * ds1)))
+            + om1.cross(&rod(self.j_1, &e1, om1));
+        let n2 = rod(self.j_2, &e2, alpha + omega.cross(&(ey * ds2)))
+            + om2.cross(&rod(self.j_2, &e2, om2));
         let mut h = Vec8::zeros();
         h.fixed_rows_mut::<3>(0).copy_from(&(r * (f1 + f2)));
         h.fixed_rows_mut::<3>(3)
