@@ -16,6 +16,8 @@ from __future__ import annotations
 
 import gymnasium as gym
 
+from uam_gym import plant
+from uam_gym._config import default_scenario
 from uam_gym._core import ConfigError
 from uam_gym.envs import UAMEnv, UAMGainsEnv, UAMResidualEnv
 from uam_gym.vector import UAMGainsVectorEnv, UAMResidualVectorEnv, UAMVectorEnv
@@ -29,6 +31,8 @@ __all__ = [
     "UAMResidualEnv",
     "UAMResidualVectorEnv",
     "UAMVectorEnv",
+    "default_scenario",
+    "plant",
 ]
 __version__ = "0.1.0"
 

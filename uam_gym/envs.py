@@ -45,10 +45,11 @@ _COMMON_DOC = """
     ## Rewards
 
     ``r = -(w_eps1 |eps1|^2 + w_eps2 |eps2|^2 + w_action |a|^2) - w_termination [terminated]``
-    with the SI errors at the end of the step (clipped to ±100 per component) and the clipped
-    action ``a``. Defaults: ``reward_weights = {"eps1": 1.0, "eps2": 0.1, "action": 0.01,
-    "termination": 100.0}``; the termination penalty keeps an agent from preferring to end a
-    run of negative rewards early.
+    with the SI errors at the end of the step, clipped to ±10 per component (so a diverging
+    step costs at most a few hundred), and the clipped action ``a``. Defaults:
+    ``reward_weights = {"eps1": 1.0, "eps2": 0.1, "action": 0.01, "termination": 100.0}``;
+    the termination penalty keeps an agent from preferring to end a run of negative rewards
+    early.
 
     ## Starting State
 

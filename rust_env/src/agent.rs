@@ -29,7 +29,7 @@
 //!
 //! # Reward
 //! `r = -(w_eps1 |eps1|^2 + w_eps2 |eps2|^2 + w_action |a|^2) - w_termination [terminated]`,
-//! with the SI errors at the end of the step clipped to `ERR_CLIP` per component (so the
+//! with the SI errors at the end of the step clipped to `ERR_CLIP` = 10 per component (so the
 //! reward is finite even on a diverged run) and `a` the clipped action.
 
 use rayon::prelude::*;
@@ -60,8 +60,9 @@ pub const EPS2_SCALE: f64 = 0.1;
 pub const D_HAT_SCALE: f64 = 0.1;
 /// Bound of every observation component.
 pub const OBS_CLIP: f64 = 10.0;
-/// Per-component bound on the SI errors entering the reward, m, rad, m/s or rad/s.
-pub const ERR_CLIP: f64 = 100.0;
+/// Per-component bound on the SI errors entering the reward, m, rad, m/s or rad/s: keeps
+/// the reward of a diverging step within a few hundred, so one step cannot swamp a critic.
+pub const ERR_CLIP: f64 = 10.0;
 /// Default residual authority per channel: twice the paper's disturbance amplitude
 /// (2 N on x, y, z; 0.4 N m on phi, theta, psi, q1, q2).
 pub const DEFAULT_AUTHORITY: [f64; NDOF] = [2.0, 2.0, 2.0, 0.4, 0.4, 0.4, 0.4, 0.4];

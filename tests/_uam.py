@@ -1,0 +1,39 @@
+"""Shared helpers of the uam_gym environment tests."""
+
+from __future__ import annotations
+
+from typing import Any
+
+import numpy as np
+
+import uam_gym
+
+ENV_IDS = uam_gym.ENV_IDS
+ACT_DIM = {"uam_gym/UAMResidual-v0": 8, "uam_gym/UAMGains-v0": 3}
+
+
+def short_randomized(duration: float = 0.3, **sim: Any) -> dict[str, Any]:
+    """The randomized scenario cut to ``duration`` s (episodes end within a test)."""
+    sc = uam_gym.default_scenario("randomized")
+    sc["sim"]["duration"] = duration
+    sc["sim"].update(sim)
+    return sc
+
+
+def actions(env_id: str, n_steps: int, n_envs: int, seed: int = 0) -> np.ndarray:
+    """A fixed random action sequence, shape (n_steps, n_envs, act_dim), float32."""
+    rng = np.random.default_rng(seed)
+    return rng.uniform(-1, 1, (n_steps, n_envs, ACT_DIM[env_id])).astype(np.float32)
+
+
+def assert_info_equal(a: dict[str, Any], b: dict[str, Any]) -> None:
+    assert a.keys() == b.keys()
+    for k in a:
+        if isinstance(a[k], np.ndarray):
+            np.testing.assert_array_equal(a[k], b[k], err_msg=k)
+        elif isinstance(a[k], dict):
+            assert_info_equal(a[k], b[k])
+        elif isinstance(a[k], float) and np.isnan(a[k]):
+            assert np.isnan(b[k]), k
+        else:
+            assert a[k] == b[k], k
