@@ -5,9 +5,9 @@ Hyperparameters live in rl-zoo3's YAML format, one file per algorithm under
 trainer and ``python -m rl_zoo3.train --algo ppo --env uam_gym/UAMResidual-v0 --gym-packages
 uam_gym --conf-file baselines/configs/ppo.yml``. Keys understood here, as rl-zoo3 reads them:
 ``n_envs``, ``n_timesteps``, ``policy``, ``policy_kwargs`` (a Python expression string with
-``nn`` = ``torch.nn``), ``env_kwargs``, ``normalize``, ``noise_type`` / ``noise_std``,
-``train_freq`` (list → tuple), ``lin_<x>`` linear schedules; everything else goes to the
-algorithm's constructor.
+``nn`` = ``torch.nn``), ``env_kwargs``, ``vec_env_wrapper``, ``normalize``, ``noise_type``
+/ ``noise_std``, ``train_freq`` (list → tuple), ``lin_<x>`` linear schedules; everything
+else goes to the algorithm's constructor.
 
 Observation normalisation lives in the environment (symlog features), so a saved zip is used
 as is: ``PPO.load(path).predict(obs)`` on the raw observations of ``gym.make(id)``. A config's
@@ -27,6 +27,57 @@ from typing import Any
 
 import numpy as np
 import yaml
+from stable_baselines3.common.vec_env import VecEnvWrapper
+
+TIME_TO_GO = 24
+"""Index of the time-to-go feature ``clip((t_a - t) / (t_a - t_0), 0, 1)`` in the observation."""
+
+
+class SteadyStateReward(VecEnvWrapper):
+    """Training reward aligned with what the benchmark scores: the environment's reward,
+    weighted by ``transient_weight`` while ``t < t_a`` and in full after; a termination keeps
+    its full penalty whenever it happens.
+
+    Why: before ``t_a`` the arbitrary-time law drives errors of up to 1 rad to zero, and those
+    ~300 steps carry most of an episode's squared error (an episode's return is about -650 for
+    the paper's controller, nearly all before ``t_a``), while the benchmark judges the
+    steady state ``[t_a, T]``. Only the training reward changes; the policy sees the same
+    observations as anywhere else. Usable from rl-zoo3 as
+    ``vec_env_wrapper: [{uam_gym.train.SteadyStateReward: {transient_weight: 0.05}}]``.
+    """
+
+    def __init__(self, venv, transient_weight: float = 0.05) -> None:
+        super().__init__(venv)
+        self.transient_weight = float(transient_weight)
+
+    def reset(self):
+        return self.venv.reset()
+
+    def step_wait(self):
+        obs, reward, dones, infos = self.venv.step_wait()
+        reward = np.asarray(reward, dtype=np.float64).copy()
+        for k in range(len(reward)):
+            o = infos[k].get("terminal_observation", obs[k]) if dones[k] else obs[k]
+            terminated = bool(dones[k]) and not infos[k].get("TimeLimit.truncated", False)
+            if o[TIME_TO_GO] > 0.0 and not terminated:
+                reward[k] *= self.transient_weight
+        return obs, reward.astype(np.float32), dones, infos
+
+
+def _wrappers(spec: Any) -> list[tuple[Any, dict[str, Any]]]:
+    """rl-zoo3's ``env_wrapper`` / ``vec_env_wrapper`` syntax: a dotted name, a one-key dict
+    ``{name: kwargs}``, or a list of those."""
+    import importlib
+
+    if spec is None:
+        return []
+    out = []
+    for item in spec if isinstance(spec, list) else [spec]:
+        name, kwargs = (next(iter(item.items())) if isinstance(item, Mapping) else (item, {}))
+        module, _, cls = str(name).rpartition(".")
+        out.append((getattr(importlib.import_module(module), cls), dict(kwargs or {})))
+    return out
+
 
 ENV_IDS = {"residual": "uam_gym/UAMResidual-v0", "gains": "uam_gym/UAMGains-v0"}
 ALGOS = ("ppo", "sac", "td3")
@@ -149,6 +200,8 @@ def train(
 
     venv = UAMSB3VecEnv(env_id, num_envs=n, seed=seed, **dict(hp.get("env_kwargs") or {}))
     venv = VecMonitor(venv)
+    for cls_, kw in _wrappers(hp.get("vec_env_wrapper")):
+        venv = cls_(venv, **kw)
     norm = _normalize_kwargs(hp)
     if norm is not None:
         venv = VecNormalize(venv, **norm)
