@@ -81,3 +81,65 @@ def test_evaluate_rejects_an_unknown_controller(tmp_path, capsys):
     rc = cli.main(["evaluate", "--controllers", "pid", "--seeds", "1", "--out", str(tmp_path)])
     assert rc == 2
     assert "unknown controller 'pid'" in capsys.readouterr().err
+
+
+TINY = {
+    "ppo": "n_envs: 2\n  n_timesteps: 256\n  policy: MlpPolicy\n  n_steps: 64\n  batch_size: 64\n"
+           "  n_epochs: 1\n  vec_env_wrapper:\n    - uam_gym.train.SteadyStateReward:\n"
+           "        transient_weight: 0.05\n"
+           "  normalize: \"dict(norm_obs=False, norm_reward=True)\"\n"
+           "  policy_kwargs: \"dict(net_arch=[16], activation_fn=nn.Tanh)\"\n",
+    "sac": "n_envs: 2\n  n_timesteps: 200\n  policy: MlpPolicy\n  learning_starts: 50\n"
+           "  batch_size: 32\n  train_freq: [4, step]\n  policy_kwargs: \"dict(net_arch=[16])\"\n",
+    "td3": "n_envs: 2\n  n_timesteps: 200\n  policy: MlpPolicy\n  learning_starts: 50\n"
+           "  batch_size: 32\n  noise_type: normal\n  noise_std: 0.1\n"
+           "  policy_kwargs: \"dict(net_arch=[16])\"\n",
+}
+
+
+@pytest.mark.parametrize(("algo", "env"), [("ppo", "residual"), ("sac", "gains"),
+                                           ("td3", "residual")])
+def test_train_a_few_hundred_steps(tmp_path, algo, env):
+    from uam_gym.evaluation import load_sb3
+
+    env_id = {"residual": "uam_gym/UAMResidual-v0", "gains": "uam_gym/UAMGains-v0"}[env]
+    cfg = tmp_path / f"{algo}.yml"
+    cfg.write_text(f"{env_id}:\n  {TINY[algo]}")
+    out = tmp_path / "run"
+    rc = cli.main(["train", "--env", env, "--algo", algo, "--seed", "3", "--config", str(cfg),
+                   "--checkpoint-freq", "128", "--out", str(out), "--no-progress"])
+    assert rc == 0
+    info = json.loads((out / "train.json").read_text())
+    assert info["seed"] == 3 and info["algo"] == algo and info["timesteps"] >= 200
+    assert any((out / "checkpoints").glob("*.zip"))
+    assert any((out / "tb").rglob("events.out.tfevents.*"))
+    model = load_sb3(out / "model.zip")  # algorithm detected from the zip
+    assert type(model).__name__ == algo.upper()
+    act, _ = model.predict(np.zeros(36, np.float32), deterministic=True)
+    assert act.shape == ((8,) if env == "residual" else (3,))
+
+
+def test_train_refuses_observation_normalisation(tmp_path, capsys):
+    cfg = tmp_path / "ppo.yml"
+    cfg.write_text("uam_gym/UAMResidual-v0:\n  n_envs: 1\n  n_timesteps: 64\n  normalize: true\n")
+    rc = cli.main(["train", "--env", "residual", "--config", str(cfg), "--out", str(tmp_path),
+                   "--no-progress"])
+    assert rc == 2
+    assert "norm_obs must be False" in capsys.readouterr().err
+
+
+def test_rl_zoo3_trains_from_the_shipped_config(tmp_path):
+    import subprocess
+    import sys
+    from pathlib import Path
+
+    conf = Path(__file__).resolve().parent.parent / "baselines" / "configs" / "ppo.yml"
+    proc = subprocess.run(
+        [sys.executable, "-m", "rl_zoo3.train", "--algo", "ppo", "--env",
+         "uam_gym/UAMResidual-v0", "--gym-packages", "uam_gym", "--conf-file", str(conf),
+         "-n", "128", "--hyperparams", "n_envs:2", "n_steps:64", "batch_size:64",
+         "--eval-freq", "-1", "--log-folder", str(tmp_path), "--seed", "0"],
+        capture_output=True, text=True, timeout=300, check=False,
+    )
+    assert proc.returncode == 0, proc.stderr[-3000:]
+    assert list(tmp_path.rglob("uam_gym-UAMResidual-v0.zip"))
