@@ -83,12 +83,13 @@ def _jsonable(value: Any, path: str) -> Any:
     elif isinstance(value, np.generic):
         value = value.item()
     if isinstance(value, Mapping):
-        return {k: _jsonable(v, f"{path}.{k}") for k, v in value.items()}
+        return {k: _jsonable(v, f"{path}.{k}" if path else str(k)) for k, v in value.items()}
     if isinstance(value, list | tuple):
         return [_jsonable(v, f"{path}[{i}]") for i, v in enumerate(value)]
     if isinstance(value, float) and not math.isfinite(value):
+        shown = "NaN" if math.isnan(value) else str(value)  # as the core prints it
         raise config_error(
-            path, "", full=f"{path} = {value} is not finite: allowed a finite number"
+            path, "", full=f"{path} = {shown} is not finite: allowed a finite number"
         )
     return value
 
@@ -109,15 +110,19 @@ def _check(value: Any, template: Any, path: str, nullable: bool = False) -> Any:
             )
         out = {}
         for k, v in value.items():
+            sub = f"{path}.{k}" if path else str(k)
             if k not in template:
-                raise config_error(f"{path}.{k}", f"unknown field: allowed {_allowed(template)}")
+                raise config_error(sub, f"unknown field: allowed {_allowed(template)}")
             fam = path.endswith("disturbance") and k in DISTURBANCE_FAMILIES
-            out[k] = _check(v, template[k], f"{path}.{k}", nullable=fam)
+            out[k] = _check(v, template[k], sub, nullable=fam)
         return out
     if isinstance(template, list):
         if not isinstance(value, list):
             raise config_error(path, f"got {type(value).__name__}: allowed a list")
-        if template and all(_is_number(t) for t in template) and len(value) != len(template):
+        # Arrays of numbers or of arrays are fixed-size in the core ([f64; 8], [[f64; 2]; 8]);
+        # lists of tables (the fuzzy sets) are not.
+        fixed = template and not any(isinstance(t, dict) for t in template)
+        if fixed and len(value) != len(template):
             raise config_error(path, f"has {len(value)} entries: allowed {len(template)}")
         elem = template[0] if template else None
         return [_check(v, elem, f"{path}[{i}]") for i, v in enumerate(value)]
@@ -167,7 +172,8 @@ def build_scenario(
     if isinstance(scenario, str):
         sc = default_scenario(scenario)
     elif isinstance(scenario, Mapping):
-        sc = _check(_jsonable(scenario, "scenario"), _schema(), "scenario")
+        # Paths inside a scenario dict are the core's (``sim.dt``), as in a scenario file.
+        sc = _check(_jsonable(scenario, ""), _schema(), "")
     else:
         raise config_error(
             "scenario",
