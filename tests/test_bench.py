@@ -1,0 +1,20 @@
+"""The bench command runs and reports every figure (a smoke run, not a timing test)."""
+
+from __future__ import annotations
+
+import json
+
+from uam_gym import bench
+
+
+def test_bench_reports_single_vector_and_overhead(tmp_path, capsys):
+    out = tmp_path / "bench.json"
+    argv = ["--quick", "--sizes", "1,4", "--vector-agent-steps", "400", "--json", str(out)]
+    assert bench.main(argv) == 0
+    text = capsys.readouterr().out
+    assert text.startswith("# python -m uam_gym.bench --quick")
+    assert "single env" in text and "Python layer" in text and "bare batch" in text
+    res = json.loads(out.read_text())
+    assert res["single"]["gym_make"] > 0 and res["single"]["bare_core"] > 0
+    assert set(res["vector"]) == {"1", "4"}
+    assert all(v["vector"] > 0 and v["bare_batch"] > 0 for v in res["vector"].values())

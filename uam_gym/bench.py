@@ -1,0 +1,190 @@
+"""Throughput of the environments: ``python -m uam_gym.bench`` (or ``uam-gym bench``).
+
+Prints agent steps per second (one agent step = ``agent_period / dt`` = 10 physics steps by
+default) for
+
+- the single environment through ``gym.make`` (all wrappers) and the bare Rust ``AgentEnv``
+  called from Python, whose ratio is the Python layer's overhead;
+- the vector environment (``gym.make_vec(..., vectorization_mode="vector_entry_point")``)
+  and the bare Rust batch (``_core.AgentBatch.step`` on preallocated buffers) at several N;
+- the SB3 adapter at the same N;
+- the core's own physics rate (``_core.run_scenario``, no agent), the ceiling of them all.
+
+Every run starts from ``reset(seed=0)`` with the zero action (the paper's controller) on the
+chosen scenario (default ``randomized``), so the rule base grows as in training.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import platform
+import shlex
+import sys
+import time
+from collections.abc import Callable, Sequence
+from typing import Any
+
+import gymnasium as gym
+import numpy as np
+
+import uam_gym
+from uam_gym import _config, _core
+from uam_gym.vector import Buffers, SeedStreams
+
+
+def _rate(steps: int, fn: Callable[[], None]) -> float:
+    t0 = time.perf_counter()
+    fn()
+    return steps / (time.perf_counter() - t0)
+
+
+def bench_single(env_id: str, steps: int, kwargs: dict[str, Any]) -> dict[str, float]:
+    env = gym.make(env_id, **kwargs)
+    zero = np.zeros(env.action_space.shape, np.float32)
+
+    def wrapped() -> None:
+        env.reset(seed=0)
+        for _ in range(steps):
+            _, _, term, trunc, _ = env.step(zero)
+            if term or trunc:
+                env.reset()
+
+    settings = _config.settings(_config_mode(env_id), kwargs)
+    core = _core.AgentEnv(settings.config_json, settings.scenario_json)
+
+    # The episodes gym.make's env runs (seeded 0), so both loops do the same physics.
+    streams = SeedStreams(1)
+    streams.seed(0, 0)
+
+    def bare() -> None:
+        core.reset(streams.draw(0))
+        for _ in range(steps):
+            _, _, term, trunc, _ = core.step(zero)
+            if term or trunc:
+                core.reset(streams.draw(0))
+
+    wrapped()  # warm caches (imports, allocator)
+    r_wrapped = _rate(steps, wrapped)
+    streams.seed(0, 0)
+    r_bare = _rate(steps, bare)
+    return {"gym_make": r_wrapped, "bare_core": r_bare}
+
+
+def _config_mode(env_id: str) -> str:
+    return {"uam_gym/UAMResidual-v0": "residual", "uam_gym/UAMGains-v0": "gains"}[env_id]
+
+
+def bench_vector(env_id: str, n: int, steps: int, kwargs: dict[str, Any]) -> dict[str, float]:
+    venv = gym.make_vec(env_id, n, vectorization_mode="vector_entry_point", **kwargs)
+    zeros = np.zeros(venv.action_space.shape, np.float32)
+
+    def vector() -> None:
+        venv.reset(seed=0)
+        for _ in range(steps):
+            venv.step(zeros)
+
+    settings = _config.settings(_config_mode(env_id), kwargs)
+    batch = _core.AgentBatch(settings.config_json, settings.scenario_json, n)
+    buf = Buffers(n)
+    streams = SeedStreams(n)
+    for k in range(n):  # the episodes make_vec's reset(seed=0) runs
+        streams.seed(k, k)
+        buf.seeds[k] = streams.draw(k)
+    no_reset = np.zeros(n, np.bool_)
+
+    def bare() -> None:
+        batch.reset(buf.seeds, None, None, *buf.outputs())
+        for _ in range(steps):
+            batch.step(zeros, buf.seeds, no_reset, *buf.outputs())
+            done = buf.terminated | buf.truncated
+            if done.any():
+                batch.reset(buf.seeds, done, None, *buf.outputs())
+
+    out = {"vector": _rate(n * steps, vector), "bare_batch": _rate(n * steps, bare)}
+    try:
+        from uam_gym.sb3 import UAMSB3VecEnv
+    except ImportError:  # SB3 is optional
+        return out
+    sb3 = UAMSB3VecEnv(env_id, n, seed=0, **kwargs)
+
+    def sb3_loop() -> None:
+        sb3.reset()
+        for _ in range(steps):
+            sb3.step(zeros)
+
+    out["sb3"] = _rate(n * steps, sb3_loop)
+    return out
+
+
+def bench_physics(scenario: str, seconds: float) -> float:
+    sc = _config.default_scenario(scenario)
+    sc["sim"]["duration"] = seconds
+    text = json.dumps(sc)
+    n = round(seconds / sc["sim"]["dt"])
+    return _rate(n, lambda: _core.run_scenario(text, 0))
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    p = argparse.ArgumentParser(
+        prog="python -m uam_gym.bench",
+        description="Agent steps per second of the uam_gym environments.",
+    )
+    p.add_argument("--env", default="uam_gym/UAMResidual-v0", choices=uam_gym.ENV_IDS)
+    p.add_argument("--scenario", default="randomized", choices=_config.SCENARIOS)
+    p.add_argument("--estimator", default="kfri", choices=_config.ESTIMATORS)
+    p.add_argument("--single-steps", type=int, default=4000, help="agent steps (one episode)")
+    p.add_argument("--sizes", default="1,64,1024", help="comma-separated N of the vector runs")
+    p.add_argument(
+        "--vector-agent-steps",
+        type=int,
+        default=200_000,
+        help="agent steps per vector run (N x steps per env; at least 50 steps per env)",
+    )
+    p.add_argument("--quick", action="store_true", help="a tenth of every count (smoke run)")
+    p.add_argument("--json", default=None, help="also write the figures to this JSON file")
+    args = p.parse_args(list(sys.argv[1:] if argv is None else argv))
+    scale = 0.1 if args.quick else 1.0
+    kwargs = {"scenario": args.scenario, "estimator": args.estimator}
+    sizes = [int(s) for s in args.sizes.split(",") if s]
+    command = "python -m uam_gym.bench " + shlex.join(list(sys.argv[1:] if argv is None else argv))
+    print(f"# {command}".rstrip())
+    print(
+        f"# {platform.processor() or platform.machine()}, {os.cpu_count()} cores, "
+        f"python {platform.python_version()}, {args.env}, scenario {args.scenario}, "
+        f"estimator {args.estimator}; 1 agent step = 10 physics steps (1 ms RK4)"
+    )
+    results: dict[str, Any] = {"command": command, "env": args.env, "scenario": args.scenario}
+
+    physics = bench_physics(args.scenario, max(1.0, 10.0 * scale))
+    results["physics_steps_per_s"] = physics
+    print(f"core physics alone: {physics:,.0f} physics steps/s ({physics / 10:,.0f} agent-step eq)")
+
+    single_steps = max(50, int(args.single_steps * scale))
+    single = bench_single(args.env, single_steps, kwargs)
+    results["single"] = single
+    overhead = 1.0 - single["gym_make"] / single["bare_core"]
+    print(
+        f"single env, {single_steps} steps: gym.make {single['gym_make']:,.0f} steps/s, "
+        f"bare AgentEnv {single['bare_core']:,.0f} steps/s (Python layer {overhead:.1%})"
+    )
+    results["vector"] = {}
+    print("vector (agent steps/s, all members summed):")
+    print(f"{'N':>6} {'make_vec':>12} {'bare batch':>12} {'overhead':>9} {'SB3 adapter':>12}")
+    for n in sizes:
+        steps = max(50, int(args.vector_agent_steps * scale) // n)
+        v = bench_vector(args.env, n, steps, kwargs)
+        results["vector"][n] = {"steps_per_env": steps, **v}
+        ov = 1.0 - v["vector"] / v["bare_batch"]
+        sb3 = f"{v['sb3']:>12,.0f}" if "sb3" in v else f"{'-':>12}"
+        print(f"{n:>6} {v['vector']:>12,.0f} {v['bare_batch']:>12,.0f} {ov:>9.1%} {sb3}")
+    if args.json:
+        with open(args.json, "w") as f:
+            json.dump(results, f, indent=2)
+        print(f"wrote {args.json}")
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
