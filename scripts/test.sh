@@ -6,6 +6,8 @@ cd "$(dirname "$0")/.."
 
 cargo fmt --all -- --check
 cargo clippy --all-targets -- -D warnings
+# The PyO3 bindings (feature `python`) are linted too; plain builds never need Python.
+cargo clippy --all-targets --features python -- -D warnings
 cargo test --release
 
 if [ -f pyproject.toml ]; then
@@ -13,6 +15,7 @@ if [ -f pyproject.toml ]; then
   # shellcheck disable=SC1091
   source .venv/bin/activate
   python -m pip install -q --upgrade pip
+  # Builds the Rust extension uam_gym._core (maturin, release profile) into the package.
   python -m pip install -q -e ".[test]"
   ruff check .
   python -m pytest -q tests

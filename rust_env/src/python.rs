@@ -930,12 +930,9 @@ impl PyAgentBatch {
                     None => None,
                 },
             };
-            let autoreset = match &mask {
-                Some(m) => Autoreset::NextStep {
-                    mask: m,
-                    seeds: &seeds,
-                },
-                None => Autoreset::SameStep { seeds: &seeds },
+            let autoreset = match mask {
+                Some(mask) => Autoreset::NextStep { mask, seeds },
+                None => Autoreset::SameStep { seeds },
             };
             let inner = &mut self.inner;
             py.detach(|| inner.step(&a, autoreset, out))
