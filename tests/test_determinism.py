@@ -168,3 +168,33 @@ def test_vector_masked_reset_and_buffers():
     first, _ = raw.reset(seed=0)
     second, *_ = raw.step(np.zeros((2, 8), np.float32))
     assert first is second
+
+
+def test_the_vector_step_releases_the_interpreter():
+    import threading
+    import time
+
+    from uam_gym import UAMResidualVectorEnv
+
+    # Half a second of simulated time per step for 8 members: a long call into Rust.
+    venv = UAMResidualVectorEnv(num_envs=8, scenario="paper", agent_period=0.5)
+    venv.reset(seed=0)
+    window: list[float] = []
+
+    def work() -> None:
+        t0 = time.perf_counter()
+        venv.step(np.zeros((8, 8), np.float32))
+        window.extend([t0, time.perf_counter()])
+
+    ticks = []
+    worker = threading.Thread(target=work)
+    worker.start()
+    while worker.is_alive():
+        ticks.append(time.perf_counter())
+        time.sleep(0.001)
+    worker.join()
+    start, end = window
+    assert end - start > 0.05
+    # This thread kept running while the other was inside the Rust call.
+    inside = [t for t in ticks if start + 0.02 < t < end - 0.01]
+    assert len(inside) >= 5
