@@ -176,8 +176,8 @@ def test_the_vector_step_releases_the_interpreter():
 
     from uam_gym import UAMResidualVectorEnv
 
-    # Half a second of simulated time per step for 8 members: a long call into Rust.
-    venv = UAMResidualVectorEnv(num_envs=8, scenario="paper", agent_period=0.5)
+    # Five seconds of simulated time per step for 8 members: a long call into Rust.
+    venv = UAMResidualVectorEnv(num_envs=8, scenario="paper", agent_period=5.0)
     venv.reset(seed=0)
     window: list[float] = []
 
