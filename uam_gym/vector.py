@@ -96,6 +96,13 @@ class UAMVectorEnv(VectorEnv):
     ``info`` follows the Gymnasium vector convention: ``info["eps1"]`` is ``(N, 8)`` with the
     mask ``info["_eps1"]``; at an episode's end ``info["metrics"]`` and
     ``info["terminated_reason"]`` (with their masks) are set for the members that ended.
+    Infos, observations and flags equal those of ``gym.make_vec(id, N,
+    vectorization_mode="sync")`` bit for bit (a test checks it).
+
+    ``reset(options=...)`` takes ``"scenario"`` (as the single environment) and Gymnasium's
+    ``"reset_mask"``. The vector environment does not render. It pickles its configuration
+    and seed streams, not its episodes: an unpickled copy must be ``reset()`` before
+    stepping.
     """
 
     metadata: ClassVar[dict[str, Any]] = {
