@@ -9,7 +9,8 @@ from uam_gym import bench
 
 def test_bench_reports_single_vector_and_overhead(tmp_path, capsys):
     out = tmp_path / "bench.json"
-    argv = ["--quick", "--sizes", "1,4", "--vector-agent-steps", "400", "--json", str(out)]
+    argv = ["--quick", "--repeat", "1", "--sizes", "1,4", "--vector-agent-steps", "400"]
+    argv += ["--json", str(out)]
     assert bench.main(argv) == 0
     text = capsys.readouterr().out
     assert text.startswith("# python -m uam_gym.bench --quick")

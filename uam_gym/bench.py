@@ -34,13 +34,20 @@ from uam_gym import _config, _core
 from uam_gym.vector import Buffers, SeedStreams
 
 
-def _rate(steps: int, fn: Callable[[], None]) -> float:
-    t0 = time.perf_counter()
-    fn()
-    return steps / (time.perf_counter() - t0)
+def _rate(steps: int, fn: Callable[[], None], repeat: int = 1) -> float:
+    """Steps per second of ``fn``, the best of ``repeat`` runs (a shared machine only ever
+    slows a run down)."""
+    best = 0.0
+    for _ in range(max(1, repeat)):
+        t0 = time.perf_counter()
+        fn()
+        best = max(best, steps / (time.perf_counter() - t0))
+    return best
 
 
-def bench_single(env_id: str, steps: int, kwargs: dict[str, Any]) -> dict[str, float]:
+def bench_single(
+    env_id: str, steps: int, kwargs: dict[str, Any], repeat: int = 1
+) -> dict[str, float]:
     env = gym.make(env_id, **kwargs)
     zero = np.zeros(env.action_space.shape, np.float32)
 
@@ -65,10 +72,13 @@ def bench_single(env_id: str, steps: int, kwargs: dict[str, Any]) -> dict[str, f
             if term or trunc:
                 core.reset(streams.draw(0))
 
+    def bare_from_start() -> None:
+        streams.seed(0, 0)
+        bare()
+
     wrapped()  # warm caches (imports, allocator)
-    r_wrapped = _rate(steps, wrapped)
-    streams.seed(0, 0)
-    r_bare = _rate(steps, bare)
+    r_wrapped = _rate(steps, wrapped, repeat)
+    r_bare = _rate(steps, bare_from_start, repeat)
     return {"gym_make": r_wrapped, "bare_core": r_bare}
 
 
@@ -76,7 +86,9 @@ def _config_mode(env_id: str) -> str:
     return {"uam_gym/UAMResidual-v0": "residual", "uam_gym/UAMGains-v0": "gains"}[env_id]
 
 
-def bench_vector(env_id: str, n: int, steps: int, kwargs: dict[str, Any]) -> dict[str, float]:
+def bench_vector(
+    env_id: str, n: int, steps: int, kwargs: dict[str, Any], repeat: int = 1
+) -> dict[str, float]:
     venv = gym.make_vec(env_id, n, vectorization_mode="vector_entry_point", **kwargs)
     zeros = np.zeros(venv.action_space.shape, np.float32)
 
@@ -102,7 +114,10 @@ def bench_vector(env_id: str, n: int, steps: int, kwargs: dict[str, Any]) -> dic
             if done.any():
                 batch.reset(buf.seeds, done, None, *buf.outputs())
 
-    out = {"vector": _rate(n * steps, vector), "bare_batch": _rate(n * steps, bare)}
+    out = {
+        "vector": _rate(n * steps, vector, repeat),
+        "bare_batch": _rate(n * steps, bare, repeat),
+    }
     try:
         from uam_gym.sb3 import UAMSB3VecEnv
     except ImportError:  # SB3 is optional
@@ -114,16 +129,16 @@ def bench_vector(env_id: str, n: int, steps: int, kwargs: dict[str, Any]) -> dic
         for _ in range(steps):
             sb3.step(zeros)
 
-    out["sb3"] = _rate(n * steps, sb3_loop)
+    out["sb3"] = _rate(n * steps, sb3_loop, repeat)
     return out
 
 
-def bench_physics(scenario: str, seconds: float) -> float:
+def bench_physics(scenario: str, seconds: float, repeat: int = 1) -> float:
     sc = _config.default_scenario(scenario)
     sc["sim"]["duration"] = seconds
     text = json.dumps(sc)
     n = round(seconds / sc["sim"]["dt"])
-    return _rate(n, lambda: _core.run_scenario(text, 0))
+    return _rate(n, lambda: _core.run_scenario(text, 0), repeat)
 
 
 def main(argv: Sequence[str] | None = None) -> int:
@@ -142,10 +157,12 @@ def main(argv: Sequence[str] | None = None) -> int:
         default=200_000,
         help="agent steps per vector run (N x steps per env; at least 50 steps per env)",
     )
+    p.add_argument("--repeat", type=int, default=3, help="runs per figure; the best is shown")
     p.add_argument("--quick", action="store_true", help="a tenth of every count (smoke run)")
     p.add_argument("--json", default=None, help="also write the figures to this JSON file")
     args = p.parse_args(list(sys.argv[1:] if argv is None else argv))
     scale = 0.1 if args.quick else 1.0
+    repeat = max(1, args.repeat)
     kwargs = {"scenario": args.scenario, "estimator": args.estimator}
     sizes = [int(s) for s in args.sizes.split(",") if s]
     command = "python -m uam_gym.bench " + shlex.join(list(sys.argv[1:] if argv is None else argv))
@@ -153,16 +170,17 @@ def main(argv: Sequence[str] | None = None) -> int:
     print(
         f"# {platform.processor() or platform.machine()}, {os.cpu_count()} cores, "
         f"python {platform.python_version()}, {args.env}, scenario {args.scenario}, "
-        f"estimator {args.estimator}; 1 agent step = 10 physics steps (1 ms RK4)"
+        f"estimator {args.estimator}; 1 agent step = 10 physics steps (1 ms RK4); "
+        f"best of {repeat} runs, each from reset(seed=0) with the zero action"
     )
     results: dict[str, Any] = {"command": command, "env": args.env, "scenario": args.scenario}
 
-    physics = bench_physics(args.scenario, max(1.0, 10.0 * scale))
+    physics = bench_physics(args.scenario, max(1.0, 10.0 * scale), repeat)
     results["physics_steps_per_s"] = physics
     print(f"core physics alone: {physics:,.0f} physics steps/s ({physics / 10:,.0f} agent-step eq)")
 
     single_steps = max(50, int(args.single_steps * scale))
-    single = bench_single(args.env, single_steps, kwargs)
+    single = bench_single(args.env, single_steps, kwargs, repeat)
     results["single"] = single
     overhead = 1.0 - single["gym_make"] / single["bare_core"]
     print(
@@ -174,7 +192,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     print(f"{'N':>6} {'make_vec':>12} {'bare batch':>12} {'overhead':>9} {'SB3 adapter':>12}")
     for n in sizes:
         steps = max(50, int(args.vector_agent_steps * scale) // n)
-        v = bench_vector(args.env, n, steps, kwargs)
+        v = bench_vector(args.env, n, steps, kwargs, repeat)
         results["vector"][n] = {"steps_per_env": steps, **v}
         ov = 1.0 - v["vector"] / v["bare_batch"]
         sb3 = f"{v['sb3']:>12,.0f}" if "sb3" in v else f"{'-':>12}"
