@@ -17,9 +17,9 @@ python -m pip install -q -e ".[rl]"
 
 uam-gym reproduce --out "$out/reproduce"
 
-# Held-out seeds 1000-1029: training streams start at the training seed (0 + env index < 64),
-# tuning used 100-119.
-uam-gym evaluate --no-progress --seeds 1000-1029 --scenarios paper,randomized \
+# Test seeds 2000-2029, never used before: training used streams 0-15, tuning 100-119, the
+# choice of the PPO configuration 1000-1019 (baselines/README.md).
+uam-gym evaluate --no-progress --seeds 2000-2029 --scenarios paper,randomized \
   --controllers "paper,paper:tsk,paper:oracle,paper:none,paper:literal,\
 tuned=tuned:baselines/tuned/best.json,\
 residual-ppo=baselines/policies/residual_ppo.zip,gains-ppo=baselines/policies/gains_ppo.zip" \

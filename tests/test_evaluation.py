@@ -135,3 +135,25 @@ def test_the_paper_run_matches_the_core_reproduction():
     want = math.sqrt(x["x"] ** 2 + x["y"] ** 2 + x["z"] ** 2)
     assert rows[0]["pos_rmse_cm"] == pytest.approx(want, rel=1e-12)
     assert np.isfinite(rows[0]["return"])
+
+
+def test_shipped_policies_act_on_raw_observations():
+    from pathlib import Path
+
+    import gymnasium as gym
+    from stable_baselines3 import PPO
+
+    import uam_gym  # noqa: F401
+
+    root = Path(__file__).resolve().parent.parent / "baselines" / "policies"
+    for name, env_id in (("residual_ppo", ev.RESIDUAL_ID), ("gains_ppo", ev.GAINS_ID)):
+        model = PPO.load(root / f"{name}.zip", device="cpu")
+        env = gym.make(env_id, scenario="randomized")
+        obs, _ = env.reset(seed=2000)
+        for _ in range(400):  # past t_a = 3 s
+            action, _ = model.predict(obs, deterministic=True)
+            assert action.shape == env.action_space.shape
+            assert env.action_space.contains(action.astype(np.float32))
+            obs, _, terminated, truncated, info = env.step(action)
+            assert not (terminated or truncated)
+        assert np.all(np.abs(info["eps1"][:3]) < 0.5)  # tracking, not diverging

@@ -153,8 +153,9 @@ def build_parser() -> argparse.ArgumentParser:
     )
     e.add_argument("--controllers", type=_names, required=True,
                    help="comma-separated controller specs")
-    e.add_argument("--seeds", type=_ints, default=list(range(1000, 1030)),
-                   help="episode seeds, e.g. 1000-1029 (default; never used in training)")
+    e.add_argument("--seeds", type=_ints, default=list(range(2000, 2030)),
+                   help="episode seeds (default 2000-2029, the benchmark's test seeds: never "
+                   "used in training, tuning or model selection)")
     e.add_argument("--scenarios", type=_names, default=["paper", "randomized"],
                    help="comma-separated: paper (one deterministic run), randomized")
     e.add_argument("--reference", default=None, help="label of the reference (default: first)")
