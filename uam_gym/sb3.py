@@ -99,7 +99,7 @@ class UAMSB3VecEnv(VecEnv):
         if self._actions is None:
             raise RuntimeError("step_wait() without step_async()")
         actions, self._actions = self._actions, None
-        self._core.step(actions, self._next_seeds, None, *b.outputs(), b.final_obs)
+        n_ended = self._core.step(actions, self._next_seeds, None, *b.outputs(), b.final_obs)
         term, trunc = b.terminated, b.truncated
         dones = term | trunc
         info = b.info.copy()
@@ -113,7 +113,7 @@ class UAMSB3VecEnv(VecEnv):
             }
             for k in range(self.num_envs)
         ]
-        for k in np.flatnonzero(dones):
+        for k in np.flatnonzero(dones) if n_ended else ():
             k = int(k)
             end = self._core.take_end(k)
             if end is not None:

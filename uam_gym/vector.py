@@ -135,6 +135,10 @@ class UAMVectorEnv(VectorEnv):
         self._buf = Buffers(self.num_envs)
         self._streams = SeedStreams(self.num_envs)
         self._autoreset = np.zeros(self.num_envs, np.bool_)
+        self._n_autoreset = 0
+        # The "_key" masks of a full step: the same read-only rows every step.
+        self._all_present = np.ones((len(INFO_KEYS) + 1, self.num_envs), np.bool_)
+        self._all_present.flags.writeable = False
 
     @property
     def agent_period(self) -> float:
@@ -172,6 +176,7 @@ class UAMVectorEnv(VectorEnv):
             self._autoreset[:] = False
         else:
             self._autoreset[mask] = False
+        self._n_autoreset = int(self._autoreset.sum())
         return self._result_obs(), self._infos(mask)
 
     def step(
@@ -181,22 +186,22 @@ class UAMVectorEnv(VectorEnv):
         instead (``NEXT_STEP``). Actions: shape ``(num_envs, act_dim)``, finite, clipped to
         ``[-1, 1]``."""
         b = self._buf
-        resetting = np.flatnonzero(self._autoreset)
-        for k in resetting:
-            b.seeds[k] = self._streams.draw(int(k))
-        self._core.step(actions, b.seeds, self._autoreset, *b.outputs())
+        if self._n_autoreset:
+            for k in np.flatnonzero(self._autoreset):
+                b.seeds[k] = self._streams.draw(int(k))
+        self._n_autoreset = self._core.step(actions, b.seeds, self._autoreset, *b.outputs())
         infos = self._infos(None)
-        ended = np.flatnonzero(b.terminated | b.truncated)
-        for k in ended:
-            end = self._core.take_end(int(k))
-            if end is None:
-                continue
-            reason, metrics = end
-            extra: dict[str, Any] = {"metrics": metrics}
-            if reason is not None:
-                extra["terminated_reason"] = reason
-            infos = self._add_info(infos, extra, int(k))
         np.logical_or(b.terminated, b.truncated, out=self._autoreset)
+        if self._n_autoreset:
+            for k in np.flatnonzero(self._autoreset):
+                end = self._core.take_end(int(k))
+                if end is None:
+                    continue
+                reason, metrics = end
+                extra: dict[str, Any] = {"metrics": metrics}
+                if reason is not None:
+                    extra["terminated_reason"] = reason
+                infos = self._add_info(infos, extra, int(k))
         if self.copy:
             return (
                 b.obs.copy(),
@@ -212,20 +217,22 @@ class UAMVectorEnv(VectorEnv):
 
     def _infos(self, mask: np.ndarray | None) -> dict[str, Any]:
         b = self._buf
-        present = np.ones(self.num_envs, np.bool_) if mask is None else mask.copy()
-        info = b.info.copy()
-        infos: dict[str, Any] = {}
-        for row, key in enumerate(INFO_KEYS):
-            values = info[:, row]
-            if mask is not None:
-                values = np.where(mask[:, None], values, 0.0)
-            infos[key] = values
-            infos[f"_{key}"] = present.copy()
+        if mask is None:
+            present = self._all_present
+        else:
+            present = np.empty((len(INFO_KEYS) + 1, self.num_envs), np.bool_)
+            present[:] = mask
+        info = b.info.transpose(1, 0, 2).copy()
         rc = b.rule_count.copy()
         if mask is not None:
+            info[:, ~mask] = 0.0
             rc[~mask] = 0
+        infos: dict[str, Any] = {}
+        for row, key in enumerate(INFO_KEYS):
+            infos[key] = info[row]
+            infos[f"_{key}"] = present[row]
         infos["rule_count"] = rc
-        infos["_rule_count"] = present
+        infos["_rule_count"] = present[-1]
         return infos
 
 

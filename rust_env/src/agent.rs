@@ -32,6 +32,8 @@
 //! with the SI errors at the end of the step clipped to `ERR_CLIP` = 10 per component (so the
 //! reward is finite even on a diverged run) and `a` the clipped action.
 
+use std::sync::atomic::{AtomicUsize, Ordering};
+
 use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
 
@@ -750,13 +752,14 @@ impl AgentBatch {
     }
 
     /// One agent step of every environment with `actions` (`N x act_dim`, row-major), in
-    /// parallel. Every action is checked first: on error nothing moves.
+    /// parallel. Every action is checked first: on error nothing moves. Returns how many
+    /// episodes ended at this step.
     pub fn step(
         &mut self,
         actions: &[f64],
         autoreset: Autoreset,
         out: BatchOut,
-    ) -> Result<(), AgentError> {
+    ) -> Result<usize, AgentError> {
         let (seeds, mask) = match autoreset {
             Autoreset::NextStep { mask, seeds } => (seeds, Some(mask)),
             Autoreset::SameStep { seeds } => (seeds, None),
@@ -787,6 +790,7 @@ impl AgentBatch {
                 other => other,
             })?;
         }
+        let ended = AtomicUsize::new(0);
         let rows = self.rows(actions, out);
         for_each_row(rows, |mut row| {
             let k = row.k;
@@ -808,15 +812,16 @@ impl AgentBatch {
             *row.reward = o.reward;
             *row.terminated = o.terminated;
             *row.truncated = o.truncated;
-            let ended = o.terminated || o.truncated;
-            if ended {
+            let done = o.terminated || o.truncated;
+            if done {
+                ended.fetch_add(1, Ordering::Relaxed);
                 *row.end = Some(EpisodeEnd {
                     termination: row.env.termination(),
                     metrics: row.env.metrics(),
                 });
             }
             row.write();
-            if same_step && ended {
+            if same_step && done {
                 if let Some(f) = row.final_obs.as_deref_mut() {
                     f.copy_from_slice(row.obs);
                 }
@@ -824,6 +829,6 @@ impl AgentBatch {
                 row.env.observe(row.obs);
             }
         });
-        Ok(())
+        Ok(ended.into_inner())
     }
 }

@@ -878,8 +878,7 @@ impl PyAgentBatch {
     /// One agent step of every environment. With `mask` (Gymnasium `NEXT_STEP`): the masked
     /// environments are reset with their seeds instead. Without it (SB3 same-step): an
     /// environment whose episode ends writes its last observation to `final_obs` and is
-    /// reset with its seed at once. Returns the indices of the environments whose episode
-    /// ended at this step.
+    /// reset with its seed at once. Returns how many episodes ended at this step.
     #[pyo3(signature = (actions, seeds, mask, obs, reward, terminated, truncated, info, rule_count, final_obs=None))]
     #[allow(clippy::too_many_arguments)]
     fn step(
@@ -895,7 +894,7 @@ impl PyAgentBatch {
         mut info: numpy::PyReadwriteArrayDyn<'_, f64>,
         mut rule_count: PyReadwriteArray1<'_, i64>,
         final_obs: Option<PyReadwriteArray2<'_, f32>>,
-    ) -> PyResult<()> {
+    ) -> PyResult<usize> {
         guard(|| {
             let n = self.inner.len();
             let dim = self.act_dim();

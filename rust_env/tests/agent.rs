@@ -253,9 +253,10 @@ fn a_batch_is_its_members_stepped_alone_across_resets() {
         .collect();
     for step in 0..30 {
         let acts: Vec<f64> = (0..n).flat_map(|k| action(k, step)).collect();
-        batch
+        let ended = batch
             .step(&acts, Autoreset::SameStep { seeds: &next }, b.out(true))
             .unwrap();
+        assert_eq!(ended, if step == 24 { n } else { 0 }, "episodes ended");
         for (k, env) in singles.iter_mut().enumerate() {
             let o = env.step(&action(k, step)).unwrap();
             assert_eq!(b.reward[k], o.reward);
