@@ -154,7 +154,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     p.add_argument(
         "--vector-agent-steps",
         type=int,
-        default=200_000,
+        default=100_000,
         help="agent steps per vector run (N x steps per env; at least 50 steps per env)",
     )
     p.add_argument("--repeat", type=int, default=3, help="runs per figure; the best is shown")
