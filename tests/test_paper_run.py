@@ -65,3 +65,14 @@ def test_zero_residual_matches_the_uam_reproduce_binary(reproduction, estimator)
     assert {"steady_state_rmse", "estimation_rmse", "rules_added", "t_end"} <= shared
     for key in shared:
         assert ours[key] == theirs[key], key
+
+
+def test_the_paper_option_of_a_randomized_env_is_the_paper_run():
+    env = gym.make("uam_gym/UAMResidual-v0")  # scenario="randomized"
+    env.reset(seed=0, options={"scenario": "paper"})
+    zero = np.zeros(8, np.float32)
+    while True:
+        _, _, terminated, truncated, info = env.step(zero)
+        if terminated or truncated:
+            break
+    assert info["metrics"] == _core.run_scenario(_core.default_scenario("paper"))
