@@ -263,7 +263,8 @@ def episode_row(metrics: Mapping[str, Any], t_a: float) -> dict[str, Any]:
     largest per-state peak ``|eps1_i|`` after ``t_a``. ``settled_by_ta`` is 1 when
     ``max_i |eps1_i|`` stays below the convergence tolerance from ``t_a`` on (convergence
     time ``<= t_a``). Effort: norms of the per-channel RMS force (N) and torque (N m), also
-    NaN for a terminated episode (a diverging run's force says nothing about the controller).
+    NaN for a terminated episode (a diverging run's force says nothing about the controller),
+    as is the estimation RMSE (norm over x, y, z of the per-channel RMSE of ``d - d_hat``).
     """
     term = metrics.get("terminated")
     ss = {k: (math.nan if term else metrics["steady_state_rmse"].get(k)) for k in STATES}
@@ -285,7 +286,8 @@ def episode_row(metrics: Mapping[str, Any], t_a: float) -> dict[str, Any]:
         else float(metrics["max_abs_eps1_at_ta"]),
         "effort_force_rms_N": _norm([eff[k] for k in STATES[:3]]),
         "effort_torque_rms_Nm": _norm([eff[k] for k in STATES[3:]]),
-        "estimation_rmse_force_N": _norm([metrics["estimation_rmse"][k] for k in STATES[:3]]),
+        "estimation_rmse_force_N": math.nan if term
+        else _norm([metrics["estimation_rmse"][k] for k in STATES[:3]]),
         "rules_added": int(metrics["rules_added"]),
     }
     for k in STATES:
@@ -311,6 +313,13 @@ SUMMARY_COLUMNS = (
     ("peak_joint_after_ta_rad", "peak joint after t_a (rad)", 3),
     ("effort_force_rms_N", "force RMS (N)", 2),
     ("effort_torque_rms_Nm", "torque RMS (N m)", 3),
+)
+MORE_COLUMNS = (
+    ("max_abs_eps1_at_ta", "max |eps1| at t_a (m, rad)", 4),
+    ("convergence_time_s", "convergence time (s; episodes that settle)", 2),
+    ("estimation_rmse_force_N", "estimation RMSE, force (N)", 2),
+    ("rules_added", "rules added", 1),
+    ("return", "return", 1),
 )
 DIFF_COLUMNS = ("pos_rmse_cm", "att_rmse_rad", "joint_rmse_rad", "peak_pos_after_ta_cm",
                 "effort_force_rms_N")
@@ -392,7 +401,7 @@ def summarize(rows: Sequence[Mapping[str, Any]], reference: str, seed: int = 0) 
                 "relative_vs_reference": {},
             }
             keys = [k for k, _, _ in SUMMARY_COLUMNS] + [f"ss_rmse_{s}" for s in STATES] + [
-                "return", "convergence_time_s"]
+                k for k, _, _ in MORE_COLUMNS]
             for key in keys:
                 entry["mean"][key] = stats.mean_ci(col(key)).as_dict()
             if name != reference:
@@ -408,8 +417,14 @@ def summarize(rows: Sequence[Mapping[str, Any]], reference: str, seed: int = 0) 
     return out
 
 
-def _iv(d: Mapping[str, Any], digits: int = 4, percent: bool = False) -> str:
-    return stats.Interval(d["estimate"], d["lo"], d["hi"], d["n"]).format(digits, percent)
+def _iv(d: Mapping[str, Any], digits: int = 4, percent: bool = False,
+        total: int | None = None) -> str:
+    """An interval cell; ``(n=k)`` is appended when it stands on fewer than ``total`` episodes
+    (the others terminated)."""
+    text = stats.Interval(d["estimate"], d["lo"], d["hi"], d["n"]).format(digits, percent)
+    if total is not None and 0 < d["n"] < total:
+        text += f" (n={d['n']})"
+    return text
 
 
 def markdown(summary: Mapping[str, Any], rows: Sequence[Mapping[str, Any]],
@@ -425,7 +440,9 @@ def markdown(summary: Mapping[str, Any], rows: Sequence[Mapping[str, Any]],
         "differences are per seed against the reference (t-interval on the mean difference; "
         "relative change `mean(a)/mean(b) - 1` with a seeded paired-bootstrap percentile "
         "interval). Steady-state figures are over `[t_a, T]` and only for episodes that ran "
-        "to the end (a terminated episode counts in *terminated*). Group RMSEs are the "
+        "to the end (a terminated episode counts in *terminated*; `(n=k)` marks a figure that "
+        "stands on the k episodes, or pairs, that did, so it is biased toward the survivors). "
+        "Group RMSEs are the "
         "Euclidean norms of the per-state RMSEs (cm for position, rad otherwise).",
         "",
         "| controller | spec |",
@@ -445,14 +462,21 @@ def markdown(summary: Mapping[str, Any], rows: Sequence[Mapping[str, Any]],
             s = e["settled_by_ta"]
             cells = [name, f"{round(t['estimate'] * t['n'])}/{t['n']}",
                      f"{round(s['estimate'] * s['n'])}/{s['n']}"]
-            cells += [_iv(e["mean"][k], d) for k, _, d in SUMMARY_COLUMNS]
+            cells += [_iv(e["mean"][k], d, total=nseeds) for k, _, d in SUMMARY_COLUMNS]
             lines.append("| " + " | ".join(cells) + " |")
         lines += ["", "Steady-state RMSE per state (cm for x, y, z; rad otherwise):", ""]
         head = ["controller", *STATES]
         lines += ["| " + " | ".join(head) + " |", "|" + "---|" * len(head)]
         for name, e in ctrls.items():
-            cells = [name] + [_iv(e["mean"][f"ss_rmse_{s}"], 3 if s in STATES[:3] else 4)
-                              for s in STATES]
+            cells = [name] + [_iv(e["mean"][f"ss_rmse_{s}"], 3 if s in STATES[:3] else 4,
+                                  total=nseeds) for s in STATES]
+            lines.append("| " + " | ".join(cells) + " |")
+        lines += ["", "The other MODEL.md §7 figures (estimation RMSE: norm over x, y, z of the "
+                  "whole run's per-channel RMSE; return: the environment's default reward):", ""]
+        head = ["controller"] + [h for _, h, _ in MORE_COLUMNS]
+        lines += ["| " + " | ".join(head) + " |", "|" + "---|" * len(head)]
+        for name, e in ctrls.items():
+            cells = [name] + [_iv(e["mean"][k], d, total=nseeds) for k, _, d in MORE_COLUMNS]
             lines.append("| " + " | ".join(cells) + " |")
         others = [n for n in ctrls if n != ref]
         if others and not single:
@@ -466,8 +490,9 @@ def markdown(summary: Mapping[str, Any], rows: Sequence[Mapping[str, Any]],
                 e = ctrls[name]
                 digits = dict((k, d) for k, _, d in SUMMARY_COLUMNS)
                 cells = [name, f"{e['terminations_vs_reference']:+d}"]
-                cells += [_iv(e["diff_vs_reference"][k], digits[k]) for k in DIFF_COLUMNS]
-                cells += [_iv(e["relative_vs_reference"][k], percent=True)
+                cells += [_iv(e["diff_vs_reference"][k], digits[k], total=nseeds)
+                          for k in DIFF_COLUMNS]
+                cells += [_iv(e["relative_vs_reference"][k], percent=True, total=nseeds)
                           for k in ("pos_rmse_cm", "joint_rmse_rad")]
                 lines.append("| " + " | ".join(cells) + " |")
             lines += ["", "Relative change of the steady-state RMSE per state against "
@@ -476,8 +501,8 @@ def markdown(summary: Mapping[str, Any], rows: Sequence[Mapping[str, Any]],
             lines += ["| " + " | ".join(head) + " |", "|" + "---|" * len(head)]
             for name in others:
                 e = ctrls[name]
-                cells = [name] + [_iv(e["relative_vs_reference"][f"ss_rmse_{s}"], percent=True)
-                                  for s in STATES]
+                cells = [name] + [_iv(e["relative_vs_reference"][f"ss_rmse_{s}"], percent=True,
+                                      total=nseeds) for s in STATES]
                 lines.append("| " + " | ".join(cells) + " |")
     return "\n".join(lines) + "\n"
 
