@@ -143,3 +143,10 @@ def test_rl_zoo3_trains_from_the_shipped_config(tmp_path):
     )
     assert proc.returncode == 0, proc.stderr[-3000:]
     assert list(tmp_path.rglob("uam_gym-UAMResidual-v0.zip"))
+
+
+def test_bench_passes_its_arguments_through(capsys):
+    with pytest.raises(SystemExit) as exc:
+        cli.main(["bench", "--help"])
+    assert exc.value.code == 0
+    assert "uam_gym.bench" in capsys.readouterr().out

@@ -91,12 +91,6 @@ def _cmd_tune(args: argparse.Namespace) -> int:
     return 0
 
 
-def _cmd_bench(args: argparse.Namespace) -> int:
-    from uam_gym import bench
-
-    return int(bench.main(args.rest) or 0)
-
-
 def build_parser() -> argparse.ArgumentParser:
     p = argparse.ArgumentParser(
         prog="uam-gym",
@@ -183,15 +177,20 @@ def build_parser() -> argparse.ArgumentParser:
     u.add_argument("--no-progress", action="store_true")
     u.set_defaults(func=_cmd_tune)
 
-    b = sub.add_parser("bench", help="steps/s of the environments (uam_gym.bench)",
-                       add_help=False)
-    b.add_argument("rest", nargs=argparse.REMAINDER)
-    b.set_defaults(func=_cmd_bench)
+    # Listed for --help; main() hands `bench ...` to uam_gym.bench before parsing.
+    sub.add_parser("bench", help="steps/s of the environments (python -m uam_gym.bench), "
+                   "its arguments passed through", add_help=False)
     return p
 
 
 def main(argv: Sequence[str] | None = None) -> int:
     argv = list(sys.argv[1:] if argv is None else argv)
+    if argv[:1] == ["bench"]:
+        # Everything after `bench` is the bench's own (argparse's REMAINDER would refuse a
+        # leading option such as --help).
+        from uam_gym import bench
+
+        return int(bench.main(argv[1:]) or 0)
     args = build_parser().parse_args(argv)
     args.argv = argv
     try:
