@@ -38,7 +38,13 @@ MODES = {"uam_gym/UAMResidual-v0": "residual", "uam_gym/UAMGains-v0": "gains"}
 class UAMSB3VecEnv(VecEnv):
     """``num_envs`` environments of ``env_id`` (a registered ``uam_gym`` id) with the
     environments' keywords, stepped in parallel in Rust. ``seed`` (optional) is applied as
-    ``venv.seed(seed)`` would be."""
+    ``venv.seed(seed)`` would be.
+
+    Observations, rewards (float32), dones and infos equal ``DummyVecEnv``'s; one difference:
+    after a same-step reset ``reset_infos[k]`` is ``{}`` (``DummyVecEnv`` keeps the new
+    episode's reset info there). Members are not separate objects, so ``get_attr`` knows only
+    ``render_mode``, the spaces and ``np_random``, and ``env_method`` / ``set_attr`` raise.
+    """
 
     def __init__(
         self, env_id: str, num_envs: int = 1, seed: int | None = None, **kwargs: Any
