@@ -176,14 +176,15 @@ def test_the_vector_step_releases_the_interpreter():
 
     from uam_gym import UAMResidualVectorEnv
 
-    # Five seconds of simulated time per step for 8 members: a long call into Rust.
-    venv = UAMResidualVectorEnv(num_envs=8, scenario="paper", agent_period=5.0)
+    # Twenty seconds of simulated time per step for 16 members (320k physics steps): a long
+    # call into Rust.
+    venv = UAMResidualVectorEnv(num_envs=16, scenario="paper", agent_period=20.0)
     venv.reset(seed=0)
     window: list[float] = []
 
     def work() -> None:
         t0 = time.perf_counter()
-        venv.step(np.zeros((8, 8), np.float32))
+        venv.step(np.zeros((16, 8), np.float32))
         window.extend([t0, time.perf_counter()])
 
     ticks = []
