@@ -789,24 +789,9 @@ fn contiguous<'a, T: numpy::Element>(
         .map_err(|_| PyValueError::new_err(format!("{name} must be C-contiguous")))
 }
 
-fn slice_mut<'a, T: numpy::Element>(
-    a: &'a mut PyReadwriteArray1<'_, T>,
-    name: &str,
-) -> PyResult<&'a mut [T]> {
-    a.as_slice_mut()
-        .map_err(|_| PyValueError::new_err(format!("{name} must be C-contiguous")))
-}
-
-fn slice2_mut<'a, T: numpy::Element>(
-    a: &'a mut PyReadwriteArray2<'_, T>,
-    name: &str,
-) -> PyResult<&'a mut [T]> {
-    a.as_slice_mut()
-        .map_err(|_| PyValueError::new_err(format!("{name} must be C-contiguous")))
-}
-
-fn slice_dyn_mut<'a, T: numpy::Element>(
-    a: &'a mut numpy::PyReadwriteArrayDyn<'_, T>,
+/// A writable array of any dimension as one C-contiguous slice.
+fn slice_mut<'a, T: numpy::Element, D: numpy::ndarray::Dimension>(
+    a: &'a mut numpy::PyReadwriteArray<'_, T, D>,
     name: &str,
 ) -> PyResult<&'a mut [T]> {
     a.as_slice_mut()
@@ -859,11 +844,11 @@ impl PyAgentBatch {
         guard(|| {
             let sc = scenario_json.map(parse_scenario).transpose()?;
             let out = BatchOut {
-                obs: slice2_mut(&mut obs, "obs")?,
+                obs: slice_mut(&mut obs, "obs")?,
                 reward: slice_mut(&mut reward, "reward")?,
                 terminated: slice_mut(&mut terminated, "terminated")?,
                 truncated: slice_mut(&mut truncated, "truncated")?,
-                info: slice_dyn_mut(&mut info, "info")?,
+                info: slice_mut(&mut info, "info")?,
                 rule_count: slice_mut(&mut rule_count, "rule_count")?,
                 final_obs: None,
             };
@@ -918,14 +903,14 @@ impl PyAgentBatch {
             let mask = mask.as_ref().map(|m| contiguous(m, "mask")).transpose()?;
             let mut final_obs = final_obs;
             let out = BatchOut {
-                obs: slice2_mut(&mut obs, "obs")?,
+                obs: slice_mut(&mut obs, "obs")?,
                 reward: slice_mut(&mut reward, "reward")?,
                 terminated: slice_mut(&mut terminated, "terminated")?,
                 truncated: slice_mut(&mut truncated, "truncated")?,
-                info: slice_dyn_mut(&mut info, "info")?,
+                info: slice_mut(&mut info, "info")?,
                 rule_count: slice_mut(&mut rule_count, "rule_count")?,
                 final_obs: match final_obs.as_mut() {
-                    Some(f) => Some(slice2_mut(f, "final_obs")?),
+                    Some(f) => Some(slice_mut(f, "final_obs")?),
                     None => None,
                 },
             };
