@@ -87,6 +87,22 @@ def _finish(fig, axes, path: Path, title: str) -> Path:
     return path
 
 
+def _tracking_panels(ax, err, traces: Mapping[str, Trace], s: str, unit: str,
+                     t_a: float | None) -> None:
+    """One state: desired against actual on ``ax``, the tracking error on ``err``."""
+    first = next(iter(traces.values()))
+    ax.plot(first["t"], first[f"xi_d_{s}"], color="k", lw=1.0, label="desired")
+    for k, (name, tr) in enumerate(traces.items()):
+        ax.plot(tr["t"], tr[f"xi_{s}"], _style(name), color=f"C{k}", lw=0.9,
+                label=_label(name))
+        err.plot(tr["t"], tr[f"xi_d_{s}"] - tr[f"xi_{s}"], _style(name), color=f"C{k}",
+                 lw=0.9)
+    ax.set_ylabel(f"${_SYMBOL[s]}$ ({unit})")
+    err.set_ylabel(f"$\\varepsilon_{{1,{_SYMBOL[s]}}}$ ({unit})")
+    _mark_ta(ax, t_a)
+    _mark_ta(err, t_a)
+
+
 def fig_estimation_errors(traces: Mapping[str, Trace], path: str | Path,
                           t_a: float | None = None) -> Path:
     """Fig. 2: the estimation error ``d - d_hat`` per channel, grouped position / attitude /
@@ -136,17 +152,7 @@ def fig_base_tracking(traces: Mapping[str, Trace], path: str | Path,
     for col, s in enumerate(_POS + _ATT):
         ax = axes[2 * (col // 3), col % 3]
         err = axes[2 * (col // 3) + 1, col % 3]
-        first = next(iter(traces.values()))
-        ax.plot(first["t"], first[f"xi_d_{s}"], color="k", lw=1.0, label="desired")
-        for k, (name, tr) in enumerate(traces.items()):
-            ax.plot(tr["t"], tr[f"xi_{s}"], _style(name), color=f"C{k}", lw=0.9,
-                    label=_label(name))
-            err.plot(tr["t"], tr[f"xi_d_{s}"] - tr[f"xi_{s}"], _style(name), color=f"C{k}",
-                     lw=0.9)
-        ax.set_ylabel(f"${_SYMBOL[s]}$ ({_unit(s)})")
-        err.set_ylabel(f"$\\varepsilon_{{1,{_SYMBOL[s]}}}$ ({_unit(s)})")
-        _mark_ta(ax, t_a)
-        _mark_ta(err, t_a)
+        _tracking_panels(ax, err, traces, s, _unit(s), t_a)
     for ax in axes[-1]:
         ax.set_xlabel("t (s)")
     return _finish(fig, axes, Path(path), "Position and attitude tracking (cf. paper Fig. 3)")
@@ -156,20 +162,10 @@ def fig_joint_tracking(traces: Mapping[str, Trace], path: str | Path,
                        t_a: float | None = None) -> Path:
     """Fig. 4: the arm's joints, desired against actual, and their tracking errors."""
     fig, axes = plt.subplots(2, 2, figsize=(10, 6), sharex=True)
-    first = next(iter(traces.values()))
     for col, s in enumerate(_JOINTS):
         ax, err = axes[0, col], axes[1, col]
-        ax.plot(first["t"], first[f"xi_d_{s}"], color="k", lw=1.0, label="desired")
-        for k, (name, tr) in enumerate(traces.items()):
-            ax.plot(tr["t"], tr[f"xi_{s}"], _style(name), color=f"C{k}", lw=0.9,
-                    label=_label(name))
-            err.plot(tr["t"], tr[f"xi_d_{s}"] - tr[f"xi_{s}"], _style(name), color=f"C{k}",
-                     lw=0.9)
-        ax.set_ylabel(f"${_SYMBOL[s]}$ (rad)")
-        err.set_ylabel(f"$\\varepsilon_{{1,{_SYMBOL[s]}}}$ (rad)")
+        _tracking_panels(ax, err, traces, s, "rad", t_a)
         err.set_xlabel("t (s)")
-        _mark_ta(ax, t_a)
-        _mark_ta(err, t_a)
     return _finish(fig, axes, Path(path), "Joint tracking and errors (cf. paper Fig. 4)")
 
 

@@ -138,14 +138,17 @@ fn finite_vec(obj: &Bound<'_, PyAny>, name: &str, len: usize) -> PyResult<Vec<f6
             fmt_shape(&shape)
         )));
     }
-    for (k, x) in v.iter().enumerate() {
-        if !x.is_finite() {
-            return Err(PyValueError::new_err(format!(
-                "{name}[{k}] = {x} is not finite: allowed a finite number"
-            )));
-        }
+    if let Some((k, x)) = first_non_finite(&v) {
+        return Err(PyValueError::new_err(format!(
+            "{name}[{k}] = {x} is not finite: allowed a finite number"
+        )));
     }
     Ok(v)
+}
+
+/// Index and value of the first NaN or infinite entry.
+fn first_non_finite(v: &[f64]) -> Option<(usize, f64)> {
+    v.iter().copied().enumerate().find(|(_, x)| !x.is_finite())
 }
 
 fn fmt_shape(shape: &[usize]) -> String {
@@ -890,14 +893,12 @@ impl PyAgentBatch {
                     fmt_shape(&shape)
                 )));
             }
-            for (i, x) in a.iter().enumerate() {
-                if !x.is_finite() {
-                    return Err(PyValueError::new_err(format!(
-                        "actions[{}, {}] = {x} is not finite: allowed a finite number",
-                        i / dim,
-                        i % dim
-                    )));
-                }
+            if let Some((i, x)) = first_non_finite(&a) {
+                return Err(PyValueError::new_err(format!(
+                    "actions[{}, {}] = {x} is not finite: allowed a finite number",
+                    i / dim,
+                    i % dim
+                )));
             }
             let seeds = contiguous(&seeds, "seeds")?;
             let mask = mask.as_ref().map(|m| contiguous(m, "mask")).transpose()?;
