@@ -1,10 +1,12 @@
 //! Criterion benchmarks of the core: one physics step (controller + estimator + RK4), the
-//! 40-s paper run, and a batch of 1024 simulations x 10 steps.
+//! 40-s paper run, and the product's batch (`AgentBatch`, what the vector environments
+//! step) of 1024 environments x one agent step (10 physics steps).
 //!
 //! `cargo bench --bench sim` (add `-- --quick` for a shorter run).
 
 use criterion::{black_box, criterion_group, criterion_main, BatchSize, Criterion, Throughput};
-use uam_env::{Batch, EstimatorKind, Overrides, Scenario, Sim};
+use uam_env::agent::{AgentBatch, AgentConfig, Autoreset, BatchOut, INFO_LEN, OBS_DIM};
+use uam_env::{EstimatorKind, Overrides, Scenario, Sim};
 
 fn one_step(c: &mut Criterion) {
     let mut g = c.benchmark_group("step");
@@ -47,6 +49,43 @@ fn paper_run(c: &mut Criterion) {
     g.finish();
 }
 
+/// Output buffers of a batch of `n`.
+struct Buffers {
+    obs: Vec<f32>,
+    final_obs: Vec<f32>,
+    reward: Vec<f64>,
+    terminated: Vec<bool>,
+    truncated: Vec<bool>,
+    info: Vec<f64>,
+    rule_count: Vec<i64>,
+}
+
+impl Buffers {
+    fn new(n: usize) -> Self {
+        Buffers {
+            obs: vec![0.0; n * OBS_DIM],
+            final_obs: vec![0.0; n * OBS_DIM],
+            reward: vec![0.0; n],
+            terminated: vec![false; n],
+            truncated: vec![false; n],
+            info: vec![0.0; n * INFO_LEN],
+            rule_count: vec![0; n],
+        }
+    }
+
+    fn out(&mut self) -> BatchOut<'_> {
+        BatchOut {
+            obs: &mut self.obs,
+            reward: &mut self.reward,
+            terminated: &mut self.terminated,
+            truncated: &mut self.truncated,
+            info: &mut self.info,
+            rule_count: &mut self.rule_count,
+            final_obs: Some(&mut self.final_obs),
+        }
+    }
+}
+
 fn batch(c: &mut Criterion) {
     let mut g = c.benchmark_group("batch");
     g.sample_size(10);
@@ -54,15 +93,22 @@ fn batch(c: &mut Criterion) {
         ("paper", Scenario::paper()),
         ("randomized", Scenario::randomized()),
     ] {
-        let seeds: Vec<u64> = (0..1024).collect();
-        let mut batch = Batch::new(&sc, &seeds).unwrap();
-        let ov = vec![Overrides::nominal(&sc.controller); 1024];
-        batch.step(1000, &ov).unwrap();
-        g.throughput(Throughput::Elements(1024 * 10));
-        // Stepping the same batch on: 10 steps are 0.01 s of a 40-s episode, so the
-        // benchmark's few hundred iterations stay mid-episode.
+        let n = 1024;
+        let seeds: Vec<u64> = (0..n as u64).collect();
+        let mut batch = AgentBatch::new(AgentConfig::default(), &sc, n).unwrap();
+        let mut buf = Buffers::new(n);
+        let zeros = vec![0.0; n * batch.act_dim()];
+        let auto = Autoreset::SameStep { seeds: &seeds };
+        batch.reset(&seeds, None, None, buf.out()).unwrap();
+        // 1000 physics steps in: past the start-up transient, the rule bases grown.
+        for _ in 0..100 {
+            batch.step(&zeros, auto, buf.out()).unwrap();
+        }
+        g.throughput(Throughput::Elements(n as u64 * 10));
+        // One agent step is 0.01 s of a 40-s episode, so the benchmark's few hundred
+        // iterations stay mid-episode (and an episode that ended is reset, SB3-style).
         g.bench_function(format!("{name}_1024x10_steps"), |b| {
-            b.iter(|| batch.step(black_box(10), &ov).unwrap())
+            b.iter(|| batch.step(black_box(&zeros), auto, buf.out()).unwrap())
         });
     }
     g.finish();

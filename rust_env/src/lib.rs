@@ -8,7 +8,6 @@
 #![warn(missing_docs)]
 
 pub mod agent;
-pub mod batch;
 pub mod controller;
 pub mod disturbance;
 pub mod error;
@@ -22,10 +21,9 @@ pub mod scenario;
 pub mod sim;
 pub mod types;
 
-pub use batch::Batch;
 pub use controller::{ControllerConfig, Overrides, PostTa};
 pub use error::{ConfigError, Termination};
 pub use estimator::{EstimatorConfig, EstimatorKind};
-pub use scenario::Scenario;
+pub use scenario::{Scenario, ValidScenario, PRESETS};
 pub use sim::Sim;
 pub use types::{Mat8, Vec8, NDOF, STATE_NAMES};

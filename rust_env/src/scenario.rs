@@ -1,7 +1,27 @@
-//! The typed scenario: one serde struct (TOML and JSON) holding every setting of a run,
-//! with validation that names the offending field.
+//! The typed scenario: one serde struct (TOML, JSON or a Python dict) holding every setting
+//! of a run, with validation that names the offending field.
+//!
+//! # Presets and partial settings
+//! A scenario is read as a *partial* document over a named preset: its `name` selects the
+//! preset ([`PRESETS`]: `paper`, the default, or `randomized`; any other name is a label over
+//! `paper`), and every given field replaces the preset's, tables merging key by key (a `null`
+//! / `None` replaces, e.g. switches a disturbance family off). So
+//! `{"name": "randomized", "sim": {"duration": 5}}` is the randomised family cut to 5 s.
+//!
+//! # Validated once
+//! [`ValidScenario`] is a scenario that passed [`Scenario::validate`]; it can only be made by
+//! validating (or from a preset). Everything that runs a scenario ([`Sim::from_valid`],
+//! the agent environments) takes a `ValidScenario` and checks nothing again; the readers
+//! ([`Scenario::from_toml_str`], [`Scenario::from_json_str`], the Python bindings) and the
+//! convenience constructors taking a raw `&Scenario` ([`Sim::with_seed`]) validate exactly
+//! once on the way in.
+//!
+//! [`Sim::from_valid`]: crate::sim::Sim::from_valid
+//! [`Sim::with_seed`]: crate::sim::Sim::with_seed
 
-use serde::{Deserialize, Serialize};
+use std::ops::Deref;
+
+use serde::{Deserialize, Deserializer, Serialize};
 
 use crate::controller::ControllerConfig;
 use crate::disturbance::DisturbanceConfig;
@@ -126,9 +146,12 @@ impl InitialConfig {
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
 pub struct Scenario {
-    /// A label for reports.
+    /// A label for reports; when it is one of [`PRESETS`] it also selects the preset a
+    /// partial document is read over.
     pub name: String,
-    /// Seed of every random draw (disturbance, mismatch, sensor noise, initial offsets).
+    /// Seed of every random draw (disturbance, mismatch, sensor noise, initial offsets), an
+    /// integer in `[0, 2^64 - 1]`.
+    #[serde(deserialize_with = "seed_u64")]
     pub seed: u64,
     /// Integration and episode settings.
     pub sim: SimConfig,
@@ -145,6 +168,36 @@ pub struct Scenario {
     pub controller: ControllerConfig,
     /// Disturbance estimator.
     pub estimator: EstimatorConfig,
+}
+
+/// Names of the preset scenarios, in the order [`Scenario::preset`] knows them.
+pub const PRESETS: [&str; 2] = ["paper", "randomized"];
+
+/// Reads a seed from any integer (or integral float) and names the allowed range otherwise,
+/// rather than leaving a negative number to an overflow deep in the reader.
+fn seed_u64<'de, D: Deserializer<'de>>(d: D) -> Result<u64, D::Error> {
+    struct V;
+    const WANT: &str = "an integer in [0, 2^64 - 1]";
+    impl serde::de::Visitor<'_> for V {
+        type Value = u64;
+        fn expecting(&self, f: &mut std::fmt::Formatter) -> std::fmt::Result {
+            f.write_str(WANT)
+        }
+        fn visit_u64<E: serde::de::Error>(self, v: u64) -> Result<u64, E> {
+            Ok(v)
+        }
+        fn visit_i64<E: serde::de::Error>(self, v: i64) -> Result<u64, E> {
+            u64::try_from(v).map_err(|_| E::custom(format!("got {v}: allowed {WANT}")))
+        }
+        fn visit_f64<E: serde::de::Error>(self, v: f64) -> Result<u64, E> {
+            if v.fract() == 0.0 && (0.0..1.8446744073709552e19).contains(&v) {
+                Ok(v as u64)
+            } else {
+                Err(E::custom(format!("got {v}: allowed {WANT}")))
+            }
+        }
+    }
+    d.deserialize_any(V)
 }
 
 impl Default for Scenario {
@@ -180,6 +233,22 @@ impl Scenario {
         s
     }
 
+    /// The preset called `name` (one of [`PRESETS`]).
+    pub fn preset(name: &str) -> Option<Self> {
+        match name {
+            "paper" => Some(Scenario::paper()),
+            "randomized" => Some(Scenario::randomized()),
+            _ => None,
+        }
+    }
+
+    /// The preset a partial document with this `name` is read over: [`Scenario::preset`], or
+    /// the paper's for any other (or no) name.
+    pub fn base_for(name: Option<&str>) -> Self {
+        name.and_then(Scenario::preset)
+            .unwrap_or_else(Scenario::paper)
+    }
+
     /// The same scenario with another estimator kind.
     pub fn with_estimator(mut self, kind: EstimatorKind) -> Self {
         self.estimator.kind = kind;
@@ -197,28 +266,149 @@ impl Scenario {
         self.estimator.validate("estimator")
     }
 
-    /// Parses TOML and validates.
-    pub fn from_toml_str(text: &str) -> Result<Self, ConfigError> {
-        let s: Scenario = toml::from_str(text).map_err(|e| ConfigError::Parse(e.to_string()))?;
-        s.validate()?;
-        Ok(s)
+    /// Validates and wraps: the only way to a [`ValidScenario`] besides the presets.
+    pub fn validated(self) -> Result<ValidScenario, ConfigError> {
+        self.validate()?;
+        Ok(ValidScenario(self))
     }
 
-    /// Parses JSON and validates.
-    pub fn from_json_str(text: &str) -> Result<Self, ConfigError> {
-        let s: Scenario =
-            serde_json::from_str(text).map_err(|e| ConfigError::Parse(e.to_string()))?;
-        s.validate()?;
-        Ok(s)
+    /// Parses a (partial, see the module docs) TOML document and validates.
+    pub fn from_toml_str(text: &str) -> Result<ValidScenario, ConfigError> {
+        let doc: toml::Table =
+            toml::from_str(text).map_err(|e| ConfigError::parse("", e.to_string()))?;
+        let name = doc.get("name").and_then(|n| n.as_str());
+        let mut base = toml::Table::try_from(Scenario::base_for(name))
+            .map_err(|e| ConfigError::parse("", e.to_string()))?;
+        merge_toml(&mut base, doc);
+        read_typed::<Scenario, _>(toml::Value::Table(base))?.validated()
+    }
+
+    /// Parses a (partial, see the module docs) JSON document and validates.
+    pub fn from_json_str(text: &str) -> Result<ValidScenario, ConfigError> {
+        let doc: serde_json::Value =
+            serde_json::from_str(text).map_err(|e| ConfigError::parse("", e.to_string()))?;
+        let name = doc.get("name").and_then(|n| n.as_str());
+        let mut base = serde_json::to_value(Scenario::base_for(name))
+            .map_err(|e| ConfigError::parse("", e.to_string()))?;
+        merge_json(&mut base, doc);
+        read_typed::<Scenario, _>(base)?.validated()
     }
 
     /// TOML text of this scenario.
-    pub fn to_toml_string(&self) -> String {
-        toml::to_string(self).unwrap_or_default()
+    pub fn to_toml_string(&self) -> Result<String, ConfigError> {
+        toml::to_string(self).map_err(|e| ConfigError::invalid("", format!("not TOML: {e}")))
     }
 
-    /// JSON text of this scenario.
-    pub fn to_json_string(&self) -> String {
-        serde_json::to_string_pretty(self).unwrap_or_default()
+    /// JSON text of this scenario (a non-finite number, which JSON cannot carry, is an
+    /// error rather than a silent `null`).
+    pub fn to_json_string(&self) -> Result<String, ConfigError> {
+        let text = serde_json::to_string_pretty(self)
+            .map_err(|e| ConfigError::invalid("", format!("not JSON: {e}")))?;
+        // serde_json writes a NaN or an infinity as `null`; such text does not read back.
+        let reads_back = || {
+            serde_json::from_str::<serde_json::Value>(&text)
+                .ok()
+                .and_then(|v| read_typed::<Scenario, _>(v).ok())
+                .is_some()
+        };
+        if text.contains("null") && !reads_back() {
+            return Err(ConfigError::invalid(
+                "",
+                "holds a non-finite number, which JSON cannot carry: allowed finite numbers",
+            ));
+        }
+        Ok(text)
+    }
+}
+
+/// Deserialises a document into a [`Scenario`] with the path of the first error.
+pub fn read_typed<'de, T: Deserialize<'de>, D: Deserializer<'de>>(doc: D) -> Result<T, ConfigError>
+where
+    D::Error: std::fmt::Display,
+{
+    serde_path_to_error::deserialize(doc).map_err(|e| path_error(e.path(), e.inner()))
+}
+
+/// A reader's error at `path` as a [`ConfigError::Parse`] with that location.
+pub fn path_error(path: &serde_path_to_error::Path, inner: &impl std::fmt::Display) -> ConfigError {
+    use serde_path_to_error::Segment;
+    let mut loc = crate::error::Loc::root();
+    for seg in path.iter() {
+        loc = match seg {
+            Segment::Seq { index } => loc.index(*index),
+            Segment::Map { key } | Segment::Enum { variant: key } => loc.key(key.clone()),
+            Segment::Unknown => loc,
+        };
+    }
+    ConfigError::parse(loc, inner.to_string())
+}
+
+fn merge_toml(base: &mut toml::Table, over: toml::Table) {
+    for (k, v) in over {
+        match (base.get_mut(&k), v) {
+            (Some(toml::Value::Table(b)), toml::Value::Table(o)) => merge_toml(b, o),
+            (_, v) => {
+                base.insert(k, v);
+            }
+        }
+    }
+}
+
+fn merge_json(base: &mut serde_json::Value, over: serde_json::Value) {
+    match (base, over) {
+        (serde_json::Value::Object(b), serde_json::Value::Object(o)) => {
+            for (k, v) in o {
+                match b.get_mut(&k) {
+                    Some(slot @ serde_json::Value::Object(_)) if v.is_object() => {
+                        merge_json(slot, v)
+                    }
+                    _ => {
+                        b.insert(k, v);
+                    }
+                }
+            }
+        }
+        (b, o) => *b = o,
+    }
+}
+
+/// A scenario that passed [`Scenario::validate`] (see the module docs): read it through
+/// `Deref`; change it only by going back to a [`Scenario`] and validating again.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+#[serde(transparent)]
+pub struct ValidScenario(Scenario);
+
+impl ValidScenario {
+    /// The paper's scenario (valid by construction; a test checks it).
+    pub fn paper() -> Self {
+        ValidScenario(Scenario::paper())
+    }
+
+    /// The randomised family (valid by construction; a test checks it).
+    pub fn randomized() -> Self {
+        ValidScenario(Scenario::randomized())
+    }
+
+    /// The preset called `name`.
+    pub fn preset(name: &str) -> Option<Self> {
+        Scenario::preset(name).map(ValidScenario)
+    }
+
+    /// The scenario, to modify (and validate again).
+    pub fn into_inner(self) -> Scenario {
+        self.0
+    }
+}
+
+impl Deref for ValidScenario {
+    type Target = Scenario;
+    fn deref(&self) -> &Scenario {
+        &self.0
+    }
+}
+
+impl PartialEq<Scenario> for ValidScenario {
+    fn eq(&self, other: &Scenario) -> bool {
+        &self.0 == other
     }
 }

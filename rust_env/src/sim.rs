@@ -11,7 +11,7 @@ use crate::estimator::{AnyEstimator, Estimator, EstimatorInput, EstimatorKind};
 use crate::metrics::{Metrics, MetricsAccumulator, Sample};
 use crate::plant::{MassFactor, Plant, State};
 use crate::reference::RefSample;
-use crate::scenario::Scenario;
+use crate::scenario::{Scenario, ValidScenario};
 use crate::types::Vec8;
 
 /// RNG stream of the initial-state offsets (the disturbance families use their own streams).
@@ -66,13 +66,19 @@ impl Sim {
         Sim::with_seed(scenario, scenario.seed)
     }
 
-    /// A validated simulation of `scenario` with the episode seed `seed`.
+    /// A simulation of `scenario` with the episode seed `seed`: validates it (once), then
+    /// [`Sim::from_valid`].
     pub fn with_seed(scenario: &Scenario, seed: u64) -> Result<Self, ConfigError> {
-        scenario.validate()?;
-        let estimator = AnyEstimator::new(&scenario.estimator)?;
+        Ok(Sim::from_valid(&scenario.clone().validated()?, seed))
+    }
+
+    /// A simulation of an already validated scenario with the episode seed `seed`; nothing
+    /// is checked again, so nothing can fail.
+    pub fn from_valid(scenario: &ValidScenario, seed: u64) -> Self {
+        let estimator = AnyEstimator::from_valid(&scenario.estimator);
         let model = Plant::new(scenario.model);
         let mut sim = Sim {
-            scenario: scenario.clone(),
+            scenario: (**scenario).clone(),
             seed,
             model,
             plant: model,
@@ -89,7 +95,7 @@ impl Sim {
             k1: None,
         };
         sim.reset(seed);
-        Ok(sim)
+        sim
     }
 
     /// Starts a new episode with seed `seed`: redraws disturbance, mismatch, sensor noise and
@@ -211,9 +217,29 @@ impl Sim {
         &mut self,
         n: u64,
         ov: &Overrides,
-        mut on_control: impl FnMut(&ControlRecord),
+        on_control: impl FnMut(&ControlRecord),
     ) -> Result<u64, ConfigError> {
         ov.validate()?;
+        Ok(self.advance(n, ov, on_control))
+    }
+
+    /// As [`Sim::step`] without checking `ov`: for overrides valid by construction (the
+    /// agent's action maps).
+    pub(crate) fn step_unchecked(&mut self, n: u64, ov: &Overrides) -> u64 {
+        self.advance(n, ov, |_| {})
+    }
+
+    /// Physics steps per episode.
+    pub fn n_steps(&self) -> u64 {
+        self.n_steps
+    }
+
+    fn advance(
+        &mut self,
+        n: u64,
+        ov: &Overrides,
+        mut on_control: impl FnMut(&ControlRecord),
+    ) -> u64 {
         let mut taken = 0;
         while taken < n && !self.done() {
             let divisor = self.scenario.sim.control_divisor as u64;
@@ -229,7 +255,7 @@ impl Sim {
             self.physics_step();
             taken += 1;
         }
-        Ok(taken)
+        taken
     }
 
     fn terminate(&mut self, why: Termination) -> Option<ControlRecord> {

@@ -5,6 +5,7 @@ use uam_env::agent::{
     ActionMode, AgentBatch, AgentConfig, AgentEnv, AgentError, Autoreset, BatchOut, INFO_LEN,
     OBS_CLIP, OBS_DIM,
 };
+use uam_env::error::{Category, Loc};
 use uam_env::{ConfigError, Overrides, Scenario, Sim};
 
 fn short(mut sc: Scenario, duration: f64) -> Scenario {
@@ -67,15 +68,21 @@ fn a_residual_moves_the_plant_and_is_clipped_to_its_authority() {
 
 #[test]
 fn gain_actions_map_log_linearly_onto_their_ranges() {
+    // Each half of [-1, 1] maps log-linearly onto [lo, 1] or [1, hi].
     let cfg = AgentConfig {
         mode: ActionMode::Gains,
+        gain_range: [[0.5, 3.0], [0.25, 2.0], [0.01, 4.0]],
         ..AgentConfig::default()
     };
     let env = AgentEnv::new(cfg, &Scenario::paper()).unwrap();
     let ov = env.overrides(&[1.0, -1.0, 0.5]);
     assert!((ov.rho_1 - 3.5 * 3.0).abs() < 1e-12);
-    assert!((ov.rho_2 - 3.0 / 3.0).abs() < 1e-12);
-    assert!((ov.gamma_scale - 10f64.sqrt()).abs() < 1e-12);
+    assert!((ov.rho_2 - 3.0 * 0.25).abs() < 1e-12);
+    assert!((ov.gamma_scale - 2.0).abs() < 1e-12);
+    let ov = env.overrides(&[-0.5, 0.5, -0.5]);
+    assert!((ov.rho_1 - 3.5 * 0.5f64.sqrt()).abs() < 1e-12);
+    assert!((ov.rho_2 - 3.0 * 2f64.sqrt()).abs() < 1e-12);
+    assert!((ov.gamma_scale - 0.1).abs() < 1e-12);
     let nominal = env.overrides(&[0.0, 0.0, 0.0]);
     assert_eq!(nominal, Overrides::nominal(&Scenario::paper().controller));
 }
@@ -143,11 +150,11 @@ fn bad_actions_and_configs_name_the_field() {
     let mut a = [0.0; 8];
     a[3] = f64::NAN;
     match env.step(&a) {
-        Err(AgentError::Config(e)) => assert_eq!(e.field(), "action[3]"),
+        Err(AgentError::Input(e)) => assert_eq!(e.field(), "action[3]"),
         other => panic!("{other:?}"),
     }
     match env.step(&[0.0; 3]) {
-        Err(AgentError::Config(e)) => assert_eq!(e.field(), "action"),
+        Err(AgentError::Input(e)) => assert_eq!(e.field(), "action"),
         other => panic!("{other:?}"),
     }
     for (cfg, field) in [
@@ -167,10 +174,17 @@ fn bad_actions_and_configs_name_the_field() {
         ),
         (
             AgentConfig {
-                gain_range: [3.0, 0.5, 10.0],
+                gain_range: [[0.5, 3.0], [1.5, 3.0], [0.1, 10.0]],
                 ..AgentConfig::default()
             },
-            "gain_range[1]",
+            "gain_range[1, 0]",
+        ),
+        (
+            AgentConfig {
+                gain_range: [[0.5, 3.0], [0.5, 3.0], [0.1, 0.9]],
+                ..AgentConfig::default()
+            },
+            "gain_range[2, 1]",
         ),
         (
             AgentConfig {
@@ -316,7 +330,10 @@ fn a_batch_checks_every_action_before_anything_moves() {
         .step(&acts, Autoreset::SameStep { seeds: &seeds }, b.out(true))
         .unwrap_err();
     match err {
-        AgentError::Config(e) => assert_eq!(e.field(), "actions[2][5]"),
+        AgentError::Input(e) => {
+            assert_eq!(e.field(), "actions[2, 5]");
+            assert_eq!(e.loc(), &Loc::root().key("actions").index(2).index(5));
+        }
         other => panic!("{other:?}"),
     }
     assert!(batch.envs().iter().all(|e| e.sim().steps_taken() == 0));
@@ -328,7 +345,8 @@ fn a_batch_checks_every_action_before_anything_moves() {
             b.out(true),
         )
         .unwrap_err();
-    assert!(matches!(err, AgentError::Config(e) if e.field() == "actions"));
+    assert_eq!(err.category(), Category::Input);
+    assert!(matches!(err, AgentError::Input(e) if e.field() == "actions"));
 }
 
 #[test]
@@ -379,7 +397,7 @@ fn a_reset_on_another_scenario_lasts_one_episode() {
 fn scenarios_round_trip_through_json_bit_for_bit() {
     // The Python layer builds scenarios as JSON: parsing must give back the same numbers.
     for sc in [Scenario::paper(), Scenario::randomized()] {
-        let back = Scenario::from_json_str(&sc.to_json_string()).unwrap();
+        let back = Scenario::from_json_str(&sc.to_json_string().unwrap()).unwrap();
         assert_eq!(back, sc);
     }
 }

@@ -644,7 +644,7 @@ fn invalid_configs_are_rejected_naming_the_field() {
         ),
         (
             ms(|m| m.amplitude[3][1] = f64::NAN),
-            "disturbance.multisine.amplitude[3][1]",
+            "disturbance.multisine.amplitude[3, 1]",
         ),
         (
             ms(|m| m.amplitude[0] = [0.5, 0.1]),
@@ -652,7 +652,7 @@ fn invalid_configs_are_rejected_naming_the_field() {
         ),
         (
             ms(|m| m.amplitude[5][0] = -0.1),
-            "disturbance.multisine.amplitude[5][0]",
+            "disturbance.multisine.amplitude[5, 0]",
         ),
         (
             ms(|m| m.n_components = 0),
@@ -693,7 +693,7 @@ fn invalid_configs_are_rejected_naming_the_field() {
         ),
         (
             gusts(|g| g.magnitude[7] = [0.0, f64::INFINITY]),
-            "disturbance.gusts.magnitude[7][1]",
+            "disturbance.gusts.magnitude[7, 1]",
         ),
         (
             only(|c| {

@@ -1,8 +1,9 @@
 //! Closed-loop checks: the arbitrary-time claim, determinism, batch equivalence, config
 //! validation and divergence handling.
 
+use uam_env::agent::{AgentBatch, AgentConfig, Autoreset, BatchOut, INFO_LEN, OBS_DIM};
 use uam_env::controller::PostTa;
-use uam_env::{Batch, EstimatorKind, Overrides, Scenario, Sim, Termination};
+use uam_env::{EstimatorKind, Overrides, Scenario, Sim, Termination};
 
 fn run_metrics(sc: &Scenario) -> uam_env::metrics::Metrics {
     let mut sim = Sim::new(sc).expect("valid scenario");
@@ -101,11 +102,38 @@ fn batch_equals_single_runs_on_one_and_two_threads() {
             .build()
             .unwrap();
         let states = pool.install(|| {
-            let mut batch = Batch::new(&sc, &seeds).unwrap();
-            for _ in 0..50 {
-                batch.step(10, &ov).unwrap();
+            // The agent batch at its default period (10 physics steps) with the zero
+            // residual: the nominal controller.
+            let n = seeds.len();
+            let mut batch = AgentBatch::new(AgentConfig::default(), &sc, n).unwrap();
+            let (mut obs, mut fin) = (vec![0.0f32; n * OBS_DIM], vec![0.0f32; n * OBS_DIM]);
+            let mut info = vec![0.0; n * INFO_LEN];
+            let (mut reward, mut rc) = (vec![0.0; n], vec![0i64; n]);
+            let (mut term, mut trunc) = (vec![false; n], vec![false; n]);
+            macro_rules! buffers {
+                ($final:expr) => {
+                    BatchOut {
+                        obs: &mut obs,
+                        reward: &mut reward,
+                        terminated: &mut term,
+                        truncated: &mut trunc,
+                        info: &mut info,
+                        rule_count: &mut rc,
+                        final_obs: $final,
+                    }
+                };
             }
-            batch.sims().iter().map(|s| *s.state()).collect::<Vec<_>>()
+            batch.reset(&seeds, None, None, buffers!(None)).unwrap();
+            let zeros = vec![0.0; n * 8];
+            for _ in 0..50 {
+                let auto = Autoreset::SameStep { seeds: &seeds };
+                batch.step(&zeros, auto, buffers!(Some(&mut fin))).unwrap();
+            }
+            batch
+                .envs()
+                .iter()
+                .map(|e| *e.sim().state())
+                .collect::<Vec<_>>()
         });
         assert_eq!(states, singles, "{threads} threads");
     }
@@ -187,13 +215,13 @@ fn divergence_ends_with_a_reason_not_a_nan() {
 #[test]
 fn scenario_round_trips_through_toml_and_json() {
     for sc in [Scenario::paper(), Scenario::randomized()] {
-        let toml_text = sc.to_toml_string();
+        let toml_text = sc.to_toml_string().unwrap();
         assert_eq!(
             Scenario::from_toml_str(&toml_text).unwrap(),
             sc,
             "{toml_text}"
         );
-        let json = sc.to_json_string();
+        let json = sc.to_json_string().unwrap();
         assert_eq!(Scenario::from_json_str(&json).unwrap(), sc);
     }
     let err = Scenario::from_toml_str("[controller]\nt_a = 0.0\n").unwrap_err();

@@ -167,7 +167,7 @@ fn load_scenario(args: &Args) -> Result<Scenario, String> {
             } else {
                 Scenario::from_toml_str(&text)
             };
-            parsed.map_err(|e| e.to_string())?
+            parsed.map_err(|e| e.to_string())?.into_inner()
         }
     };
     if let Some(d) = args.duration {

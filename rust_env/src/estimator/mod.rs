@@ -279,6 +279,17 @@ impl AnyEstimator {
         })
     }
 
+    /// The estimator of a configuration that already passed [`EstimatorConfig::validate`]
+    /// (part of a [`ValidScenario`](crate::scenario::ValidScenario)): nothing is checked again.
+    pub(crate) fn from_valid(cfg: &EstimatorConfig) -> Self {
+        match cfg.kind {
+            EstimatorKind::Kfri => AnyEstimator::Kfri(TskEstimator::grid(cfg, true)),
+            EstimatorKind::Tsk => AnyEstimator::Tsk(TskEstimator::grid(cfg, false)),
+            EstimatorKind::None => AnyEstimator::None,
+            EstimatorKind::Oracle => AnyEstimator::Oracle,
+        }
+    }
+
     /// Wraps a TSK estimator (e.g. one built by [`TskEstimator::from_rules`]).
     pub fn from_tsk(est: TskEstimator) -> Self {
         match est.kind() {

@@ -55,6 +55,12 @@ impl TskEstimator {
     /// than `kfri`/`tsk` (field `estimator.kind`).
     pub fn new(cfg: &EstimatorConfig) -> Result<Self, ConfigError> {
         cfg.validate("estimator")?;
+        let interpolate = Self::interpolates(cfg)?;
+        Ok(Self::grid(cfg, interpolate))
+    }
+
+    /// The grid estimator of an already validated `cfg` (no checks).
+    pub(crate) fn grid(cfg: &EstimatorConfig, interpolate: bool) -> Self {
         let rules = cfg.sigma1_sets.iter().flat_map(|&t1| {
             cfg.sigma2_sets.iter().map(move |&t2| Rule {
                 sigma1: t1,
@@ -62,7 +68,7 @@ impl TskEstimator {
                 params: [[0.0; 3]; NDOF],
             })
         });
-        Self::build(cfg, rules.collect())
+        Self::assemble(cfg, rules.collect(), interpolate)
     }
 
     /// The estimator of `cfg` on an explicit initial rule base (for tests and for restarting
@@ -106,9 +112,14 @@ impl TskEstimator {
     }
 
     fn build(cfg: &EstimatorConfig, rules: Vec<Rule>) -> Result<Self, ConfigError> {
-        let interpolate = match cfg.kind {
-            EstimatorKind::Kfri => true,
-            EstimatorKind::Tsk => false,
+        let interpolate = Self::interpolates(cfg)?;
+        Ok(Self::assemble(cfg, rules, interpolate))
+    }
+
+    fn interpolates(cfg: &EstimatorConfig) -> Result<bool, ConfigError> {
+        match cfg.kind {
+            EstimatorKind::Kfri => Ok(true),
+            EstimatorKind::Tsk => Ok(false),
             EstimatorKind::None | EstimatorKind::Oracle => {
                 return Err(ConfigError::invalid(
                     "estimator.kind",
@@ -118,13 +129,16 @@ impl TskEstimator {
                     ),
                 ))
             }
-        };
+        }
+    }
+
+    fn assemble(cfg: &EstimatorConfig, rules: Vec<Rule>, interpolate: bool) -> Self {
         let base = RuleBase::new(
             rules
                 .into_iter()
                 .map(|r| ([r.sigma1, r.sigma2], to_stored(&r.params))),
         );
-        Ok(TskEstimator {
+        TskEstimator {
             interpolate,
             k: cfg.k,
             mu_max: cfg.mu_max,
@@ -134,7 +148,7 @@ impl TskEstimator {
             base,
             active: Vec::with_capacity(64),
             closest: Closest::default(),
-        })
+        }
     }
 
     /// `kfri` if this estimator interpolates rules, else `tsk`.

@@ -1,0 +1,357 @@
+//! N agent environments of one configuration stepped in parallel, with Gymnasium's
+//! `NEXT_STEP` and SB3's same-step autoreset. Generic plumbing: the environment logic is in
+//! [`super::env`].
+
+use std::sync::atomic::{AtomicUsize, Ordering};
+
+use rayon::prelude::*;
+
+use super::env::{AgentConfig, AgentEnv, AgentError, INFO_LEN, MAX_ACT_DIM, OBS_DIM};
+use crate::error::{ConfigError, Loc, Termination};
+use crate::metrics::Metrics;
+use crate::scenario::{Scenario, ValidScenario};
+
+/// The end of an episode inside a batch step, kept for the caller (the environment may
+/// already have been reset).
+#[derive(Debug, Clone, PartialEq)]
+pub struct EpisodeEnd {
+    /// Why it terminated (None: truncated).
+    pub termination: Option<Termination>,
+    /// The §7 metrics.
+    pub metrics: Metrics,
+}
+
+/// Output buffers of a batch step, one row per environment.
+#[derive(Debug)]
+pub struct BatchOut<'a> {
+    /// `N x OBS_DIM` observations.
+    pub obs: &'a mut [f32],
+    /// `N` rewards.
+    pub reward: &'a mut [f64],
+    /// `N` terminated flags.
+    pub terminated: &'a mut [bool],
+    /// `N` truncated flags.
+    pub truncated: &'a mut [bool],
+    /// `N x INFO_LEN` info blocks.
+    pub info: &'a mut [f64],
+    /// `N` rule counts.
+    pub rule_count: &'a mut [i64],
+    /// `N x OBS_DIM` final observations of the environments that ended and were reset in
+    /// the same step (SB3 semantics); rows of the others are untouched.
+    pub final_obs: Option<&'a mut [f32]>,
+}
+
+/// How a batch step treats environments whose episode is over.
+#[derive(Debug, Clone, Copy)]
+pub enum Autoreset<'a> {
+    /// Gymnasium's `NEXT_STEP`: environments with `mask[k]` are reset with `seeds[k]`
+    /// instead of stepped (reward 0, flags false); the others step.
+    NextStep {
+        /// Which environments to reset.
+        mask: &'a [bool],
+        /// Their seeds.
+        seeds: &'a [u64],
+    },
+    /// SB3's same-step reset: every environment steps; one whose episode ends writes its
+    /// final observation to `final_obs` and is reset with `seeds[k]` at once.
+    SameStep {
+        /// The seed of each environment's next episode.
+        seeds: &'a [u64],
+    },
+}
+
+/// N agent environments of one configuration, stepped in parallel.
+#[derive(Debug, Clone)]
+pub struct AgentBatch {
+    envs: Vec<AgentEnv>,
+    ends: Vec<Option<EpisodeEnd>>,
+}
+
+/// Below this many environments a batch steps them on the calling thread (rayon's fork-join
+/// costs more than it saves).
+const PARALLEL_MIN: usize = 4;
+
+/// One environment's share of a batch call: the environment and its rows of every buffer.
+struct Row<'r> {
+    k: usize,
+    env: &'r mut AgentEnv,
+    end: &'r mut Option<EpisodeEnd>,
+    action: [f64; MAX_ACT_DIM],
+    obs: &'r mut [f32],
+    info: &'r mut [f64],
+    reward: &'r mut f64,
+    terminated: &'r mut bool,
+    truncated: &'r mut bool,
+    rule_count: &'r mut i64,
+    final_obs: Option<&'r mut [f32]>,
+}
+
+impl Row<'_> {
+    fn write(&mut self) {
+        self.env.observe(self.obs);
+        self.env.info(self.info);
+        *self.rule_count = self.env.rule_count() as i64;
+    }
+}
+
+fn for_each_row<'r>(rows: Vec<Row<'r>>, work: impl Fn(Row<'r>) + Sync + Send) {
+    if rows.len() < PARALLEL_MIN {
+        rows.into_iter().for_each(work);
+    } else {
+        rows.into_par_iter().for_each(work);
+    }
+}
+
+impl AgentBatch {
+    /// `n` copies of an environment over `scenario` (validated here, once; at least one).
+    pub fn new(cfg: AgentConfig, scenario: &Scenario, n: usize) -> Result<Self, ConfigError> {
+        AgentBatch::from_valid(cfg, scenario.clone().validated()?, n)
+    }
+
+    /// `n` copies of an environment over an already valid scenario.
+    pub fn from_valid(
+        cfg: AgentConfig,
+        scenario: ValidScenario,
+        n: usize,
+    ) -> Result<Self, ConfigError> {
+        if n == 0 {
+            return Err(ConfigError::invalid(
+                "num_envs",
+                "a batch needs at least one environment: allowed >= 1",
+            ));
+        }
+        let env = AgentEnv::from_valid(cfg, scenario)?;
+        Ok(AgentBatch {
+            envs: vec![env; n],
+            ends: vec![None; n],
+        })
+    }
+
+    /// Number of environments.
+    pub fn len(&self) -> usize {
+        self.envs.len()
+    }
+
+    /// Always false: a batch has at least one member.
+    pub fn is_empty(&self) -> bool {
+        self.envs.is_empty()
+    }
+
+    /// The members.
+    pub fn envs(&self) -> &[AgentEnv] {
+        &self.envs
+    }
+
+    /// Number of action components.
+    pub fn act_dim(&self) -> usize {
+        self.envs[0].act_dim()
+    }
+
+    /// The configuration every member shares.
+    pub fn config(&self) -> &AgentConfig {
+        self.envs[0].config()
+    }
+
+    /// The base scenario every member shares.
+    pub fn base_scenario(&self) -> &ValidScenario {
+        self.envs[0].base_scenario()
+    }
+
+    /// How the episode of environment `k` ended at the last batch step that ended it (taken
+    /// by the caller; None if it did not end).
+    pub fn take_end(&mut self, k: usize) -> Option<EpisodeEnd> {
+        self.ends.get_mut(k).and_then(Option::take)
+    }
+
+    /// Sizes of the inputs and buffers against the batch ([`AgentError::Input`] naming the
+    /// first wrong one).
+    fn check(
+        &self,
+        actions: Option<usize>,
+        seeds: usize,
+        mask: Option<&[bool]>,
+        out: &BatchOut,
+    ) -> Result<(), AgentError> {
+        let n = self.envs.len();
+        let bad = |name: &str, got: usize, want: usize| {
+            AgentError::Input(ConfigError::invalid(
+                name,
+                format!("got {got} values for {n} environments: allowed {want}"),
+            ))
+        };
+        if let Some(len) = actions {
+            let dim = self.act_dim();
+            if len != n * dim {
+                return Err(bad("actions", len, n * dim));
+            }
+        }
+        if seeds != n {
+            return Err(bad("seeds", seeds, n));
+        }
+        if let Some(m) = mask {
+            if m.len() != n {
+                return Err(bad("reset_mask", m.len(), n));
+            }
+        }
+        for (name, len, want) in [
+            ("obs", out.obs.len(), n * OBS_DIM),
+            ("info", out.info.len(), n * INFO_LEN),
+            ("reward", out.reward.len(), n),
+            ("terminated", out.terminated.len(), n),
+            ("truncated", out.truncated.len(), n),
+            ("rule_count", out.rule_count.len(), n),
+            (
+                "final_obs",
+                out.final_obs.as_ref().map_or(n * OBS_DIM, |f| f.len()),
+                n * OBS_DIM,
+            ),
+        ] {
+            if len != want {
+                return Err(bad(name, len, want));
+            }
+        }
+        Ok(())
+    }
+
+    /// One [`Row`] per environment; `actions` holds one clipped action per environment (or
+    /// is empty for a reset).
+    fn rows<'r>(&'r mut self, actions: &[[f64; MAX_ACT_DIM]], out: BatchOut<'r>) -> Vec<Row<'r>> {
+        let mut fin = out.final_obs.map(|f| f.chunks_mut(OBS_DIM));
+        self.envs
+            .iter_mut()
+            .zip(self.ends.iter_mut())
+            .zip(out.obs.chunks_mut(OBS_DIM))
+            .zip(out.info.chunks_mut(INFO_LEN))
+            .zip(out.reward.iter_mut())
+            .zip(out.terminated.iter_mut())
+            .zip(out.truncated.iter_mut())
+            .zip(out.rule_count.iter_mut())
+            .enumerate()
+            .map(
+                |(
+                    k,
+                    (((((((env, end), obs), info), reward), terminated), truncated), rule_count),
+                )| {
+                    Row {
+                        k,
+                        env,
+                        end,
+                        action: actions.get(k).copied().unwrap_or([0.0; MAX_ACT_DIM]),
+                        obs,
+                        info,
+                        reward,
+                        terminated,
+                        truncated,
+                        rule_count,
+                        final_obs: fin.as_mut().and_then(Iterator::next),
+                    }
+                },
+            )
+            .collect()
+    }
+
+    /// Resets every environment with `mask[k]` (all when `mask` is None) with `seeds[k]`,
+    /// writing their observations, infos and rule counts (rewards and flags are zeroed). The
+    /// scenario, if given, applies to every environment reset; it is checked against the
+    /// agent configuration once, before anything moves.
+    pub fn reset(
+        &mut self,
+        seeds: &[u64],
+        mask: Option<&[bool]>,
+        scenario: Option<ValidScenario>,
+        out: BatchOut,
+    ) -> Result<(), AgentError> {
+        self.check(None, seeds.len(), mask, &out)?;
+        let plan = scenario.map(|sc| self.config().plan(sc)).transpose()?;
+        let plan = plan.as_ref();
+        let rows = self.rows(&[], out);
+        for_each_row(rows, |mut row| {
+            if mask.is_none_or(|m| m[row.k]) {
+                row.env.reset_planned(seeds[row.k], plan);
+                *row.end = None;
+                *row.reward = 0.0;
+                *row.terminated = false;
+                *row.truncated = false;
+                row.write();
+            }
+        });
+        Ok(())
+    }
+
+    /// One agent step of every environment with `actions` (`N x act_dim`, row-major), in
+    /// parallel. Every action is checked first: on error nothing moves. Returns how many
+    /// episodes ended at this step.
+    pub fn step(
+        &mut self,
+        actions: &[f64],
+        autoreset: Autoreset,
+        out: BatchOut,
+    ) -> Result<usize, AgentError> {
+        let (seeds, mask) = match autoreset {
+            Autoreset::NextStep { mask, seeds } => (seeds, Some(mask)),
+            Autoreset::SameStep { seeds } => (seeds, None),
+        };
+        self.check(Some(actions.len()), seeds.len(), mask, &out)?;
+        let same_step = mask.is_none();
+        if same_step && out.final_obs.is_none() {
+            return Err(AgentError::Input(ConfigError::invalid(
+                "final_obs",
+                "a same-step reset needs it",
+            )));
+        }
+        let dim = self.act_dim();
+        let resets = |k: usize| mask.is_some_and(|m| m[k]);
+        let mut clipped = Vec::with_capacity(self.envs.len());
+        for (k, (env, a)) in self.envs.iter().zip(actions.chunks(dim)).enumerate() {
+            if resets(k) {
+                clipped.push([0.0; MAX_ACT_DIM]);
+                continue;
+            }
+            if let Some(e) = env.step_blocked() {
+                return Err(match e {
+                    AgentError::NeedsReset(_) if env.started() => AgentError::NeedsReset(
+                        "an environment's episode is over: reset it before step()",
+                    ),
+                    e => e,
+                });
+            }
+            clipped.push(env.clip_action_at(a, &Loc::root().key("actions").index(k))?);
+        }
+        let ended = AtomicUsize::new(0);
+        let rows = self.rows(&clipped, out);
+        for_each_row(rows, |mut row| {
+            let k = row.k;
+            if resets(k) {
+                row.env.reset_planned(seeds[k], None);
+                *row.end = None;
+                *row.reward = 0.0;
+                *row.terminated = false;
+                *row.truncated = false;
+                row.write();
+                return;
+            }
+            // Checked above: the environment may step and the action is clipped and finite.
+            let o = row.env.step_clipped(&row.action);
+            *row.reward = o.reward;
+            *row.terminated = o.terminated;
+            *row.truncated = o.truncated;
+            let done = o.terminated || o.truncated;
+            if done {
+                ended.fetch_add(1, Ordering::Relaxed);
+                *row.end = Some(EpisodeEnd {
+                    termination: row.env.termination(),
+                    metrics: row.env.metrics(),
+                });
+            }
+            row.write();
+            if same_step && done {
+                if let Some(f) = row.final_obs.as_deref_mut() {
+                    f.copy_from_slice(row.obs);
+                }
+                row.env.reset_planned(seeds[k], None);
+                row.env.observe(row.obs);
+            }
+        });
+        Ok(ended.into_inner())
+    }
+}

@@ -1,0 +1,94 @@
+//! Rust errors as Python exceptions. The class follows the error's [`Category`]: a setting
+//! raises `uam_gym.ConfigError` (a `ValueError`), a per-call input a plain `ValueError`, a
+//! call out of order a `RuntimeError`. Both value errors carry `.loc` (a tuple of keys and
+//! indices, as pydantic-core's) and `.field` (its text form, `initial.xi[4]`).
+
+use std::panic::{catch_unwind, AssertUnwindSafe};
+
+use pyo3::create_exception;
+use pyo3::exceptions::{PyRuntimeError, PyValueError};
+use pyo3::prelude::*;
+use pyo3::types::PyTuple;
+
+use crate::agent::AgentError;
+use crate::error::{Category, ConfigError as RustConfigError, Loc, Seg};
+
+create_exception!(
+    uam_gym,
+    ConfigError,
+    PyValueError,
+    "An invalid setting. The message starts with the value's location (also in the \
+     attributes `loc`, a tuple such as ('initial', 'xi', 4), and `field`, its text form \
+     'initial.xi[4]') and states the allowed range."
+);
+
+fn loc_tuple<'py>(py: Python<'py>, loc: &Loc) -> PyResult<Bound<'py, PyTuple>> {
+    let items: Vec<Bound<'py, PyAny>> = loc
+        .0
+        .iter()
+        .map(|s| match s {
+            Seg::Key(k) => k.into_pyobject(py).map(|o| o.into_any()),
+            Seg::Index(i) => i.into_pyobject(py).map(|o| o.into_any()),
+        })
+        .collect::<PyResult<_>>()?;
+    PyTuple::new(py, items)
+}
+
+/// `e` as a Python exception of `category`'s class, with `.loc` and `.field`.
+pub fn raise(e: &RustConfigError, category: Category) -> PyErr {
+    let msg = e.to_string();
+    let err = match category {
+        Category::Settings => ConfigError::new_err(msg),
+        Category::Input => PyValueError::new_err(msg),
+        Category::State => return PyRuntimeError::new_err(msg),
+    };
+    Python::attach(|py| {
+        let value = err.value(py);
+        let set = loc_tuple(py, e.loc()).and_then(|t| value.setattr("loc", t));
+        match set.and_then(|_| value.setattr("field", e.field())) {
+            Ok(()) => err,
+            Err(failed) => failed,
+        }
+    })
+}
+
+/// A settings error (`uam_gym.ConfigError`).
+pub fn config_err(e: &RustConfigError) -> PyErr {
+    raise(e, Category::Settings)
+}
+
+/// A per-call input error (`ValueError`) at `loc`.
+pub fn input_err(loc: impl Into<Loc>, message: impl Into<String>) -> PyErr {
+    raise(&RustConfigError::invalid(loc, message), Category::Input)
+}
+
+/// An agent call's error, by its category.
+pub fn agent_err(e: AgentError) -> PyErr {
+    let category = e.category();
+    match e {
+        AgentError::Config(c) | AgentError::Input(c) => raise(&c, category),
+        AgentError::NeedsReset(m) => PyRuntimeError::new_err(m),
+    }
+}
+
+/// Runs `f`, turning a panic into a `RuntimeError` (never a `PanicException`).
+pub fn guard<T>(f: impl FnOnce() -> PyResult<T>) -> PyResult<T> {
+    match catch_unwind(AssertUnwindSafe(f)) {
+        Ok(r) => r,
+        Err(payload) => {
+            let msg = payload
+                .downcast_ref::<String>()
+                .map(String::as_str)
+                .or_else(|| payload.downcast_ref::<&str>().copied())
+                .unwrap_or("unknown panic");
+            Err(PyRuntimeError::new_err(format!(
+                "internal error in uam_gym._core (please report it): {msg}"
+            )))
+        }
+    }
+}
+
+/// Registers the exception class.
+pub fn register(m: &Bound<'_, PyModule>) -> PyResult<()> {
+    m.add("ConfigError", m.py().get_type::<ConfigError>())
+}
