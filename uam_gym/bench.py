@@ -59,7 +59,7 @@ def bench_single(
                 env.reset()
 
     settings = _config.settings(_config_mode(env_id), kwargs)
-    core = _core.AgentEnv(settings.config_json, settings.scenario_json)
+    core = _core.AgentEnv(settings.config, settings.scenario)
 
     # The episodes gym.make's env runs (seeded 0), so both loops do the same physics.
     streams = SeedStreams(1)
@@ -98,7 +98,7 @@ def bench_vector(
             venv.step(zeros)
 
     settings = _config.settings(_config_mode(env_id), kwargs)
-    batch = _core.AgentBatch(settings.config_json, settings.scenario_json, n)
+    batch = _core.AgentBatch(settings.config, settings.scenario, n)
     buf = Buffers(n)
     streams = SeedStreams(n)
     for k in range(n):  # the episodes make_vec's reset(seed=0) runs
@@ -136,9 +136,9 @@ def bench_vector(
 def bench_physics(scenario: str, seconds: float, repeat: int = 1) -> float:
     sc = _config.default_scenario(scenario)
     sc["sim"]["duration"] = seconds
-    text = json.dumps(sc)
+    scenario_obj = _core.Scenario(sc)
     n = round(seconds / sc["sim"]["dt"])
-    return _rate(n, lambda: _core.run_scenario(text, 0), repeat)
+    return _rate(n, lambda: _core.run_scenario(scenario_obj, 0), repeat)
 
 
 def main(argv: Sequence[str] | None = None) -> int:

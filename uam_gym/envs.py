@@ -6,7 +6,6 @@ The simulation, the action maps, the observation and the reward are in the Rust 
 
 from __future__ import annotations
 
-import json
 from typing import Any, ClassVar
 
 import gymnasium as gym
@@ -126,8 +125,8 @@ class UAMEnv(gym.Env[np.ndarray, np.ndarray]):
             )
         self.render_mode = render_mode
         self._settings = _config.settings(self._mode, kwargs)
-        self._core = _core.AgentEnv(self._settings.config_json, self._settings.scenario_json)
-        period = json.loads(self._settings.config_json)["agent_period"]
+        self._core = _core.AgentEnv(self._settings.config, self._settings.scenario)
+        period = self._settings.config.agent_period
         self.metadata = {**self.metadata, "render_fps": max(1, round(1.0 / period))}
         self.action_space = spaces.Box(-1.0, 1.0, (self._core.act_dim,), np.float32)
         self.observation_space = spaces.Box(-OBS_CLIP, OBS_CLIP, (OBS_DIM,), np.float32)
@@ -136,7 +135,7 @@ class UAMEnv(gym.Env[np.ndarray, np.ndarray]):
     @property
     def agent_period(self) -> float:
         """Seconds of simulated time per step."""
-        return float(json.loads(self._settings.config_json)["agent_period"])
+        return self._settings.config.agent_period
 
     @property
     def t(self) -> float:
@@ -150,7 +149,7 @@ class UAMEnv(gym.Env[np.ndarray, np.ndarray]):
 
     def scenario(self) -> dict[str, Any]:
         """The scenario of the current episode, as the core's JSON dict."""
-        return json.loads(self._core.scenario_json())
+        return self._core.scenario().to_dict()
 
     def reset(
         self, *, seed: int | None = None, options: dict[str, Any] | None = None

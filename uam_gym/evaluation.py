@@ -341,7 +341,9 @@ def evaluate(
     (it has no randomness; its seed is the first). Returns one flat row per episode."""
     jobs = [(c, s, list(seeds) if s != "paper" else [int(seeds[0])])
             for s in scenarios for c in controllers]
-    total = sum(len(js) for _, _, js in jobs) * 4000
+    from uam_gym._core import EPISODE_STEPS
+
+    total = sum(len(js) for _, _, js in jobs) * EPISODE_STEPS
     bar = None
     if progress:
         from tqdm.auto import tqdm

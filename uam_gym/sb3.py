@@ -58,7 +58,7 @@ class UAMSB3VecEnv(VecEnv):
         self.env_id = env_id
         self._settings = _config.settings(MODES[env_id], kwargs)
         self._core = _core.AgentBatch(
-            self._settings.config_json, self._settings.scenario_json, int(num_envs)
+            self._settings.config, self._settings.scenario, int(num_envs)
         )
         n = int(num_envs)
         self._buf = Buffers(n)
@@ -74,7 +74,7 @@ class UAMSB3VecEnv(VecEnv):
 
     def reset(self) -> VecEnvObs:
         b = self._buf
-        groups: dict[str | None, list[int]] = {}
+        groups: dict[int, tuple[Any, list[int]]] = {}
         for k in range(self.num_envs):
             self._streams.seed(k, self._seeds[k])
             b.seeds[k] = self._streams.draw(k)
@@ -82,8 +82,9 @@ class UAMSB3VecEnv(VecEnv):
             # a single environment's next reset() would draw.
             self._next_seeds[k] = self._streams.draw(k)
             scenario = _config.reset_scenario(self._settings, self._options[k] or None)
-            groups.setdefault(scenario, []).append(k)
-        for scenario, members in groups.items():
+            # Scenarios are not hashable; named ones are cached, so identity groups them.
+            groups.setdefault(id(scenario), (scenario, []))[1].append(k)
+        for scenario, members in groups.values():
             mask = np.zeros(self.num_envs, np.bool_)
             mask[members] = True
             self._core.reset(b.seeds, mask, scenario, *b.outputs())

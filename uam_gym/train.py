@@ -29,7 +29,9 @@ import numpy as np
 import yaml
 from stable_baselines3.common.vec_env import VecEnvWrapper
 
-TIME_TO_GO = 24
+from uam_gym import _core
+
+TIME_TO_GO: int = _core.OBS_LAYOUT["time_to_go"][0]
 """Index of the time-to-go feature ``clip((t_a - t) / (t_a - t_0), 0, 1)`` in the observation."""
 
 

@@ -9,7 +9,6 @@ exactly as a single environment reset with seed ``s + k``, episode after episode
 
 from __future__ import annotations
 
-import json
 from collections.abc import Sequence
 from typing import Any, ClassVar
 
@@ -21,7 +20,7 @@ from gymnasium.vector.utils import batch_space
 
 from uam_gym import _config, _core
 
-INFO_KEYS = ("eps1", "eps2", "d", "d_hat", "tau")
+INFO_KEYS: tuple[str, ...] = tuple(_core.INFO_KEYS)
 NDOF: int = _core.NDOF
 
 
@@ -121,7 +120,7 @@ class UAMVectorEnv(VectorEnv):
             raise _config.config_error("num_envs", f"got {num_envs!r}: allowed an integer >= 1")
         self._settings = _config.settings(self._mode, kwargs)
         self._core = _core.AgentBatch(
-            self._settings.config_json, self._settings.scenario_json, int(num_envs)
+            self._settings.config, self._settings.scenario, int(num_envs)
         )
         self.num_envs = int(num_envs)
         self.copy = copy
@@ -143,7 +142,7 @@ class UAMVectorEnv(VectorEnv):
     @property
     def agent_period(self) -> float:
         """Seconds of simulated time per step."""
-        return float(json.loads(self._settings.config_json)["agent_period"])
+        return self._settings.config.agent_period
 
     def reset(
         self,

@@ -18,6 +18,19 @@ pub enum PostTa {
     Hold,
 }
 
+impl PostTa {
+    /// Every mode, the default first.
+    pub const ALL: [PostTa; 2] = [PostTa::Hold, PostTa::Literal];
+
+    /// The lowercase name used in configs: `hold`, `literal`.
+    pub fn as_str(&self) -> &'static str {
+        match self {
+            PostTa::Hold => "hold",
+            PostTa::Literal => "literal",
+        }
+    }
+}
+
 /// Gains and timing of the arbitrary-time law. `Default` is the paper's scenario with the
 /// departures of MODEL.md §5 (`t_floor`, `post_ta = hold`, `s_hold` chosen by the sweep in
 /// the README).

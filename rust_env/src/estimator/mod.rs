@@ -70,6 +70,14 @@ pub enum EstimatorKind {
 }
 
 impl EstimatorKind {
+    /// Every kind, the default first.
+    pub const ALL: [EstimatorKind; 4] = [
+        EstimatorKind::Kfri,
+        EstimatorKind::Tsk,
+        EstimatorKind::None,
+        EstimatorKind::Oracle,
+    ];
+
     /// The lowercase name used in configs and reports: `kfri`, `tsk`, `none`, `oracle`.
     pub fn as_str(&self) -> &'static str {
         match self {

@@ -23,14 +23,13 @@ create_exception!(
 );
 
 fn loc_tuple<'py>(py: Python<'py>, loc: &Loc) -> PyResult<Bound<'py, PyTuple>> {
-    let items: Vec<Bound<'py, PyAny>> = loc
-        .0
-        .iter()
-        .map(|s| match s {
-            Seg::Key(k) => k.into_pyobject(py).map(|o| o.into_any()),
-            Seg::Index(i) => i.into_pyobject(py).map(|o| o.into_any()),
-        })
-        .collect::<PyResult<_>>()?;
+    let mut items: Vec<Bound<'py, PyAny>> = Vec::with_capacity(loc.0.len());
+    for s in &loc.0 {
+        items.push(match s {
+            Seg::Key(k) => k.into_pyobject(py)?.into_any(),
+            Seg::Index(i) => i.into_pyobject(py)?.into_any(),
+        });
+    }
     PyTuple::new(py, items)
 }
 

@@ -1,0 +1,103 @@
+//! PyO3 bindings: the extension module `uam_gym._core` (feature `python`).
+//!
+//! Everything the Python package needs and nothing more, by concept:
+//! - [`errors`]: the exception classes (a Rust error's [`Category`](crate::error::Category)
+//!   picks the class; `.loc` and `.field` carry its location) and the panic guard;
+//! - [`conversions`]: Python objects to and from the typed serde structs (read once,
+//!   located errors), arrays, the metrics dict;
+//! - [`plant`]: `M`, `C xi_dot`, `G` for cross-checks;
+//! - [`scenario`]: `Scenario` (validated once, at construction), `run_scenario`;
+//! - [`env`]: `AgentConfig`, `AgentEnv`; [`batch`]: `AgentBatch`;
+//! - the constants below: every name and number the Python layer uses comes from here.
+//!
+//! Robustness: every entry point runs inside [`errors::guard`], which turns a Rust panic into
+//! a `RuntimeError`, so no `PanicException` reaches Python; user input is checked before it
+//! is used, so a panic would be a bug.
+
+pub mod batch;
+pub mod conversions;
+pub mod env;
+pub mod errors;
+pub mod plant;
+pub mod scenario;
+
+use pyo3::prelude::*;
+use pyo3::types::PyDict;
+
+use crate::agent::{
+    ActionMode, AgentConfig, RewardWeights, DEFAULT_AUTHORITY, DEFAULT_GAIN_RANGE, D_HAT_SCALE,
+    EPS1_SCALE, EPS2_SCALE, ERR_CLIP, INFO_KEYS, INFO_ROWS, OBS_CLIP, OBS_DIM, OBS_LAYOUT,
+};
+use crate::controller::{ControllerConfig, PostTa};
+use crate::estimator::{EstimatorKind, DEFAULT_GAMMA, PAPER_GAMMA};
+use crate::scenario::Scenario;
+use crate::types::{NDOF, STATE_NAMES};
+
+/// The names and numbers the Python layer reads instead of repeating them.
+fn constants(m: &Bound<'_, PyModule>) -> PyResult<()> {
+    let py = m.py();
+    m.add("OBS_DIM", OBS_DIM)?;
+    let layout = PyDict::new(py);
+    for (name, start, stop) in OBS_LAYOUT {
+        layout.set_item(name, (start, stop))?;
+    }
+    m.add("OBS_LAYOUT", layout)?;
+    m.add("INFO_ROWS", INFO_ROWS)?;
+    m.add("INFO_KEYS", INFO_KEYS.to_vec())?;
+    m.add("NDOF", NDOF)?;
+    m.add("STATE_NAMES", STATE_NAMES.to_vec())?;
+    m.add("EPS1_SCALE", EPS1_SCALE)?;
+    m.add("EPS2_SCALE", EPS2_SCALE)?;
+    m.add("D_HAT_SCALE", D_HAT_SCALE)?;
+    m.add("OBS_CLIP", OBS_CLIP)?;
+    m.add("ERR_CLIP", ERR_CLIP)?;
+    m.add("ACTION_MODES", ["residual", "gains"].to_vec())?;
+    m.add("ACTION_DIMS", {
+        let d = PyDict::new(py);
+        d.set_item("residual", ActionMode::Residual.act_dim())?;
+        d.set_item("gains", ActionMode::Gains.act_dim())?;
+        d
+    })?;
+    m.add("DEFAULT_AUTHORITY", DEFAULT_AUTHORITY.to_vec())?;
+    m.add("DEFAULT_GAIN_RANGE", DEFAULT_GAIN_RANGE.map(|r| r.to_vec()).to_vec())?;
+    m.add(
+        "DEFAULT_REWARD_WEIGHTS",
+        conversions::write(py, &RewardWeights::default())?,
+    )?;
+    m.add(
+        "DEFAULT_AGENT_CONFIG",
+        conversions::write(py, &AgentConfig::default())?,
+    )?;
+    let episode = Scenario::paper().sim.n_steps() as f64 * Scenario::paper().sim.dt
+        / AgentConfig::default().agent_period;
+    // Agent steps of an episode of either preset at the default period (both run 40 s).
+    m.add("EPISODE_STEPS", episode.round() as u64)?;
+    m.add(
+        "ESTIMATORS",
+        EstimatorKind::ALL.map(|k| k.as_str()).to_vec(),
+    )?;
+    m.add("POST_TA", PostTa::ALL.map(|p| p.as_str()).to_vec())?;
+    m.add(
+        "DISTURBANCE_FAMILIES",
+        ["paper", "multisine", "gusts", "noise", "mismatch", "sensor_noise"].to_vec(),
+    )?;
+    m.add("PAPER_GAINS", conversions::write(py, &ControllerConfig::default())?)?;
+    m.add("PAPER_GAMMA", PAPER_GAMMA.to_vec())?;
+    m.add("DEFAULT_GAMMA", DEFAULT_GAMMA.to_vec())?;
+    Ok(())
+}
+
+/// The extension module. Each submodule registers its own classes and functions; a new one
+/// (e.g. `python/reproduce.rs`) adds one `register` line here.
+#[pymodule]
+#[pyo3(name = "_core")]
+fn core_module(m: &Bound<'_, PyModule>) -> PyResult<()> {
+    errors::register(m)?;
+    plant::register(m)?;
+    scenario::register(m)?;
+    env::register(m)?;
+    batch::register(m)?;
+    constants(m)?;
+    m.add("__version__", env!("CARGO_PKG_VERSION"))?;
+    Ok(())
+}
