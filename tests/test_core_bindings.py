@@ -47,7 +47,7 @@ def test_default_scenarios_and_a_bare_run():
         "paper", "multisine", "gusts", "noise", "mismatch", "sensor_noise",
     }  # fmt: skip
     paper["sim"]["duration"] = 0.5
-    m = _core.run_scenario(json.dumps(paper))
+    m = _core.run_scenario(paper)
     assert m["t_end"] == pytest.approx(0.5)
     assert list(m["estimation_rmse"]) == _core.STATE_NAMES
-    assert json.loads(_core.validate_scenario(json.dumps(paper))) == paper
+    assert _core.Scenario(paper).to_dict() == paper

@@ -130,7 +130,7 @@ def test_the_paper_run_matches_the_core_reproduction():
     from uam_gym import _core
 
     rows = ev.evaluate([ev.parse_controller("paper")], [0], ["paper"], progress=False)
-    ref = _core.run_scenario(_core.default_scenario("paper"))
+    ref = _core.run_scenario("paper")
     x = ref["steady_state_rmse"]
     want = math.sqrt(x["x"] ** 2 + x["y"] ** 2 + x["z"] ** 2)
     assert rows[0]["pos_rmse_cm"] == pytest.approx(want, rel=1e-12)

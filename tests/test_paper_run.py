@@ -39,7 +39,7 @@ def paper_json(estimator: str) -> str:
 @pytest.mark.parametrize("estimator", ["kfri", "tsk"])
 def test_zero_action_reproduces_the_bare_core_paper_run(env_id, estimator):
     m = episode_metrics(env_id, estimator)
-    assert m == _core.run_scenario(paper_json(estimator))
+    assert m == _core.run_scenario(json.loads(paper_json(estimator)))
     assert m["t_end"] == pytest.approx(40.0) and m["terminated"] is None
 
 
@@ -75,4 +75,4 @@ def test_the_paper_option_of_a_randomized_env_is_the_paper_run():
         _, _, terminated, truncated, info = env.step(zero)
         if terminated or truncated:
             break
-    assert info["metrics"] == _core.run_scenario(_core.default_scenario("paper"))
+    assert info["metrics"] == _core.run_scenario("paper")

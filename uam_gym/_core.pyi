@@ -7,50 +7,79 @@ import numpy as np
 import numpy.typing as npt
 
 __all__ = [
+    "ACTION_DIMS",
+    "ACTION_MODES",
+    "DEFAULT_AGENT_CONFIG",
     "DEFAULT_AUTHORITY",
     "DEFAULT_GAIN_RANGE",
+    "DEFAULT_GAMMA",
     "DEFAULT_REWARD_WEIGHTS",
+    "DISTURBANCE_FAMILIES",
     "D_HAT_SCALE",
+    "EPISODE_STEPS",
     "EPS1_SCALE",
     "EPS2_SCALE",
     "ERR_CLIP",
+    "ESTIMATORS",
+    "INFO_KEYS",
     "INFO_ROWS",
     "NDOF",
     "OBS_CLIP",
     "OBS_DIM",
+    "OBS_LAYOUT",
+    "PAPER_BODIES",
+    "PAPER_GAINS",
+    "PAPER_GAMMA",
+    "POST_TA",
+    "PRESETS",
     "STATE_NAMES",
     "AgentBatch",
+    "AgentConfig",
     "AgentEnv",
     "ConfigError",
+    "Scenario",
     "__version__",
     "coriolis",
     "default_scenario",
     "energy",
     "forward_dynamics",
     "gravity",
-    "make_agent_config",
     "mass_matrix",
     "run_scenario",
-    "validate_scenario",
 ]
 
 __version__: str
 OBS_DIM: int
+OBS_LAYOUT: dict[str, tuple[int, int]]
 INFO_ROWS: int
+INFO_KEYS: list[str]
 NDOF: int
+STATE_NAMES: list[str]
 EPS1_SCALE: float
 EPS2_SCALE: float
 D_HAT_SCALE: float
 OBS_CLIP: float
 ERR_CLIP: float
+ACTION_MODES: list[str]
+ACTION_DIMS: dict[str, int]
 DEFAULT_AUTHORITY: list[float]
-DEFAULT_GAIN_RANGE: list[float]
+DEFAULT_GAIN_RANGE: list[list[float]]
 DEFAULT_REWARD_WEIGHTS: dict[str, float]
-STATE_NAMES: list[str]
+DEFAULT_AGENT_CONFIG: dict[str, Any]
+EPISODE_STEPS: int
+ESTIMATORS: list[str]
+POST_TA: list[str]
+PRESETS: list[str]
+DISTURBANCE_FAMILIES: list[str]
+PAPER_GAINS: dict[str, Any]
+PAPER_BODIES: dict[str, Any]
+PAPER_GAMMA: list[float]
+DEFAULT_GAMMA: list[float]
 
 class ConfigError(ValueError):
-    """An invalid configuration value; the message starts with the dotted field path."""
+    """An invalid setting; the message starts with the value's location."""
 
+    loc: tuple[str | int, ...]
     field: str
 
 def mass_matrix(
@@ -70,29 +99,60 @@ def forward_dynamics(
     params: dict[str, Any] | None = None,
 ) -> npt.NDArray[np.float64]: ...
 def default_scenario(name: str) -> str: ...
-def validate_scenario(json: str) -> str: ...
-def run_scenario(json: str, seed: int | None = None) -> dict[str, Any]: ...
-def make_agent_config(
-    mode: str,
-    agent_period: Any,
-    authority: Any = None,
-    gain_range: Any = None,
-    reward_weights: Any = None,
-) -> str: ...
+def run_scenario(
+    scenario: Scenario | str | dict[str, Any], seed: int | None = None
+) -> dict[str, Any]: ...
+
+@final
+class Scenario:
+    def __new__(
+        cls, spec: Scenario | str | dict[str, Any] | None = None, overlay: dict[str, Any] | None = None
+    ) -> Scenario: ...
+    def to_dict(self) -> dict[str, Any]: ...
+    def to_json(self) -> str: ...
+    def to_toml(self) -> str: ...
+    @property
+    def name(self) -> str: ...
+    @property
+    def seed(self) -> int: ...
+    @property
+    def duration(self) -> float: ...
+    def __reduce__(self) -> tuple[Any, ...]: ...
+    def __eq__(self, value: object, /) -> bool: ...
+
+@final
+class AgentConfig:
+    def __new__(cls, settings: AgentConfig | dict[str, Any] | None = None) -> AgentConfig: ...
+    def to_dict(self) -> dict[str, Any]: ...
+    @property
+    def agent_period(self) -> float: ...
+    @property
+    def mode(self) -> str: ...
+    @property
+    def act_dim(self) -> int: ...
+    def __reduce__(self) -> tuple[Any, ...]: ...
+    def __eq__(self, value: object, /) -> bool: ...
+
+_ScenarioLike = Scenario | str | dict[str, Any]
+_ConfigLike = AgentConfig | dict[str, Any]
 
 @final
 class AgentEnv:
-    def __new__(cls, config_json: str, scenario_json: str) -> AgentEnv: ...
+    def __new__(cls, config: _ConfigLike, scenario: _ScenarioLike) -> AgentEnv: ...
     @property
     def act_dim(self) -> int: ...
     @property
     def substeps(self) -> int: ...
     @property
+    def episode_steps(self) -> int: ...
+    @property
     def t(self) -> float: ...
     @property
     def seed(self) -> int: ...
+    @property
+    def config(self) -> AgentConfig: ...
     def reset(
-        self, seed: int, scenario_json: str | None = None
+        self, seed: int, scenario: _ScenarioLike | None = None
     ) -> tuple[npt.NDArray[np.float32], dict[str, Any]]: ...
     def step(
         self, action: npt.ArrayLike
@@ -102,14 +162,13 @@ class AgentEnv:
     def xi_dot(self) -> npt.NDArray[np.float64]: ...
     def body_params(self) -> dict[str, Any]: ...
     def reference_path(self, n: int = 200) -> npt.NDArray[np.float64]: ...
-    def scenario_json(self) -> str: ...
-    def config_json(self) -> str: ...
+    def scenario(self) -> Scenario: ...
     def __reduce__(self) -> tuple[Any, ...]: ...
     @staticmethod
     def _restore(
-        config_json: str,
-        base_json: str,
-        current_json: str | None,
+        config: _ConfigLike,
+        base: _ScenarioLike,
+        current: _ScenarioLike | None,
         seed: int,
         started: bool,
         actions: list[float],
@@ -117,15 +176,19 @@ class AgentEnv:
 
 @final
 class AgentBatch:
-    def __new__(cls, config_json: str, scenario_json: str, num_envs: int) -> AgentBatch: ...
+    def __new__(cls, config: _ConfigLike, scenario: _ScenarioLike, num_envs: int) -> AgentBatch: ...
     def __len__(self) -> int: ...
     @property
     def act_dim(self) -> int: ...
+    @property
+    def episode_steps(self) -> int: ...
+    @property
+    def config(self) -> AgentConfig: ...
     def reset(
         self,
         seeds: npt.NDArray[np.uint64],
         mask: npt.NDArray[np.bool_] | None,
-        scenario_json: str | None,
+        scenario: _ScenarioLike | None,
         obs: npt.NDArray[np.float32],
         reward: npt.NDArray[np.float64],
         terminated: npt.NDArray[np.bool_],

@@ -71,10 +71,12 @@ pub fn read<T: DeserializeOwned>(obj: &Bound<'_, PyAny>, at: &Loc) -> Result<T, 
     serde_path_to_error::deserialize(&mut de).map_err(|e| path_error(e.path(), e.inner()).under(at))
 }
 
-/// A typed struct as Python objects (dicts, lists, floats).
+/// A typed struct as Python objects (dicts, lists, floats; fixed-size arrays as lists too,
+/// as JSON has them).
 pub fn write<'py, T: Serialize>(py: Python<'py>, value: &T) -> PyResult<Bound<'py, PyAny>> {
-    pythonize::pythonize(py, value)
-        .map_err(|e| PyValueError::new_err(format!("could not convert to Python: {e}")))
+    let obj = pythonize::pythonize(py, value)
+        .map_err(|e| PyValueError::new_err(format!("could not convert to Python: {e}")))?;
+    plain(&obj)
 }
 
 /// A dict for a settings argument named `name` (a `ConfigError` naming it otherwise).

@@ -50,9 +50,14 @@ pub fn scenario_from(
         write(py, &*s.get().inner)?.downcast_into::<PyDict>()?
     } else if let Ok(name) = spec.extract::<String>() {
         let Some(preset) = Scenario::preset(&name) else {
+            let shown: String = name.chars().take(40).collect();
+            let more = if shown.len() < name.len() { "..." } else { "" };
             return Err(config_err(&ConfigError::invalid(
                 "scenario",
-                format!("got {name:?}: allowed {} or a scenario dict", preset_names()),
+                format!(
+                    "got '{shown}{more}': allowed {} or a scenario dict",
+                    preset_names()
+                ),
             )));
         };
         write(py, &preset)?.downcast_into::<PyDict>()?
