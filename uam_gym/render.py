@@ -119,15 +119,15 @@ def _geometry(params: Mapping[str, Any] | None) -> tuple[float, float, np.ndarra
     return l_1, l_2, r_0
 
 
-# --- rasterisation: every primitive gives (flat pixel index, coverage in [0, 1]) ---------
+# --- rasterisation: every primitive gives (flat pixel index, coverage in [0, 1], group) ---
+# Per-pixel arrays are built flat with ``repeat``: broadcasting is slower at these sizes.
 
 
-def _segments(a, b, half_w, group, reach, shape):
+def _segments(a, b, half_w, group, shape):
     """Coverage of anti-aliased lines ``a[i] -> b[i]`` (pixel coordinates (N, 2), half
-    widths (N,) in px, group labels (N,)): one step per pixel along the major axis of each
-    line, visiting the ``2 reach + 1`` pixels across it (:func:`_reach`). ``reach = 1``
-    (lines up to ``_THIN`` px wide) takes the overlap of the line's extent across the step
-    with each pixel, wider reaches the distance of the pixel centre to the line.
+    widths (N,) in px, group labels (N,)). One step per pixel column along the major axis
+    of each line; in it, each pixel is covered by the overlap of the line's extent across
+    the step (``half_w * sec`` either side of the centre line) with the pixel (a box filter).
     Returns (flat pixel index, coverage, group) per covered pixel; a pixel may repeat."""
     height, width = shape
     # Pixel centres at integer coordinates; (u, v) = (major, minor) axis of each line.
@@ -136,33 +136,32 @@ def _segments(a, b, half_w, group, reach, shape):
     u0, v0 = np.where(xm, x0, y0), np.where(xm, y0, x0)
     du, dv = np.where(xm, x1, y1) - u0, np.where(xm, y1, x1) - v0
     slope = np.divide(dv, du, out=np.zeros_like(du), where=du != 0.0)
-    sec = np.sqrt(1.0 + slope * slope)
+    h = half_w * np.sqrt(1.0 + slope * slope)
     n_u, n_v = np.where(xm, width, height), np.where(xm, height, width)
     lo = np.maximum(np.floor(np.minimum(u0, u0 + du) + 0.5), 0.0)
     hi = np.minimum(np.floor(np.maximum(u0, u0 + du) + 0.5), n_u - 1)
-    n = np.maximum(hi - lo + 1.0, 0.0).astype(np.int64)
-    s = np.repeat(np.arange(len(n)), n)
-    u = np.arange(len(s)) - np.repeat(np.cumsum(n) - n - lo, n)
-    v = v0[s] + (u - u0[s]) * slope[s]
-    minor = np.floor(v + 0.5)[:, None] + np.arange(-reach, reach + 1)
-    off = (minor - v[:, None]).astype(np.float32)
-    if reach == 1:
-        h = (half_w * sec).astype(np.float32)[s][:, None]
-        cov = np.minimum(off + 0.5, h) - np.maximum(off - 0.5, -h)
-    else:
-        cos = (1.0 / sec).astype(np.float32)[s][:, None]
-        cov = (half_w.astype(np.float32) + 0.5)[s][:, None] - np.abs(off) * cos
-    ok = (cov > 0.0) & (minor >= 0.0) & (minor < n_v[s][:, None])
-    major = np.broadcast_to(u[:, None], minor.shape)
-    idx = np.where(xm[s][:, None], minor * width + major, major * width + minor)
-    grp = np.broadcast_to(group[s][:, None], minor.shape)
-    return idx[ok].astype(np.int64), np.minimum(cov[ok], 1.0), grp[ok]
-
-
-def _reach(width: float) -> int:
-    """Pixels to visit either side of the step for lines up to ``width`` px wide: those
-    within ``width / 2 + 0.5`` of a line at up to 45 degrees, from the nearest row."""
-    return math.floor((0.5 * width + 0.5) * math.sqrt(2.0) + 0.5)
+    n = np.maximum(hi - lo + 1.0, 0.0).astype(np.intp)
+    # Pixels within h + 0.5 of the centre line, counted from the nearest one.
+    reach = np.floor(h + 1.0).astype(np.intp)
+    k = 2 * reach + 1
+    # Per step: the major coordinate u and the centre line's minor coordinate v there.
+    u = np.arange(int(n.sum()), dtype=np.float64) - np.repeat(np.cumsum(n) - n - lo, n)
+    v = np.repeat(v0 - u0 * slope, n) + u * np.repeat(slope, n)
+    k_step = np.repeat(k, n)
+    # Per pixel visited: k_step of them per step, at minor offsets -reach..reach.
+    first = np.cumsum(k_step) - k_step
+    e = np.arange(int(k_step.sum()), dtype=np.float64)
+    minor = e + np.repeat(np.floor(v + 0.5) - first - (k_step // 2), k_step)
+    off = (minor - np.repeat(v, k_step)).astype(np.float32)
+    nk = n * k
+    he = np.repeat(h.astype(np.float32), nk)
+    cov = np.minimum(off + 0.5, he)
+    cov -= np.maximum(off - 0.5, -he)
+    ok = (cov > 0.0) & (minor >= 0.0) & (minor < np.repeat(n_v, nk))
+    # Flat index = minor * (stride of the minor axis) + major * (stride of the major).
+    stride = np.where(xm, width, 1)
+    idx = minor * np.repeat(stride, nk) + np.repeat(u, k_step) * np.repeat(width + 1 - stride, nk)
+    return idx[ok].astype(np.intp), np.minimum(cov[ok], 1.0), np.repeat(group, nk)[ok]
 
 
 def _discs(centres, radius, group, shape):
@@ -172,8 +171,8 @@ def _discs(centres, radius, group, shape):
     reach = math.ceil(float(radius.max()) + 0.5)
     off = np.arange(-reach, reach + 1)
     x, y = centres[:, 0] - 0.5, centres[:, 1] - 0.5
-    cols = np.floor(x + 0.5).astype(np.int64)[:, None, None] + off[None, None, :]
-    rows = np.floor(y + 0.5).astype(np.int64)[:, None, None] + off[None, :, None]
+    cols = np.floor(x + 0.5).astype(np.intp)[:, None, None] + off[None, None, :]
+    rows = np.floor(y + 0.5).astype(np.intp)[:, None, None] + off[None, :, None]
     dist = np.hypot(cols - x[:, None, None], rows - y[:, None, None])
     cov = (radius + 0.5)[:, None, None] - dist
     ok = (cov > 0.0) & (rows >= 0) & (rows < height) & (cols >= 0) & (cols < width)
@@ -204,20 +203,21 @@ def _clip_to_box(a: np.ndarray, b: np.ndarray) -> tuple[np.ndarray, np.ndarray, 
 
 
 class _Font:
-    """Alpha bitmaps of strings at ``_FONT_SIZE`` pt, composed from single glyphs that
-    matplotlib's Agg canvas draws on first use (no kerning between glyphs; digits have
-    none). Strings are cached (cleared past a bound)."""
+    """Glyphs at ``_FONT_SIZE`` pt, drawn by matplotlib's Agg canvas on first use and kept
+    as their inked pixels; strings are laid out by the glyph advances (no kerning between
+    glyphs; digits have none)."""
 
     _CELL = 40
-    _MAX_STRINGS = 2048
 
     def __init__(self) -> None:
         from matplotlib.backends.backend_agg import FigureCanvasAgg
         from matplotlib.figure import Figure
 
         self._lock = threading.Lock()
-        self._glyphs: dict[str, tuple[np.ndarray, int, int, float]] = {}
-        self._strings: dict[str, tuple[np.ndarray, int, int, float]] = {}
+        # Per character: rows and columns of the inked pixels from the pen on the baseline,
+        # their coverage, and the advance (px).
+        self._glyphs: dict[str, tuple[np.ndarray, np.ndarray, np.ndarray, float]] = {}
+        self._widths: dict[str, float] = {}
         cell = self._CELL
         self._fig = Figure(figsize=(cell / _DPI, cell / _DPI), dpi=_DPI)
         self._canvas = FigureCanvasAgg(self._fig)
@@ -239,67 +239,57 @@ class _Font:
         prop = FontProperties(size=_FONT_SIZE)
         return renderer.get_text_width_height_descent(s, prop, ismath=False)
 
-    def _glyph(self, ch: str) -> tuple[np.ndarray, int, int, float]:
-        """(alpha, left, top, advance): ink bitmap, its offset from the pen and baseline."""
+    def _glyph(self, ch: str) -> tuple[np.ndarray, np.ndarray, np.ndarray, float]:
         got = self._glyphs.get(ch)
         if got is None:
             self._text.set_text(ch)
             self._canvas.draw()
             alpha = 1.0 - np.asarray(self._canvas.buffer_rgba())[..., 0] / 255.0
-            rows, cols = np.nonzero(alpha)
-            if rows.size == 0:
-                rows = cols = np.array([0])
-            r0, r1, c0, c1 = rows.min(), rows.max() + 1, cols.min(), cols.max() + 1
+            rows, cols = np.nonzero(alpha > 0.0)
             # The advance, kerning included, is what a second copy adds to the width.
             advance = self._extent(ch * 2)[0] - self._extent(ch)[0]
-            got = (alpha[r0:r1, c0:c1], c0 - self._pen[0], r0 - self._pen[1], advance)
+            got = (
+                rows - self._pen[1],
+                cols - self._pen[0],
+                alpha[rows, cols].astype(np.float32),
+                advance,
+            )
             self._glyphs[ch] = got
         return got
 
-    def string(self, s: str) -> tuple[np.ndarray, int, int, float]:
-        """(alpha, left, top, advance) of a whole string, as for a glyph."""
+    def layout(self, texts: list[tuple[str, float, float, str, str]], shape, group: int):
+        """Coverage of strings ``(text, x, y, ha, va)``, each anchored at pixel ``(x, y)``
+        with matplotlib's alignments (``ha`` left/center/right, ``va``
+        top/center/bottom/baseline). Returns (flat pixel index, coverage, group)."""
+        height, width = shape
+        glyphs, r0s, c0s = [], [], []
         with self._lock:
-            got = self._strings.get(s)
-            if got is None:
-                glyphs = [self._glyph(ch) for ch in s] or [self._glyph(" ")]
-                pens, pen = [], 0.0
-                for g in glyphs:
-                    pens.append(round(pen))
+            for text, x, y, ha, va in texts:
+                line = [self._glyph(ch) for ch in text]
+                w = self._widths.get(text)
+                if w is None:
+                    w = self._widths[text] = sum(g[3] for g in line)
+                    if len(self._widths) > 4096:
+                        self._widths.clear()
+                pen = x - {"left": 0.0, "center": 0.5, "right": 1.0}[ha] * w
+                top = y - {"top": 0.0, "center": 0.5, "bottom": 1.0, "baseline": 0.0}[va] * (
+                    self.height
+                )
+                baseline = round(y if va == "baseline" else top + self.ascent)
+                for g in line:
+                    glyphs.append(g)
+                    r0s.append(baseline)
+                    c0s.append(round(pen))
                     pen += g[3]
-                lefts = [p + g[1] for p, g in zip(pens, glyphs, strict=True)]
-                tops = [g[2] for g in glyphs]
-                left, top = min(lefts), min(tops)
-                right = max(x + g[0].shape[1] for x, g in zip(lefts, glyphs, strict=True))
-                bottom = max(t + g[0].shape[0] for t, g in zip(tops, glyphs, strict=True))
-                alpha = np.zeros((bottom - top, right - left))
-                for x, g in zip(lefts, glyphs, strict=True):
-                    h, w = g[0].shape
-                    block = alpha[g[2] - top : g[2] - top + h, x - left : x - left + w]
-                    np.maximum(block, g[0], out=block)
-                if len(self._strings) >= self._MAX_STRINGS:
-                    self._strings.clear()
-                # Stored as the fraction of the background kept, ready to multiply.
-                keep = (1.0 - alpha)[:, :, None].astype(np.float32)
-                got = self._strings[s] = (keep, left, top, pen)
-            return got
-
-    def draw(self, img: np.ndarray, s: str, x: float, y: float, ha: str, va: str) -> None:
-        """Blends ``s`` in black into ``img`` with its anchor at pixel ``(x, y)``
-        (matplotlib's ``ha`` in left/center/right, ``va`` in top/center/bottom/baseline)."""
-        keep, left, top, width = self.string(s)
-        pen = x - {"left": 0.0, "center": 0.5, "right": 1.0}[ha] * width
-        line_top = y - {"top": 0.0, "center": 0.5, "bottom": 1.0, "baseline": 0.0}[va] * (
-            self.height
-        )
-        baseline = y if va == "baseline" else line_top + self.ascent
-        row0, col0 = round(baseline) + top, round(pen) + left
-        height, w_img = img.shape[:2]
-        r0, c0 = max(row0, 0), max(col0, 0)
-        r1, c1 = min(row0 + keep.shape[0], height), min(col0 + keep.shape[1], w_img)
-        if r0 < r1 and c0 < c1:
-            region = img[r0:r1, c0:c1]
-            k = keep[r0 - row0 : r1 - row0, c0 - col0 : c1 - col0]
-            region[...] = region * k + 0.5
+        if not glyphs:
+            return np.empty(0, np.intp), np.empty(0, np.float32), np.empty(0, np.intp)
+        counts = [len(g[0]) for g in glyphs]
+        rows = np.concatenate([g[0] for g in glyphs]) + np.repeat(r0s, counts)
+        cols = np.concatenate([g[1] for g in glyphs]) + np.repeat(c0s, counts)
+        cov = np.concatenate([g[2] for g in glyphs])
+        ok = (rows >= 0) & (rows < height) & (cols >= 0) & (cols < width)
+        idx = (rows * width + cols)[ok]
+        return idx, cov[ok], np.full(idx.size, group)
 
 
 _FONT: _Font | None = None
@@ -348,15 +338,15 @@ def _unproject(m: np.ndarray, xy: np.ndarray, k: int) -> np.ndarray:
     return out
 
 
-# Drawing order (matplotlib's: axes, then the lines in the order they were added), with
-# colour and width (px) of lines or radius (px) of discs.
-# A link and its joint markers share a group: same colour, drawn one after the other.
-_GRID, _TICKS, _PATH, _ARMS, _ROTORS, _LINK1, _LINK2, _MARKER = range(8)
+# Drawing order (matplotlib's: the axes, then the lines in the order they were added). A
+# link and its joint markers share a group: same colour, drawn one after the other.
+(_GRID, _TICKS, _LABELS, _PATH, _ARMS, _ROTORS, _LINK1, _LINK2, _MARKER, _TITLE) = range(10)
 _COLOURS = np.array(
     [
         _rgb(c)
         for c in (
             _GRID_COLOUR,
+            _TEXT_COLOUR,
             _TEXT_COLOUR,
             _PATH_COLOUR,
             _BASE_COLOUR,
@@ -364,16 +354,16 @@ _COLOURS = np.array(
             _LINK_COLOURS[0],
             _LINK_COLOURS[1],
             _TEXT_COLOUR,
+            _TEXT_COLOUR,
         )
     ]
 )
-_SIZES = np.array([_W_GRID, _W_TICK, _W_PATH, _W_ARMS, _W_ROTORS, _W_LINKS, _W_LINKS, 0.0])
-_RADII = np.array([0.0, 0.0, 0.0, 0.0, 0.0, _R_JOINT, _R_JOINT, _R_MARKER])
-# Lines up to this width go through the narrow (cheaper) rasteriser pass.
-# The narrow pass visits 3 pixels per step, enough for the vertical extent (width times sec
-# <= 1.41) of lines up to 1.7 px; wider ones up to 45 degrees lose a sliver of their edges.
-_THIN = 1.7
-_REACH_THICK = _reach(max(_W_ARMS, _W_LINKS))
+_PIXEL = np.dtype("V3")
+# Line width (px) of each group that has lines.
+_WIDTHS = np.zeros(len(_COLOURS))
+_WIDTHS[[_GRID, _TICKS, _PATH, _ARMS, _ROTORS, _LINK1, _LINK2]] = [
+    _W_GRID, _W_TICK, _W_PATH, _W_ARMS, _W_ROTORS, _W_LINKS, _W_LINKS
+]
 
 
 class _Scene:
@@ -417,6 +407,14 @@ class _Scene:
         rgba = np.asarray(fig.canvas.buffer_rgba())
         self.background = _fit(rgba[..., :3], self.size)
         self._cov = np.zeros(width * height, dtype=np.float32)
+        self._runs = [np.tile(c, 4096) for c in _COLOURS]
+
+    def _colour_run(self, g: int, n: int) -> np.ndarray:
+        """Colour ``g`` repeated for ``n`` pixels, flat (RGB RGB ...), to blend runs."""
+        run = self._runs[g]
+        if run.size < 3 * n:
+            run = self._runs[g] = np.tile(_COLOURS[g], max(n, 2 * run.size // 3))
+        return run[: 3 * n]
 
     def project(self, pts: np.ndarray) -> np.ndarray:
         """Box coordinates (N, 3) -> pixel coordinates (N, 2): column and row, with the
@@ -428,8 +426,8 @@ class _Scene:
         return disp
 
     def _grid(self, p: np.ndarray):
-        """Grid segments and tick segments (box coordinates) and tick labels
-        ``(text, anchor, ha, va)`` for the base at ``p``."""
+        """Grid and tick segments (box coordinates, (N, 3) each for start and end), and the
+        tick labels ``(text, anchor, ha, va)`` for the base at ``p``."""
         starts, ends, ticks, labels = [], [], [], []
         for k in range(3):
             # Multiples of the step inside [p - h, p + h]; far out (|p| > 1e12) the step is
@@ -438,8 +436,8 @@ class _Scene:
                 continue
             first = math.ceil((p[k] - HALF_BOX) / _GRID_STEP)
             last = math.floor((p[k] + HALF_BOX) / _GRID_STEP)
-            values = np.arange(first, last + 1) * _GRID_STEP
-            rel = values - p[k]
+            values = [i * _GRID_STEP for i in range(first, last + 1)]
+            rel = np.array(values) - p[k]
             corner = np.tile(self._corner, (len(rel), 1))
             corner[:, k] = rel
             for j in (k - 2, k - 1):
@@ -455,8 +453,10 @@ class _Scene:
                 (_tick_label(v), anchor + s, ha, va) for v, s in zip(values, shift, strict=True)
             )
         if not starts:
-            return np.empty((0, 3)), np.empty((0, 3)), np.empty((0, 2, 3)), labels
-        return np.concatenate(starts), np.concatenate(ends), np.concatenate(ticks), labels
+            empty = np.empty((0, 3))
+            return empty, empty, empty, empty, labels
+        ticks_ = np.concatenate(ticks)
+        return np.concatenate(starts), np.concatenate(ends), ticks_[:, 0], ticks_[:, 1], labels
 
     def draw(
         self,
@@ -473,72 +473,79 @@ class _Scene:
         elbow = r_0 + l_1 * np.array([-math.sin(q1), 0.0, -math.cos(q1)])
         end = elbow + l_2 * np.array([-math.sin(q12), 0.0, -math.cos(q12)])
         arm = np.stack([r_0, elbow, end]) @ rot.T
-        grid_a, grid_b, tick_ends, labels = self._grid(p)
+        grid_a, grid_b, tick_a, tick_b, labels = self._grid(p)
+        # Lines in box coordinates (the box is centred on the base), grouped. The path and
+        # the arm, whose extent has no bound, are clipped to the box; the grid lies on its
+        # faces, the base within 0.3 m of its centre and the tick lines at fixed places
+        # just outside it.
         path = reference_path - p
-        # Every line in box coordinates (the box is centred on the base), with its group.
-        parts = [
+        a, b, kept = _clip_to_box(
+            np.concatenate([path[:-1], arm[:2]]), np.concatenate([path[1:], arm[1:]])
+        )
+        n_path = max(len(path) - 1, 0)
+        clipped_group = np.concatenate(
+            [np.full(n_path, _PATH), np.array([_LINK1, _LINK2])]
+        )[kept]
+        fixed = [
             (_GRID, grid_a, grid_b),
-            (_PATH, path[:-1], path[1:]),
+            (_TICKS, tick_a, tick_b),
             (_ARMS, _ARM_SEGS[0] @ rot.T, _ARM_SEGS[1] @ rot.T),
             (_ROTORS, _ROTOR_SEGS[0] @ rot.T, _ROTOR_SEGS[1] @ rot.T),
-            (_LINK1, arm[:1], arm[1:2]),
-            (_LINK2, arm[1:2], arm[2:]),
         ]
-        a = np.concatenate([q[1] for q in parts])
-        b = np.concatenate([q[2] for q in parts])
-        group = np.repeat([q[0] for q in parts], [len(q[1]) for q in parts])
-        a, b, kept = _clip_to_box(a, b)
-        group = group[kept]
-        # Tick lines stick out of the box: not clipped (fixed, finite, before the camera).
-        a = np.concatenate([a, tick_ends[:, 0]])
-        b = np.concatenate([b, tick_ends[:, 1]])
-        group = np.concatenate([group, np.full(len(tick_ends), _TICKS)])
+        a = np.concatenate([q[1] for q in fixed] + [a])
+        b = np.concatenate([q[2] for q in fixed] + [b])
+        group = np.concatenate(
+            [np.full(len(q[1]), q[0]) for q in fixed] + [clipped_group]
+        ).astype(np.intp)
         dots = np.concatenate([arm[:2], arm[1:], np.zeros((1, 3))])
         dot_group = np.array([_LINK1, _LINK1, _LINK2, _LINK2, _MARKER])
+        dot_radius = np.array([_R_JOINT] * 4 + [_R_MARKER])
         inside = np.all(np.abs(dots) <= HALF_BOX, axis=1)
-        dots, dot_group = dots[inside], dot_group[inside]
-        pix = self.project(np.concatenate([a, b, dots]))
-        n = len(a)
-        pa, pb, pd = pix[:n], pix[n : 2 * n], pix[2 * n :]
+        anchors = np.array([lab[1] for lab in labels]).reshape(-1, 3)
+        n, n_dots = len(a), int(inside.sum())
+        pix = self.project(np.concatenate([a, b, dots[inside], anchors]))
         # Coverage of every primitive, then blended group by group in drawing order.
-        half = 0.5 * _SIZES[group]
-        idx, cov, grp = [], [], []
-        for thin, reach in ((True, 1), (False, _REACH_THICK)):
-            sel = (half <= 0.5 * _THIN) == thin
-            i, c, g = _segments(pa[sel], pb[sel], half[sel], group[sel], reach, self.shape)
-            idx.append(i)
-            cov.append(c)
-            grp.append(g)
-        if len(pd):
-            i, c, g = _discs(pd, _RADII[dot_group], dot_group, self.shape)
-            idx.append(i)
-            cov.append(c)
-            grp.append(g)
-        idx, grp = np.concatenate(idx), np.concatenate(grp)
+        parts = [
+            _segments(pix[:n], pix[n : 2 * n], 0.5 * _WIDTHS[group], group, self.shape),
+            _discs(pix[2 * n : 2 * n + n_dots], dot_radius[inside], dot_group[inside],
+                   self.shape)
+            if n_dots
+            else None,
+        ]
+        font = _font()
+        texts = [
+            (text, x, y, ha, va)
+            for (text, _, ha, va), (x, y) in zip(labels, pix[2 * n + n_dots :], strict=True)
+        ]
+        parts.append(font.layout(texts, self.shape, _LABELS))
+        title = [(f"t = {t:.2f} s", 0.5 * self.size[0], 0.04 * self.size[1], "center", "top")]
+        parts.append(font.layout(title, self.shape, _TITLE))
+        parts = [q for q in parts if q is not None]
+        idx = np.concatenate([q[0] for q in parts])
         # float32 like the buffer: ufunc.at is only fast for matching types.
-        cov = np.concatenate(cov).astype(np.float32, copy=False)
+        cov = np.concatenate([q[1] for q in parts]).astype(np.float32, copy=False)
+        grp = np.concatenate([q[2] for q in parts])
         order = np.argsort(grp, kind="stable")
         idx, cov = idx[order], cov[order]
         bounds = np.searchsorted(grp[order], np.arange(len(_COLOURS) + 1))
         img = self.background.copy()
-        flat = img.reshape(-1, 3)
-        font = _font()
+        # Pixels as 3-byte items: gathering and scattering whole pixels is fast.
+        pixels = img.reshape(-1).view(_PIXEL)
         for g in range(len(_COLOURS)):
             i, c = idx[bounds[g] : bounds[g + 1]], cov[bounds[g] : bounds[g + 1]]
-            if i.size:
-                # The strongest coverage of a pixel wins, so overlaps do not darken joints;
-                # repeated indices then write the same value (all read before the write).
-                np.maximum.at(self._cov, i, c)
-                alpha = self._cov[i][:, None]
-                src = flat[i]
-                flat[i] = src + (_COLOURS[g] - src) * alpha + 0.5
-                self._cov[i] = 0.0
-            if g == _TICKS and labels:
-                anchors = self.project(np.array([lab[1] for lab in labels]))
-                for (text, _, ha, va), (x, y) in zip(labels, anchors, strict=True):
-                    font.draw(img, text, x, y, ha, va)
-        font.draw(img, f"t = {t:.2f} s", 0.5 * self.size[0], 0.04 * self.size[1], "center",
-                  "top")
+            if i.size == 0:
+                continue
+            # The strongest coverage of a pixel wins, so overlaps do not darken joints;
+            # repeated indices then write the same value (all read before the write).
+            np.maximum.at(self._cov, i, c)
+            alpha = np.repeat(self._cov[i], 3)
+            self._cov[i] = 0.0
+            src = np.take(pixels, i).view(np.uint8).astype(np.float32)
+            out = self._colour_run(g, i.size) - src
+            out *= alpha
+            out += src
+            out += 0.5
+            np.put(pixels, i, out.astype(np.uint8).view(_PIXEL))
         return img
 
 
