@@ -126,10 +126,16 @@ def _geometry(params: Mapping[str, Any] | None) -> tuple[float, float, np.ndarra
 def _segments(a, b, half_w, group, shape):
     """Coverage of anti-aliased lines ``a[i] -> b[i]`` (pixel coordinates (N, 2), half
     widths (N,) in px, group labels (N,)). One step per pixel column along the major axis
-    of each line; in it, each pixel is covered by the overlap of the line's extent across
+    of each line (ends extended by ``half_w``, matplotlib's projecting caps); in it, each
+    pixel is covered by the overlap of the line's extent across
     the step (``half_w * sec`` either side of the centre line) with the pixel (a box filter).
     Returns (flat pixel index, coverage, group) per covered pixel; a pixel may repeat."""
     height, width = shape
+    # matplotlib's "projecting" caps: each end extended by half the width.
+    d = b - a
+    length = np.hypot(d[:, 0], d[:, 1])
+    ext = d * np.divide(half_w, length, out=np.zeros_like(length), where=length > 0)[:, None]
+    a, b = a - ext, b + ext
     # Pixel centres at integer coordinates; (u, v) = (major, minor) axis of each line.
     x0, y0, x1, y1 = a[:, 0] - 0.5, a[:, 1] - 0.5, b[:, 0] - 0.5, b[:, 1] - 0.5
     xm = np.abs(x1 - x0) >= np.abs(y1 - y0)
