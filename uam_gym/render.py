@@ -190,11 +190,12 @@ def _clip_to_box(a: np.ndarray, b: np.ndarray) -> tuple[np.ndarray, np.ndarray, 
     """The parts inside ``[-HALF_BOX, HALF_BOX]^3`` of the segments ``a[i] -> b[i]``
     (Liang-Barsky), and the indices of the segments kept; segments with a non-finite end
     or wholly outside are dropped."""
-    d = b - a
-    # Per segment, the six slab conditions p t <= q.
-    p = np.concatenate([-d, d], axis=1)
-    q = np.concatenate([a + HALF_BOX, HALF_BOX - a], axis=1)
+    # Far-out paths may overflow to inf or nan here: such segments are dropped below.
     with np.errstate(divide="ignore", invalid="ignore", over="ignore"):
+        d = b - a
+        # Per segment, the six slab conditions p t <= q.
+        p = np.concatenate([-d, d], axis=1)
+        q = np.concatenate([a + HALF_BOX, HALF_BOX - a], axis=1)
         r = q / p
     t0 = np.max(np.where(p < 0, r, 0.0), axis=1, initial=0.0)
     t1 = np.min(np.where(p > 0, r, 1.0), axis=1, initial=1.0)
@@ -484,7 +485,8 @@ class _Scene:
         # the arm, whose extent has no bound, are clipped to the box; the grid lies on its
         # faces, the base within 0.3 m of its centre and the tick lines at fixed places
         # just outside it.
-        path = reference_path - p
+        with np.errstate(over="ignore", invalid="ignore"):
+            path = reference_path - p
         a, b, kept = _clip_to_box(
             np.concatenate([path[:-1], arm[:2]]), np.concatenate([path[1:], arm[1:]])
         )
@@ -629,9 +631,10 @@ def bench(
     env_id: str = "uam_gym/UAMResidual-v0",
     seed: int = 0,
     save: str | None = None,
-) -> float:
-    """Median wall time of ``env.render()``, ms per frame, over ``frames`` steps of a real
-    episode (zero action) after one warm-up frame; ``save`` writes the last frame as PNG."""
+) -> tuple[float, float]:
+    """Median wall and CPU (this thread's) time of ``env.render()``, ms per frame, over
+    ``frames`` steps of a real episode (zero action) after one warm-up frame; the CPU time
+    is the steadier figure on a shared machine. ``save`` writes the last frame as PNG."""
     import gymnasium as gym
 
     import uam_gym  # noqa: F401  (registers the ids)
@@ -640,19 +643,20 @@ def bench(
     env.reset(seed=seed)
     action = np.zeros(env.action_space.shape, dtype=env.action_space.dtype)
     env.render()
-    times = []
+    wall, cpu = [], []
     img = None
     for _ in range(frames):
         env.step(action)
-        t0 = time.perf_counter()
+        t0, c0 = time.perf_counter(), time.thread_time()
         img = env.render()
-        times.append(time.perf_counter() - t0)
+        cpu.append(time.thread_time() - c0)
+        wall.append(time.perf_counter() - t0)
     env.close()
     if save is not None and img is not None:
         import matplotlib.image
 
         matplotlib.image.imsave(save, img)
-    return 1e3 * statistics.median(times)
+    return 1e3 * statistics.median(wall), 1e3 * statistics.median(cpu)
 
 
 def main(argv: Sequence[str] | None = None) -> int:
@@ -665,8 +669,11 @@ def main(argv: Sequence[str] | None = None) -> int:
     if not args.bench:
         parser.print_help()
         return 0
-    ms = bench(args.frames, args.env_id, save=args.save)
-    print(f"render: median {ms:.2f} ms/frame over {args.frames} frames of {args.env_id}")
+    wall, cpu = bench(args.frames, args.env_id, save=args.save)
+    print(
+        f"render: median {wall:.2f} ms/frame wall, {cpu:.2f} ms/frame CPU, over "
+        f"{args.frames} frames of {args.env_id}"
+    )
     return 0
 
 
