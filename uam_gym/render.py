@@ -125,10 +125,11 @@ def _geometry(params: Mapping[str, Any] | None) -> tuple[float, float, np.ndarra
 
 def _segments(a, b, half_w, group, shape):
     """Coverage of anti-aliased lines ``a[i] -> b[i]`` (pixel coordinates (N, 2), half
-    widths (N,) in px, group labels (N,)). One step per pixel column along the major axis
-    of each line (ends extended by ``half_w``, matplotlib's projecting caps); in it, each
-    pixel is covered by the overlap of the line's extent across
-    the step (``half_w * sec`` either side of the centre line) with the pixel (a box filter).
+    widths (N,) in px, at least 0.5, group labels (N,)). One step per pixel along the major
+    axis of each line (ends extended by ``half_w``: matplotlib's projecting caps); in a
+    step, a pixel is covered by the overlap of the line's extent across the step,
+    ``h = half_w * sec`` either side of its centre, with the pixel (a box filter), which
+    for ``h >= 0.5`` is ``min(1, h + 0.5 - |offset of the pixel centre|)``.
     Returns (flat pixel index, coverage, group) per covered pixel; a pixel may repeat."""
     height, width = shape
     # matplotlib's "projecting" caps: each end extended by half the width.
@@ -147,26 +148,31 @@ def _segments(a, b, half_w, group, shape):
     lo = np.maximum(np.floor(np.minimum(u0, u0 + du) + 0.5), 0.0)
     hi = np.minimum(np.floor(np.maximum(u0, u0 + du) + 0.5), n_u - 1)
     n = np.maximum(hi - lo + 1.0, 0.0).astype(np.intp)
-    # Pixels within h + 0.5 of the centre line, counted from the nearest one.
+    # Pixels within h + 0.5 of the centre line: up to `reach` either side of the nearest.
     reach = np.floor(h + 1.0).astype(np.intp)
     k = 2 * reach + 1
-    # Per step: the major coordinate u and the centre line's minor coordinate v there.
+    nk = n * k
+    # Strides of the minor and the major axis in the flat image.
+    s_v = np.where(xm, width, 1)
+    s_u = width + 1 - s_v
+    # Per step: major coordinate u, the centre line's minor coordinate v, nearest pixel vr.
     u = np.arange(int(n.sum()), dtype=np.float64) - np.repeat(np.cumsum(n) - n - lo, n)
     v = np.repeat(v0 - u0 * slope, n) + u * np.repeat(slope, n)
+    vr = np.floor(v + 0.5)
     k_step = np.repeat(k, n)
-    # Per pixel visited: k_step of them per step, at minor offsets -reach..reach.
+    # Per pixel visited (k_step per step): its offset o from vr, -reach..reach.
     first = np.cumsum(k_step) - k_step
-    e = np.arange(int(k_step.sum()), dtype=np.float64)
-    minor = e + np.repeat(np.floor(v + 0.5) - first - (k_step // 2), k_step)
-    off = (minor - np.repeat(v, k_step)).astype(np.float32)
-    nk = n * k
-    he = np.repeat(h.astype(np.float32), nk)
-    cov = np.minimum(off + 0.5, he)
-    cov -= np.maximum(off - 0.5, -he)
-    ok = (cov > 0.0) & (minor >= 0.0) & (minor < np.repeat(n_v, nk))
-    # Flat index = minor * (stride of the minor axis) + major * (stride of the major).
-    stride = np.where(xm, width, 1)
-    idx = minor * np.repeat(stride, nk) + np.repeat(u, k_step) * np.repeat(width + 1 - stride, nk)
+    o = np.arange(int(k_step.sum()), dtype=np.float32)
+    o -= np.repeat((first + k_step // 2).astype(np.float32), k_step)
+    cov = np.repeat((h + 0.5).astype(np.float32), nk)
+    cov -= np.abs(o + np.repeat((vr - v).astype(np.float32), k_step))
+    ok = cov > 0.0
+    r_step = np.repeat(reach, n)
+    if np.any(vr - r_step < 0) or np.any(vr + r_step >= np.repeat(n_v, n)):
+        minor = o + np.repeat(vr, k_step)
+        ok &= (minor >= 0.0) & (minor < np.repeat(n_v, nk))
+    base = u * np.repeat(s_u, n) + vr * np.repeat(s_v, n)
+    idx = np.repeat(base, k_step) + o * np.repeat(s_v, nk)
     return idx[ok].astype(np.intp), np.minimum(cov[ok], 1.0), np.repeat(group, nk)[ok]
 
 
@@ -224,7 +230,7 @@ class _Font:
         # Per character: rows and columns of the inked pixels from the pen on the baseline,
         # their coverage, and the advance (px).
         self._glyphs: dict[str, tuple[np.ndarray, np.ndarray, np.ndarray, float]] = {}
-        self._widths: dict[str, float] = {}
+        self._strings: dict[str, tuple[np.ndarray, np.ndarray, np.ndarray, float]] = {}
         cell = self._CELL
         self._fig = Figure(figsize=(cell / _DPI, cell / _DPI), dpi=_DPI)
         self._canvas = FigureCanvasAgg(self._fig)
@@ -264,39 +270,55 @@ class _Font:
             self._glyphs[ch] = got
         return got
 
+    def _string(self, text: str) -> tuple[np.ndarray, np.ndarray, np.ndarray, float]:
+        """(rows, columns, coverage, width) of a string's inked pixels from the pen on the
+        baseline, glyphs placed at whole pixels; cached (cleared past a bound)."""
+        got = self._strings.get(text)
+        if got is None:
+            line = [self._glyph(ch) for ch in text]
+            pens = np.round(np.cumsum([0.0] + [g[3] for g in line[:-1]])).astype(np.intp)
+            counts = [len(g[0]) for g in line]
+            got = (
+                np.concatenate([g[0] for g in line] + [np.empty(0, np.intp)]),
+                np.concatenate([g[1] for g in line] + [np.empty(0, np.intp)])
+                + np.repeat(pens[: len(line)], counts),
+                np.concatenate([g[2] for g in line] + [np.empty(0, np.float32)]),
+                sum(g[3] for g in line),
+            )
+            if len(self._strings) >= 4096:
+                self._strings.clear()
+            self._strings[text] = got
+        return got
+
     def layout(self, texts: list[tuple[str, float, float, str, str]], shape, group: int):
         """Coverage of strings ``(text, x, y, ha, va)``, each anchored at pixel ``(x, y)``
         with matplotlib's alignments (``ha`` left/center/right, ``va``
         top/center/bottom/baseline). Returns (flat pixel index, coverage, group)."""
         height, width = shape
-        glyphs, r0s, c0s = [], [], []
+        strings, r0s, c0s = [], [], []
         with self._lock:
             for text, x, y, ha, va in texts:
-                line = [self._glyph(ch) for ch in text]
-                w = self._widths.get(text)
-                if w is None:
-                    w = self._widths[text] = sum(g[3] for g in line)
-                    if len(self._widths) > 4096:
-                        self._widths.clear()
-                pen = x - {"left": 0.0, "center": 0.5, "right": 1.0}[ha] * w
-                top = y - {"top": 0.0, "center": 0.5, "bottom": 1.0, "baseline": 0.0}[va] * (
-                    self.height
-                )
-                baseline = round(y if va == "baseline" else top + self.ascent)
-                for g in line:
-                    glyphs.append(g)
-                    r0s.append(baseline)
-                    c0s.append(round(pen))
-                    pen += g[3]
-        if not glyphs:
+                string = self._string(text)
+                pen = x - _HA[ha] * string[3]
+                top = y - _VA[va] * self.height
+                strings.append(string)
+                r0s.append(round(y if va == "baseline" else top + self.ascent))
+                c0s.append(round(pen))
+        counts = [len(st[0]) for st in strings]
+        if not sum(counts):
             return np.empty(0, np.intp), np.empty(0, np.float32), np.empty(0, np.intp)
-        counts = [len(g[0]) for g in glyphs]
-        rows = np.concatenate([g[0] for g in glyphs]) + np.repeat(r0s, counts)
-        cols = np.concatenate([g[1] for g in glyphs]) + np.repeat(c0s, counts)
-        cov = np.concatenate([g[2] for g in glyphs])
+        rows = np.concatenate([st[0] for st in strings]) + np.repeat(r0s, counts)
+        cols = np.concatenate([st[1] for st in strings]) + np.repeat(c0s, counts)
+        cov = np.concatenate([st[2] for st in strings])
         ok = (rows >= 0) & (rows < height) & (cols >= 0) & (cols < width)
         idx = (rows * width + cols)[ok]
         return idx, cov[ok], np.full(idx.size, group)
+
+
+# Anchor offsets of matplotlib's text alignments, as fractions of the width or the height
+# ("baseline" is handled apart).
+_HA = {"left": 0.0, "center": 0.5, "right": 1.0}
+_VA = {"top": 0.0, "center": 0.5, "bottom": 1.0, "baseline": 0.0}
 
 
 _FONT: _Font | None = None
@@ -345,15 +367,15 @@ def _unproject(m: np.ndarray, xy: np.ndarray, k: int) -> np.ndarray:
     return out
 
 
-# Drawing order (matplotlib's: the axes, then the lines in the order they were added). A
-# link and its joint markers share a group: same colour, drawn one after the other.
-(_GRID, _TICKS, _LABELS, _PATH, _ARMS, _ROTORS, _LINK1, _LINK2, _MARKER, _TITLE) = range(10)
+# Drawing order (matplotlib's: the axes, then the lines in the order they were added).
+# Consecutive parts of one colour share a group: the tick lines and their labels, a link
+# and its joint markers, the base marker and the title.
+_GRID, _TICKS, _PATH, _ARMS, _ROTORS, _LINK1, _LINK2, _MARKER = range(8)
 _COLOURS = np.array(
     [
         _rgb(c)
         for c in (
             _GRID_COLOUR,
-            _TEXT_COLOUR,
             _TEXT_COLOUR,
             _PATH_COLOUR,
             _BASE_COLOUR,
@@ -361,15 +383,14 @@ _COLOURS = np.array(
             _LINK_COLOURS[0],
             _LINK_COLOURS[1],
             _TEXT_COLOUR,
-            _TEXT_COLOUR,
         )
     ]
 )
 _PIXEL = np.dtype("V3")
-# Line width (px) of each group that has lines.
-_WIDTHS = np.zeros(len(_COLOURS))
-_WIDTHS[[_GRID, _TICKS, _PATH, _ARMS, _ROTORS, _LINK1, _LINK2]] = [
-    _W_GRID, _W_TICK, _W_PATH, _W_ARMS, _W_ROTORS, _W_LINKS, _W_LINKS
+# Half line width (px) of each group that has lines (lines are drawn at least 1 px wide).
+_HALF_WIDTHS = np.full(len(_COLOURS), 0.5)
+_HALF_WIDTHS[[_GRID, _TICKS, _PATH, _ARMS, _ROTORS, _LINK1, _LINK2]] = [
+    0.5 * max(w, 1.0) for w in (_W_GRID, _W_TICK, _W_PATH, _W_ARMS, _W_ROTORS, _W_LINKS, _W_LINKS)
 ]
 
 
@@ -491,9 +512,7 @@ class _Scene:
             np.concatenate([path[:-1], arm[:2]]), np.concatenate([path[1:], arm[1:]])
         )
         n_path = max(len(path) - 1, 0)
-        clipped_group = np.concatenate(
-            [np.full(n_path, _PATH), np.array([_LINK1, _LINK2])]
-        )[kept]
+        clipped_group = np.concatenate([np.full(n_path, _PATH), np.array([_LINK1, _LINK2])])[kept]
         fixed = [
             (_GRID, grid_a, grid_b),
             (_TICKS, tick_a, tick_b),
@@ -502,9 +521,9 @@ class _Scene:
         ]
         a = np.concatenate([q[1] for q in fixed] + [a])
         b = np.concatenate([q[2] for q in fixed] + [b])
-        group = np.concatenate(
-            [np.full(len(q[1]), q[0]) for q in fixed] + [clipped_group]
-        ).astype(np.intp)
+        group = np.concatenate([np.full(len(q[1]), q[0]) for q in fixed] + [clipped_group]).astype(
+            np.intp
+        )
         dots = np.concatenate([arm[:2], arm[1:], np.zeros((1, 3))])
         dot_group = np.array([_LINK1, _LINK1, _LINK2, _LINK2, _MARKER])
         dot_radius = np.array([_R_JOINT] * 4 + [_R_MARKER])
@@ -514,9 +533,8 @@ class _Scene:
         pix = self.project(np.concatenate([a, b, dots[inside], anchors]))
         # Coverage of every primitive, then blended group by group in drawing order.
         parts = [
-            _segments(pix[:n], pix[n : 2 * n], 0.5 * _WIDTHS[group], group, self.shape),
-            _discs(pix[2 * n : 2 * n + n_dots], dot_radius[inside], dot_group[inside],
-                   self.shape)
+            _segments(pix[:n], pix[n : 2 * n], _HALF_WIDTHS[group], group, self.shape),
+            _discs(pix[2 * n : 2 * n + n_dots], dot_radius[inside], dot_group[inside], self.shape)
             if n_dots
             else None,
         ]
@@ -525,9 +543,9 @@ class _Scene:
             (text, x, y, ha, va)
             for (text, _, ha, va), (x, y) in zip(labels, pix[2 * n + n_dots :], strict=True)
         ]
-        parts.append(font.layout(texts, self.shape, _LABELS))
+        parts.append(font.layout(texts, self.shape, _TICKS))
         title = [(f"t = {t:.2f} s", 0.5 * self.size[0], 0.04 * self.size[1], "center", "top")]
-        parts.append(font.layout(title, self.shape, _TITLE))
+        parts.append(font.layout(title, self.shape, _MARKER))
         parts = [q for q in parts if q is not None]
         idx = np.concatenate([q[0] for q in parts])
         # float32 like the buffer: ufunc.at is only fast for matching types.
