@@ -13,12 +13,13 @@
 Speed: matplotlib draws only what never changes (the panes, the box edges, the axis labels),
 once per image size. Because the box follows the base, everything that moves is fixed in
 box coordinates ``x - p``, so one projection matrix (matplotlib's own, read from that figure)
-serves every frame, and the lines, discs and text are rasterised with numpy, anti-aliased by
-their distance to each pixel centre, into a copy of that background (about 1 ms a frame at
-480x480 against about 20 ms for a full matplotlib draw; ``python -m uam_gym.render --bench``).
-Everything drawn is first clipped to the box, so no state, however far out, can put a
-primitive off the image or behind the camera. Calls for one image size are serialised by a
-lock.
+serves every frame. The lines, discs and text (glyphs drawn once by matplotlib) are
+rasterised with numpy into a copy of that background, anti-aliased by their coverage of
+each pixel: about 2 ms a frame at 480x480 where a full matplotlib draw took about 22 ms
+(``python -m uam_gym.render --bench``). The path and the arm are clipped to the box, so no
+state, however far out, can put a primitive off the image or behind the camera; far out
+(``|p| > 1e12`` m) the grid and tick labels of that axis are left out. Same arguments, same
+image. Calls for one image size are serialised by a lock.
 """
 
 from __future__ import annotations
