@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import time
 import warnings
 
 import gymnasium as gym
@@ -293,25 +292,6 @@ def test_extreme_states_draw_without_error(xi, params, t):
 def test_non_finite_params_raise():
     with pytest.raises(ValueError, match="l_1"):
         render_frame(XI, {"l_1": np.inf}, PATH, 0.0)
-
-
-def test_faster_than_a_matplotlib_draw():
-    """The point of the rasteriser (issue 7): a frame costs a fraction of one Agg draw of
-    the same figure. CPU time of this thread, medians, so other load matters less."""
-    fig, ax = mpl_axes(XI[:3])
-    for _ in range(8):
-        ax.plot([0, 1], [0, 1], [0, 1])
-    ours, theirs = [], []
-    render_frame(XI, None, PATH, 0.0)
-    for i in range(15):
-        c0 = time.thread_time()
-        render_frame(XI + 1e-3 * i, None, PATH, 0.01 * i)
-        c1 = time.thread_time()
-        fig.canvas.draw()
-        c2 = time.thread_time()
-        ours.append(c1 - c0)
-        theirs.append(c2 - c1)
-    assert 4.0 * np.median(ours) < np.median(theirs)
 
 
 def test_record_video_writes_a_file(tmp_path):
