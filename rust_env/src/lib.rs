@@ -18,6 +18,7 @@ pub mod plant;
 #[cfg(feature = "python")]
 pub mod python;
 pub mod reference;
+pub mod reproduce;
 pub mod scenario;
 pub mod sim;
 pub mod types;

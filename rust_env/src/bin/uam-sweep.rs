@@ -11,6 +11,7 @@ use std::process::ExitCode;
 
 use rayon::prelude::*;
 use uam_env::controller::PostTa;
+use uam_env::reproduce;
 use uam_env::{EstimatorKind, Overrides, Scenario, Sim, STATE_NAMES};
 
 struct Point {
@@ -60,15 +61,12 @@ fn run() -> Result<(), String> {
             "--estimators" => {
                 kinds = v
                     .split(',')
-                    .map(|k| {
-                        serde_json::from_str::<EstimatorKind>(&format!("\"{k}\""))
-                            .map_err(|_| format!("unknown estimator {k}"))
-                    })
-                    .collect::<Result<_, _>>()?
+                    .map(reproduce::parse_estimator)
+                    .collect::<Result<_, _>>()
+                    .map_err(|e| e.to_string())?
             }
             "--post-ta" => {
-                post_ta = serde_json::from_str(&format!("\"{v}\""))
-                    .map_err(|_| format!("--post-ta {v}: allowed hold, literal"))?
+                post_ta = reproduce::parse_post_ta(&v).map_err(|e| e.to_string())?
             }
             "--duration" => duration = v.parse().map_err(|e| format!("{v}: {e}"))?,
             "--csv" => csv = Some(v),
