@@ -65,9 +65,7 @@ fn run() -> Result<(), String> {
                     .collect::<Result<_, _>>()
                     .map_err(|e| e.to_string())?
             }
-            "--post-ta" => {
-                post_ta = reproduce::parse_post_ta(&v).map_err(|e| e.to_string())?
-            }
+            "--post-ta" => post_ta = reproduce::parse_post_ta(&v).map_err(|e| e.to_string())?,
             "--duration" => duration = v.parse().map_err(|e| format!("{v}: {e}"))?,
             "--csv" => csv = Some(v),
             other => return Err(format!("unknown argument {other}")),
