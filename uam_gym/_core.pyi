@@ -1,6 +1,8 @@
 """Type stubs of the Rust extension ``uam_gym._core`` (``rust_env/src/python.rs``); checked
 against the built module by ``mypy.stubtest`` in the tests."""
 
+import os
+from collections.abc import Sequence
 from typing import Any, final
 
 import numpy as np
@@ -30,6 +32,7 @@ __all__ = [
     "gravity",
     "make_agent_config",
     "mass_matrix",
+    "reproduce",
     "run_scenario",
     "validate_scenario",
 ]
@@ -72,6 +75,15 @@ def forward_dynamics(
 def default_scenario(name: str) -> str: ...
 def validate_scenario(json: str) -> str: ...
 def run_scenario(json: str, seed: int | None = None) -> dict[str, Any]: ...
+def reproduce(
+    out: str | os.PathLike[str] | None = None,
+    *,
+    duration: float | None = None,
+    s_hold: float | None = None,
+    post_ta: str | None = None,
+    estimators: Sequence[str] | None = None,
+    scenario: dict[str, Any] | str | os.PathLike[str] | None = None,
+) -> dict[str, Any]: ...
 def make_agent_config(
     mode: str,
     agent_period: Any,

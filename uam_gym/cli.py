@@ -40,14 +40,18 @@ def _names(text: str) -> list[str]:
 def _cmd_reproduce(args: argparse.Namespace) -> int:
     from uam_gym import reproduce
 
-    reproduce.run(
-        args.out,
-        estimators=args.estimators,
-        duration=args.duration,
-        s_hold=args.s_hold,
-        post_ta=args.post_ta,
-        scenario=args.scenario,
-    )
+    try:
+        reproduce.run(
+            args.out,
+            estimators=args.estimators,
+            duration=args.duration,
+            s_hold=args.s_hold,
+            post_ta=args.post_ta,
+            scenario=args.scenario,
+        )
+    except OSError as e:  # an unreadable scenario file or an unwritable --out
+        print(f"uam-gym reproduce: error: {e}", file=sys.stderr)
+        return 2
     return 0
 
 
@@ -102,8 +106,9 @@ def build_parser() -> argparse.ArgumentParser:
     r = sub.add_parser(
         "reproduce",
         help="the paper's comparison (Rust core) with Table I and Figs 2-4",
-        description="Runs the core's uam-reproduce on the paper scenario and draws the "
-        "figures: DIR/summary.json, DIR/table_i.md, DIR/<estimator>.csv, DIR/fig*.png.",
+        description="Runs the core's reproduction (the library behind uam-reproduce; no Rust "
+        "toolchain needed) on the paper scenario and draws the figures: DIR/summary.json, "
+        "DIR/table_i.md, DIR/<estimator>.csv, DIR/<estimator>_rules.json, DIR/fig*.png.",
     )
     r.add_argument("--out", default="out/reproduce", help="output directory")
     r.add_argument("--estimators", type=_names, default=["kfri", "tsk", "none", "oracle"],
