@@ -1,12 +1,10 @@
 """The zero action is the paper's controller: an episode of scenario="paper" reproduces the
-Rust reproduction's run, metric for metric, bit for bit."""
+core's reproduction (``_core.reproduce``, behind ``uam-gym reproduce``), metric for metric, bit
+for bit."""
 
 from __future__ import annotations
 
 import json
-import shutil
-import subprocess
-from pathlib import Path
 
 import gymnasium as gym
 import numpy as np
@@ -15,8 +13,6 @@ from _uam import ACT_DIM, ENV_IDS
 
 import uam_gym
 from uam_gym import _core
-
-ROOT = Path(__file__).resolve().parents[1]
 
 
 def episode_metrics(env_id: str, estimator: str) -> dict:
@@ -44,26 +40,18 @@ def test_zero_action_reproduces_the_bare_core_paper_run(env_id, estimator):
 
 
 @pytest.fixture(scope="module")
-def reproduction(tmp_path_factory) -> dict:
-    cargo = shutil.which("cargo")
-    if cargo is None:
-        pytest.skip("cargo not on PATH: the Rust reproduction cannot be run")
-    out = tmp_path_factory.mktemp("reproduce")
-    subprocess.run(
-        [cargo, "run", "--release", "--quiet", "--bin", "uam-reproduce", "--",
-         "--out", str(out), "--estimators", "kfri,tsk"],
-        cwd=ROOT, check=True, capture_output=True,
-    )  # fmt: skip
-    return json.loads((out / "summary.json").read_text())
+def reproduction() -> dict:
+    # The library code behind `uam-gym reproduce` and the uam-reproduce binary.
+    return _core.reproduce(estimators=["kfri", "tsk"])["summary"]
 
 
 @pytest.mark.parametrize("estimator", ["kfri", "tsk"])
-def test_zero_residual_matches_the_uam_reproduce_binary(reproduction, estimator):
+def test_zero_residual_matches_the_core_reproduction(reproduction, estimator):
     ours = episode_metrics("uam_gym/UAMResidual-v0", estimator)
     theirs = reproduction[estimator]
-    shared = set(ours) & set(theirs)
-    assert {"steady_state_rmse", "estimation_rmse", "rules_added", "t_end"} <= shared
-    for key in shared:
+    assert ours.keys() == theirs.keys()
+    assert {"steady_state_rmse", "estimation_rmse", "rules_added", "t_end"} <= set(ours)
+    for key in ours:
         assert ours[key] == theirs[key], key
 
 
