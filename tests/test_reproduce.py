@@ -185,3 +185,28 @@ def test_uam_gym_reproduce_runs_without_cargo(tmp_path, short):
                  "kfri_rules.json", "fig2_estimation_errors.png", "fig5_rule_count.png"):
         assert (out / name).stat().st_size > 0, name
     assert proc.stdout.splitlines()[:4] == short["report"]
+
+
+def test_the_reproduction_releases_the_interpreter():
+    import threading
+    import time
+
+    window: list[float] = []
+
+    def work() -> None:
+        t0 = time.perf_counter()
+        _core.reproduce(estimators=["kfri", "tsk", "none", "oracle"])  # 40 s each: ~0.1 s
+        window.extend([t0, time.perf_counter()])
+
+    ticks = []
+    worker = threading.Thread(target=work)
+    worker.start()
+    while worker.is_alive():
+        ticks.append(time.perf_counter())
+        time.sleep(0.001)
+    worker.join()
+    start, end = window
+    assert end - start > 0.05
+    # This thread kept running while the other was inside the Rust call.
+    inside = [t for t in ticks if start + 0.02 < t < end - 0.01]
+    assert len(inside) >= 5
