@@ -8,9 +8,105 @@ Each subcommand is a thin argument parser over a module of the package (``reprod
 from __future__ import annotations
 
 import argparse
+import importlib
 import shlex
 import sys
 from collections.abc import Sequence
+
+SCENARIOS = ("paper", "randomized")
+RL_EXTRA = "pip install 'uam-gym[rl]'"
+
+
+class UsageError(Exception):
+    """A mistake of the user's, found before any work starts: one line on stderr, exit 2."""
+
+
+def _one_line(text: str) -> str:
+    return "; ".join(line.strip() for line in str(text).strip().splitlines() if line.strip())
+
+
+class _Help(argparse.ArgumentDefaultsHelpFormatter):
+    """Shows each option's default, except the empty ones (None, False)."""
+
+    def _get_help_string(self, action: argparse.Action) -> str | None:
+        if action.default is None or action.default is False:
+            return action.help
+        return super()._get_help_string(action)
+
+
+class _Parser(argparse.ArgumentParser):
+    """argparse with one-line errors (argparse prints its whole usage first) and defaults in
+    ``--help``."""
+
+    def __init__(self, *args, **kwargs) -> None:
+        kwargs.setdefault("formatter_class", _Help)
+        super().__init__(*args, **kwargs)
+
+    def error(self, message: str):  # type: ignore[override]
+        self.exit(2, f"{self.prog}: error: {_one_line(message)} (see {self.prog} --help)\n")
+
+
+class _Version(argparse.Action):
+    """``--version``: the installed distribution's version and the Rust core's."""
+
+    def __init__(self, option_strings, dest=argparse.SUPPRESS, default=argparse.SUPPRESS,
+                 help="print the version and exit"):
+        super().__init__(option_strings, dest=dest, default=default, nargs=0, help=help)
+
+    def __call__(self, parser, namespace, values, option_string=None):
+        print(version())
+        parser.exit()
+
+
+def version() -> str:
+    """``uam-gym X (core Y)``: the package metadata's version (``uam_gym.__version__`` when
+    run from a source tree that is not installed) and ``uam_gym._core.__version__``."""
+    from importlib import metadata
+
+    from uam_gym import __version__, _core
+
+    try:
+        v = metadata.version("uam-gym")
+    except metadata.PackageNotFoundError:
+        v = __version__
+    return f"uam-gym {v} (core {_core.__version__})"
+
+
+def _int_at_least(low: int):
+    def parse(text: str) -> int:
+        try:
+            v = int(text)
+        except ValueError:
+            raise argparse.ArgumentTypeError(f"{text!r} is not an integer") from None
+        if v < low:
+            raise argparse.ArgumentTypeError(f"{v} is out of range: allowed >= {low}")
+        return v
+
+    parse.__name__ = f"integer >= {low}"
+    return parse
+
+
+_positive = _int_at_least(1)
+_non_negative = _int_at_least(0)
+
+
+def _scenarios(text: str) -> list[str]:
+    names = _names(text)
+    bad = [n for n in names if n not in SCENARIOS]
+    if bad or not names:
+        raise argparse.ArgumentTypeError(
+            f"unknown scenario {', '.join(map(repr, bad)) or repr(text)}: allowed "
+            f"{', '.join(SCENARIOS)}")
+    return names
+
+
+def _require(modules: Sequence[str]) -> None:
+    """Imports ``modules`` or stops with the rl extra's install command."""
+    for name in modules:
+        try:
+            importlib.import_module(name)
+        except ImportError as e:
+            raise UsageError(f"this command needs the rl extra ({RL_EXTRA}): {e}") from None
 
 
 def _ints(text: str) -> list[int]:
@@ -30,6 +126,19 @@ def _ints(text: str) -> list[int]:
             out.append(int(part))
     if not out:
         raise argparse.ArgumentTypeError(f"no seeds in {text!r}")
+    return out
+
+
+def _seeds(text: str) -> list[int]:
+    """:func:`_ints` of non-negative seeds."""
+    try:
+        out = _ints(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(
+            f"{text!r} is not a seed list (e.g. 2000-2029 or 0,3,7)") from None
+    bad = [s for s in out if s < 0]
+    if bad:
+        raise argparse.ArgumentTypeError(f"seed {bad[0]} is out of range: allowed >= 0")
     return out
 
 
@@ -54,13 +163,20 @@ def _cmd_reproduce(args: argparse.Namespace) -> int:
 def _cmd_evaluate(args: argparse.Namespace) -> int:
     from uam_gym import evaluation
 
-    controllers = [evaluation.parse_controller(c) for c in args.controllers]
+    # Check phase: every spec is resolved (files read, policies loaded) before any episode.
+    controllers = []
+    for c in args.controllers:
+        try:
+            controllers.append(evaluation.parse_controller(c))
+        except ImportError as e:
+            raise UsageError(f"controller {c!r} is an SB3 policy and needs the rl extra "
+                             f"({RL_EXTRA}): {e}") from None
     names = [c.name for c in controllers]
     if len(set(names)) != len(names):
-        raise ValueError(f"controller labels repeat: {names} (label them as LABEL=SPEC)")
+        raise UsageError(f"controller labels repeat: {names} (label them as LABEL=SPEC)")
     reference = args.reference or names[0]
     if reference not in names:
-        raise ValueError(f"--reference {reference!r} is not among the controllers {names}")
+        raise UsageError(f"--reference {reference!r} is not among the controllers {names}")
     rows = evaluation.evaluate(controllers, args.seeds, args.scenarios,
                                progress=not args.no_progress)
     summary = evaluation.summarize(rows, reference, seed=args.bootstrap_seed)
@@ -71,16 +187,22 @@ def _cmd_evaluate(args: argparse.Namespace) -> int:
 
 
 def _cmd_train(args: argparse.Namespace) -> int:
+    _require(["stable_baselines3", "torch", "tensorboard",
+              *([] if args.no_progress else ["tqdm", "rich"])])
     from uam_gym import train
 
-    train.train(args.env, args.algo, args.seed, args.timesteps, args.out, config=args.config,
-                n_envs=args.n_envs, checkpoint_freq=args.checkpoint_freq,
-                progress_bar=not args.no_progress, verbose=args.verbose,
-                command="uam-gym " + shlex.join(args.argv))
+    plan = train.plan(args.env, args.algo, args.timesteps, config=args.config,
+                      n_envs=args.n_envs)
+    for note in plan.warnings:
+        print(f"uam-gym train: warning: {note}", file=sys.stderr)
+    train.run(plan, args.seed, args.out, checkpoint_freq=args.checkpoint_freq,
+              progress_bar=not args.no_progress, verbose=args.verbose,
+              command="uam-gym " + shlex.join(args.argv))
     return 0
 
 
 def _cmd_tune(args: argparse.Namespace) -> int:
+    _require(["optuna"])
     from uam_gym import tune
 
     res = tune.tune(args.trials, args.seeds, args.out, sampler_seed=args.sampler_seed,
@@ -92,11 +214,12 @@ def _cmd_tune(args: argparse.Namespace) -> int:
 
 
 def build_parser() -> argparse.ArgumentParser:
-    p = argparse.ArgumentParser(
+    p = _Parser(
         prog="uam-gym",
         description="Benchmark of an aerial manipulator: the paper's reproduction, training, "
         "paired evaluation and tuning of controllers.",
     )
+    p.add_argument("--version", action=_Version)
     sub = p.add_subparsers(dest="command", required=True, metavar="COMMAND")
 
     r = sub.add_parser(
@@ -118,22 +241,27 @@ def build_parser() -> argparse.ArgumentParser:
         "train",
         help="train an SB3 policy on the Rust-batched vector env",
         description="Stable-Baselines3 on the residual or gains environment (randomised "
-        "scenario by default), with hyperparameters from an rl-zoo3 YAML file "
-        "(baselines/configs/ALGO.yml by default). Writes DIR/model.zip, DIR/checkpoints/, "
-        "DIR/tb/ (tensorboard), DIR/config.yml and DIR/train.json.",
+        "scenario by default), with hyperparameters from an rl-zoo3 YAML file (by default "
+        "the one shipped for ALGO, uam_gym/data/configs/ALGO.yml). Writes DIR/model.zip, "
+        "DIR/checkpoints/, DIR/tb/ (tensorboard), DIR/config.yml and DIR/train.json. Needs "
+        f"the rl extra ({RL_EXTRA}).",
     )
-    t.add_argument("--env", choices=["residual", "gains"], required=True)
-    t.add_argument("--algo", choices=["ppo", "sac", "td3"], default="ppo")
-    t.add_argument("--seed", type=int, default=0)
-    t.add_argument("--timesteps", type=int, default=None,
+    t.add_argument("--env", choices=["residual", "gains"], required=True,
+                   help="the residual (UAMResidual-v0) or gain-schedule (UAMGains-v0) env")
+    t.add_argument("--algo", choices=["ppo", "sac", "td3"], default="ppo", help="algorithm")
+    t.add_argument("--seed", type=_non_negative, default=0,
+                   help="seed of the model and of env k (seed + k)")
+    t.add_argument("--timesteps", type=_positive, default=None,
                    help="agent steps (default: the config's n_timesteps)")
     t.add_argument("--config", default=None,
-                   help="rl-zoo3 YAML (default baselines/configs/ALGO.yml)")
-    t.add_argument("--n-envs", type=int, default=None, help="default: the config's n_envs")
-    t.add_argument("--checkpoint-freq", type=int, default=100_000, help="agent steps")
+                   help="rl-zoo3 YAML (default: the shipped uam_gym/data/configs/ALGO.yml)")
+    t.add_argument("--n-envs", type=_positive, default=None,
+                   help="environments (default: the config's n_envs)")
+    t.add_argument("--checkpoint-freq", type=_positive, default=100_000,
+                   help="agent steps between checkpoints")
     t.add_argument("--out", default="runs/train", help="output directory")
     t.add_argument("--no-progress", action="store_true", help="no progress bar")
-    t.add_argument("--verbose", type=int, default=0)
+    t.add_argument("--verbose", type=int, choices=[0, 1, 2], default=0, help="SB3 verbosity")
     t.set_defaults(func=_cmd_train)
 
     e = sub.add_parser(
@@ -142,18 +270,20 @@ def build_parser() -> argparse.ArgumentParser:
         description="Runs every controller on the same seeded episodes and writes "
         "DIR/episodes.csv, DIR/episodes.json, DIR/summary.json, DIR/summary.md, DIR/rmse.png. "
         "Controllers: paper[:EST[:POST]] (EST in kfri,tsk,none,oracle; POST in hold,literal), "
-        "tuned:FILE.json[:EST[:POST]] (a uam-gym tune result), [ppo|sac|td3:]FILE.zip (an SB3 "
-        "policy); label any as LABEL=SPEC.",
+        "tuned[:EST[:POST]] (the shipped tuned gains), tuned:FILE.json[:EST[:POST]] (a "
+        "uam-gym tune result), residual-ppo and gains-ppo (the shipped policies), "
+        "[ppo|sac|td3:]FILE.zip (an SB3 policy); label any as LABEL=SPEC.",
     )
     e.add_argument("--controllers", type=_names, required=True,
-                   help="comma-separated controller specs")
-    e.add_argument("--seeds", type=_ints, default=list(range(2000, 2030)),
-                   help="episode seeds (default 2000-2029, the benchmark's test seeds: never "
+                   help="comma-separated controller specs, e.g. paper,tuned,residual-ppo")
+    e.add_argument("--seeds", type=_seeds, default="2000-2029",
+                   help="episode seeds (2000-2029 are the benchmark's test seeds: never "
                    "used in training, tuning or model selection)")
-    e.add_argument("--scenarios", type=_names, default=["paper", "randomized"],
+    e.add_argument("--scenarios", type=_scenarios, default="paper,randomized",
                    help="comma-separated: paper (one deterministic run), randomized")
     e.add_argument("--reference", default=None, help="label of the reference (default: first)")
-    e.add_argument("--bootstrap-seed", type=int, default=0)
+    e.add_argument("--bootstrap-seed", type=_non_negative, default=0,
+                   help="seed of the paired bootstrap")
     e.add_argument("--out", default="out/evaluate", help="output directory")
     e.add_argument("--no-progress", action="store_true", help="no progress bar")
     e.add_argument("--no-figure", action="store_true", help="skip rmse.png")
@@ -165,16 +295,19 @@ def build_parser() -> argparse.ArgumentParser:
         description="Optuna (seeded TPE) over rho_1, rho_2, s_hold and the Gamma scale on "
         "training seeds; the objective is the steady-state position and joint RMSE relative "
         "to the paper's gains on the same seeds. Writes DIR/best.json (for "
-        "`uam-gym evaluate --controllers tuned:DIR/best.json`) and DIR/trials.csv.",
+        "`uam-gym evaluate --controllers tuned:DIR/best.json`) and DIR/trials.csv. Needs "
+        f"the rl extra ({RL_EXTRA}).",
     )
-    u.add_argument("--trials", type=int, default=60)
-    u.add_argument("--seeds", type=_ints, default=list(range(100, 120)),
-                   help="tuning seeds (default 100-119; keep them apart from evaluation's)")
-    u.add_argument("--sampler-seed", type=int, default=0)
-    u.add_argument("--scenario", choices=["randomized", "paper"], default="randomized")
-    u.add_argument("--estimator", choices=["kfri", "tsk", "none", "oracle"], default="kfri")
+    u.add_argument("--trials", type=_positive, default=60, help="Optuna trials")
+    u.add_argument("--seeds", type=_seeds, default="100-119",
+                   help="tuning seeds (keep them apart from evaluation's)")
+    u.add_argument("--sampler-seed", type=_non_negative, default=0, help="TPE sampler seed")
+    u.add_argument("--scenario", choices=["randomized", "paper"], default="randomized",
+                   help="scenario of the episodes")
+    u.add_argument("--estimator", choices=["kfri", "tsk", "none", "oracle"], default="kfri",
+                   help="disturbance estimator")
     u.add_argument("--out", default="out/tune", help="output directory")
-    u.add_argument("--no-progress", action="store_true")
+    u.add_argument("--no-progress", action="store_true", help="no progress bar")
     u.set_defaults(func=_cmd_tune)
 
     # Listed for --help; main() hands `bench ...` to uam_gym.bench before parsing.
@@ -197,8 +330,8 @@ def main(argv: Sequence[str] | None = None) -> int:
         return int(args.func(args) or 0)
     except KeyboardInterrupt:
         return 130
-    except (RuntimeError, ValueError, FileNotFoundError) as e:
-        print(f"uam-gym {args.command}: error: {e}", file=sys.stderr)
+    except (UsageError, RuntimeError, ValueError, OSError) as e:
+        print(f"uam-gym {args.command}: error: {_one_line(str(e))}", file=sys.stderr)
         return 2
 
 

@@ -20,9 +20,11 @@ Controllers are named by a spec (:func:`parse_controller`):
 ``[ALGO:]FILE.zip``                  a Stable-Baselines3 policy (PPO, SAC, TD3; detected from
                                     the zip when ``ALGO`` is omitted) acting on the residual or
                                     the gains environment, whichever its action space fits
+``tuned[:EST[:POST]]``               the shipped tuned gains (:mod:`uam_gym.baselines`)
+``residual-ppo``, ``gains-ppo``      the shipped PPO policies
 =================================  ==========================================================
 
-Any spec may be given a label as ``LABEL=SPEC``.
+Any spec may be given a label as ``LABEL=SPEC``; a shipped name is its own label.
 """
 
 from __future__ import annotations
@@ -93,7 +95,15 @@ def tuned_scenario(scenario: str, gains: Mapping[str, float]) -> dict[str, Any]:
 def load_gains(path: str | Path) -> dict[str, float]:
     """The gains of a ``uam-gym tune`` result (``best.json``, or any JSON with the keys
     ``rho_1, rho_2, s_hold, gamma_scale`` at its top or under ``"best_params"``)."""
-    data = json.loads(Path(path).read_text())
+    p = Path(path)
+    if not p.is_file():
+        raise FileNotFoundError(f"tuned gains file {str(path)!r} not found")
+    try:
+        data = json.loads(p.read_text())
+    except (UnicodeDecodeError, json.JSONDecodeError) as e:
+        raise ValueError(f"tuned gains file {str(path)!r} is not JSON ({e})") from None
+    if not isinstance(data, dict):
+        raise ValueError(f"tuned gains file {str(path)!r}: not a JSON object")
     if "best_params" in data:
         data = data["best_params"]
     missing = [k for k in TUNED_KEYS if k not in data]
@@ -113,21 +123,56 @@ def sb3_algorithm(path: str | Path) -> str:
     return "ppo"
 
 
+ALGOS = ("ppo", "sac", "td3")
+
+
+def check_policy_file(path: str | Path) -> Path:
+    """``path`` if it is a readable SB3 zip (a zip with SB3's ``data`` entry), else a
+    ``ValueError`` (``FileNotFoundError`` if it does not exist) saying which."""
+    p = Path(path)
+    if not p.is_file():
+        raise FileNotFoundError(f"policy file {str(path)!r} not found")
+    if not zipfile.is_zipfile(p):
+        raise ValueError(f"policy file {str(path)!r} is not a zip (an SB3 model.save file)")
+    with zipfile.ZipFile(p) as z:
+        if "data" not in z.namelist():
+            raise ValueError(f"policy file {str(path)!r} is a zip but not an SB3 model "
+                             "(no 'data' entry)")
+    return p
+
+
 def load_sb3(path: str | Path, algo: str | None = None):
     """An SB3 model from ``path`` (``PPO.load`` and friends)."""
+    algo = (algo or sb3_algorithm(path)).lower()
+    if algo not in ALGOS:
+        raise ValueError(f"unknown algorithm {algo!r}: allowed {', '.join(ALGOS)}")
     import stable_baselines3 as sb3
     import torch
 
     torch.set_num_threads(1)  # see uam_gym.train: a second thread only slows small MLPs here
-    algo = (algo or sb3_algorithm(path)).lower()
     classes = {"ppo": sb3.PPO, "sac": sb3.SAC, "td3": sb3.TD3}
-    if algo not in classes:
-        raise ValueError(f"unknown algorithm {algo!r}: allowed {', '.join(classes)}")
     return classes[algo].load(str(path), device="cpu")
+
+
+def _policy_controller(label: str, spec: str, path: str | Path,
+                       algo: str | None) -> Controller:
+    model = load_sb3(check_policy_file(path), algo)
+    dim = int(model.action_space.shape[0])
+    env_id = {8: RESIDUAL_ID, 3: GAINS_ID}.get(dim)
+    if env_id is None:
+        raise ValueError(f"{path}: action dimension {dim} fits neither env (8 or 3)")
+
+    def policy(obs: np.ndarray, _m=model) -> np.ndarray:
+        act, _ = _m.predict(obs, deterministic=True)
+        return np.asarray(act, dtype=np.float32)
+
+    return Controller(label, spec, env_id=env_id, policy=policy)
 
 
 def parse_controller(text: str) -> Controller:
     """A :class:`Controller` from its spec (see the module's docstring)."""
+    from uam_gym import baselines
+
     label, sep, spec = text.partition("=")
     if not sep:
         label, spec = text, text
@@ -151,29 +196,25 @@ def parse_controller(text: str) -> Controller:
         est, post = est_post(parts[1:])
         return Controller(label, spec, estimator=est, post_ta=post)
     if head == "tuned":
-        if len(parts) < 2:
-            raise ValueError(f"controller {spec!r}: tuned needs a file, tuned:FILE.json")
-        est, post = est_post(parts[2:])
-        return Controller(label, spec, estimator=est, post_ta=post, gains=load_gains(parts[1]))
-    algo = None
-    path = spec
-    if head.lower() in ("ppo", "sac", "td3") and len(parts) > 1:
-        algo, path = head, ":".join(parts[1:])
-    if path.endswith(".zip") or Path(path).is_file():
-        model = load_sb3(path, algo)
-        dim = int(model.action_space.shape[0])
-        env_id = {8: RESIDUAL_ID, 3: GAINS_ID}.get(dim)
-        if env_id is None:
-            raise ValueError(f"{path}: action dimension {dim} fits neither env (8 or 3)")
-
-        def policy(obs: np.ndarray, _m=model) -> np.ndarray:
-            act, _ = _m.predict(obs, deterministic=True)
-            return np.asarray(act, dtype=np.float32)
-
-        return Controller(label, spec, env_id=env_id, policy=policy)
+        # `tuned` and `tuned:EST[:POST]` are the shipped gains; `tuned:FILE.json[...]` a file.
+        if len(parts) == 1 or parts[1] in ESTIMATORS or parts[1] in POST_TA:
+            file, rest = baselines.path("tuned"), parts[1:]
+        else:
+            file, rest = Path(parts[1]), parts[2:]
+        est, post = est_post(rest)
+        return Controller(label, spec, estimator=est, post_ta=post, gains=load_gains(file))
+    if spec in baselines.CONTROLLERS:
+        return _policy_controller(label, spec, baselines.path(spec), None)
+    if len(parts) > 1 and head.lower() in ALGOS:
+        return _policy_controller(label, spec, ":".join(parts[1:]), head.lower())
+    if len(parts) > 1 and parts[-1].endswith(".zip") and not Path(spec).exists():
+        raise ValueError(f"controller {spec!r}: unknown algorithm {head!r}: allowed "
+                         f"{', '.join(ALGOS)}")
+    if spec.endswith(".zip") or Path(spec).is_file():
+        return _policy_controller(label, spec, spec, None)
     raise ValueError(
-        f"unknown controller {spec!r}: allowed paper[:EST[:POST]], tuned:FILE.json, "
-        "[ppo|sac|td3:]FILE.zip"
+        f"unknown controller {spec!r}: allowed paper[:EST[:POST]], tuned[:FILE.json][:EST], "
+        f"{', '.join(baselines.CONTROLLERS[1:])}, [ppo|sac|td3:]FILE.zip"
     )
 
 

@@ -1,9 +1,10 @@
 """``uam-gym train``: Stable-Baselines3 on the Rust-batched SB3 ``VecEnv``.
 
-Hyperparameters live in rl-zoo3's YAML format, one file per algorithm under
-``baselines/configs/`` with one entry per environment id, so the same file drives both this
-trainer and ``python -m rl_zoo3.train --algo ppo --env uam_gym/UAMResidual-v0 --gym-packages
-uam_gym --conf-file baselines/configs/ppo.yml``. Keys understood here, as rl-zoo3 reads them:
+Hyperparameters live in rl-zoo3's YAML format, one file per algorithm shipped with the package
+(``uam_gym/data/configs/ALGO.yml``, ``uam_gym.baselines.config(algo)``) with one entry per
+environment id, so the same file drives both this trainer and ``python -m rl_zoo3.train --algo
+ppo --env uam_gym/UAMResidual-v0 --gym-packages uam_gym --conf-file
+uam_gym/data/configs/ppo.yml``. Keys understood here, as rl-zoo3 reads them:
 ``n_envs``, ``n_timesteps``, ``policy``, ``policy_kwargs`` (a Python expression string with
 ``nn`` = ``torch.nn``), ``env_kwargs``, ``vec_env_wrapper``, ``normalize``, ``noise_type``
 / ``noise_std``, ``train_freq`` (list → tuple), ``lin_<x>`` linear schedules; everything
@@ -21,7 +22,9 @@ import json
 import platform
 import sys
 import time
+import warnings
 from collections.abc import Mapping
+from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
@@ -81,17 +84,27 @@ def _wrappers(spec: Any) -> list[tuple[Any, dict[str, Any]]]:
 
 ENV_IDS = {"residual": "uam_gym/UAMResidual-v0", "gains": "uam_gym/UAMGains-v0"}
 ALGOS = ("ppo", "sac", "td3")
-CONFIG_DIR = Path(__file__).resolve().parent.parent / "baselines" / "configs"
-"""The shipped configs (in a source checkout)."""
+SB3_LEARNING_STARTS = 100
+"""SB3's default ``learning_starts`` of SAC and TD3."""
 
 
 def default_config(algo: str) -> Path:
-    return CONFIG_DIR / f"{algo}.yml"
+    """The shipped rl-zoo3 YAML of ``algo`` (package data)."""
+    from uam_gym import baselines
+
+    return baselines.config(algo)
 
 
 def read_config(path: str | Path, env_id: str) -> dict[str, Any]:
     """The hyperparameters of ``env_id`` in an rl-zoo3 YAML file (or its ``default`` entry)."""
-    data = yaml.safe_load(Path(path).read_text())
+    p = Path(path)
+    if not p.is_file():
+        raise FileNotFoundError(f"config file {str(path)!r} not found")
+    try:
+        data = yaml.safe_load(p.read_text())
+    except (UnicodeDecodeError, yaml.YAMLError) as e:
+        first = str(e).strip().splitlines()[0] if str(e).strip() else type(e).__name__
+        raise ValueError(f"{path}: not YAML ({first})") from None
     if not isinstance(data, Mapping):
         raise ValueError(f"{path}: not a mapping of env ids to hyperparameters")
     if env_id in data:
@@ -156,6 +169,61 @@ def _normalize_kwargs(hp: Mapping[str, Any]) -> dict[str, Any] | None:
     return kw
 
 
+@dataclass
+class Plan:
+    """A checked training run: what :func:`run` will do, known before anything starts."""
+
+    env_id: str
+    algo: str
+    config: Path
+    hyperparameters: dict[str, Any]
+    n_envs: int
+    timesteps: int
+    warnings: list[str] = field(default_factory=list)
+
+
+def plan(
+    env: str,
+    algo: str,
+    timesteps: int | None = None,
+    config: str | Path | None = None,
+    n_envs: int | None = None,
+) -> Plan:
+    """Checks a training run without starting it: the names, the config file and its entry,
+    the budget. Raises ``ValueError`` / ``FileNotFoundError`` naming what is wrong; returns the
+    :class:`Plan` with its warnings (SAC/TD3 budgets that never leave ``learning_starts``)."""
+    if env not in ENV_IDS:
+        raise ValueError(f"--env {env!r}: allowed {', '.join(ENV_IDS)}")
+    if algo not in ALGOS:
+        raise ValueError(f"--algo {algo!r}: allowed {', '.join(ALGOS)}")
+    env_id = ENV_IDS[env]
+    cfg_path = Path(config) if config is not None else default_config(algo)
+    hp = read_config(cfg_path, env_id)
+    n = int(n_envs if n_envs is not None else hp.get("n_envs", 1))
+    if n < 1:
+        raise ValueError(f"n_envs = {n}: allowed >= 1")
+    if timesteps is None and "n_timesteps" not in hp:
+        raise ValueError(f"{cfg_path}: no n_timesteps for {env_id} (give --timesteps)")
+    steps = int(timesteps if timesteps is not None else float(hp["n_timesteps"]))
+    if steps < 1:
+        raise ValueError(f"timesteps = {steps}: allowed >= 1")
+    _normalize_kwargs(hp)  # refuses observation normalisation before any work
+    for key in ("policy_kwargs",):
+        if isinstance(hp.get(key), str):
+            try:
+                _eval_expr(hp[key])
+            except Exception as e:
+                raise ValueError(f"{cfg_path}: {key} {hp[key]!r} does not evaluate: "
+                                 f"{type(e).__name__}: {e}") from None
+    notes = []
+    if algo in ("sac", "td3"):
+        starts = int(hp.get("learning_starts", SB3_LEARNING_STARTS))
+        if steps <= starts:
+            notes.append(f"{steps} timesteps <= learning_starts = {starts}: {algo.upper()} "
+                         "only collects random actions and never updates its networks")
+    return Plan(env_id, algo, cfg_path, hp, n, steps, notes)
+
+
 def train(
     env: str,
     algo: str,
@@ -173,8 +241,25 @@ def train(
 
     ``out`` receives ``model.zip``, ``checkpoints/`` (every ``checkpoint_freq`` steps),
     ``tb/`` (tensorboard), ``config.yml`` (the hyperparameters used) and ``train.json``
-    (command, seed, steps, wall time, versions).
+    (command, seed, steps, wall time, versions). :func:`plan` then :func:`run`.
     """
+    p = plan(env, algo, timesteps, config, n_envs)
+    for note in p.warnings:
+        warnings.warn(note, stacklevel=2)
+    return run(p, seed, out, checkpoint_freq=checkpoint_freq, progress_bar=progress_bar,
+               verbose=verbose, command=command)
+
+
+def run(
+    p: Plan,
+    seed: int,
+    out: str | Path,
+    checkpoint_freq: int = 100_000,
+    progress_bar: bool = True,
+    verbose: int = 0,
+    command: str | None = None,
+) -> Path:
+    """Runs a checked :class:`Plan` (see :func:`train`)."""
     import stable_baselines3 as sb3
     import torch
     from stable_baselines3.common.callbacks import CheckpointCallback
@@ -182,19 +267,13 @@ def train(
 
     from uam_gym.sb3 import UAMSB3VecEnv
 
-    if env not in ENV_IDS:
-        raise ValueError(f"--env {env!r}: allowed {', '.join(ENV_IDS)}")
-    if algo not in ALGOS:
-        raise ValueError(f"--algo {algo!r}: allowed {', '.join(ALGOS)}")
     # One torch thread: the small MLPs gain nothing from a second, and on a loaded 2-core
     # machine OpenMP's waiting makes a 1024-sample backward pass 30x slower (measured 1.3 ms
     # with one thread, 39 ms with two); the Rust batch has its own threads.
     torch.set_num_threads(1)
-    env_id = ENV_IDS[env]
-    cfg_path = Path(config) if config is not None else default_config(algo)
-    hp = read_config(cfg_path, env_id)
-    n = int(n_envs if n_envs is not None else hp.get("n_envs", 1))
-    steps = int(timesteps if timesteps is not None else float(hp["n_timesteps"]))
+    env_id, algo, hp, n, steps, cfg_path = (p.env_id, p.algo, p.hyperparameters, p.n_envs,
+                                            p.timesteps, p.config)
+    env = next(k for k, v in ENV_IDS.items() if v == env_id)
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
 
