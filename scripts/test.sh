@@ -1,6 +1,6 @@
 #!/usr/bin/env bash
 # Every test, from a fresh clone: Rust lint + tests, then (once the Python package exists)
-# a venv with the package and its test extras, ruff and pytest.
+# a venv with the package and its test extras, ruff, the wheel check and pytest.
 set -euo pipefail
 cd "$(dirname "$0")/.."
 
@@ -18,5 +18,8 @@ if [ -f pyproject.toml ]; then
   # Builds the Rust extension uam_gym._core (maturin, release profile) into the package.
   python -m pip install -q -e ".[test]"
   ruff check .
+  # The installed package: the release wheel (the build reuses target/ from the install above)
+  # in a fresh venv without Rust, run from another folder (scripts/check_wheel.sh).
+  bash scripts/check_wheel.sh
   python -m pytest -q tests
 fi

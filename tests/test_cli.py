@@ -3,10 +3,15 @@
 from __future__ import annotations
 
 import json
+import re
+import subprocess
+import sys
+from pathlib import Path
 
 import numpy as np
 import pytest
 
+import uam_gym
 from uam_gym import cli, figures
 
 
@@ -129,11 +134,9 @@ def test_train_refuses_observation_normalisation(tmp_path, capsys):
 
 
 def test_rl_zoo3_trains_from_the_shipped_config(tmp_path):
-    import subprocess
-    import sys
-    from pathlib import Path
+    from uam_gym import baselines
 
-    conf = Path(__file__).resolve().parent.parent / "baselines" / "configs" / "ppo.yml"
+    conf = baselines.config("ppo")
     proc = subprocess.run(
         [sys.executable, "-m", "rl_zoo3.train", "--algo", "ppo", "--env",
          "uam_gym/UAMResidual-v0", "--gym-packages", "uam_gym", "--conf-file", str(conf),
@@ -143,6 +146,32 @@ def test_rl_zoo3_trains_from_the_shipped_config(tmp_path):
     )
     assert proc.returncode == 0, proc.stderr[-3000:]
     assert list(tmp_path.rglob("uam_gym-UAMResidual-v0.zip"))
+    # ... and rl-zoo3's enjoy replays it (with the run's saved config and VecNormalize)
+    proc = _enjoy(tmp_path, "1")
+    assert proc.returncode == 0, proc.stderr[-3000:]
+
+
+def _enjoy(folder, exp_id: str, *extra: str) -> subprocess.CompletedProcess:
+    return subprocess.run(
+        [sys.executable, "-m", "rl_zoo3.enjoy", "--algo", "ppo", "--env",
+         "uam_gym/UAMResidual-v0", "--gym-packages", "uam_gym", "-f", str(folder),
+         "--exp-id", exp_id, "-n", "10", "--no-render", "--deterministic", "--seed", "0",
+         *extra],
+        capture_output=True, text=True, timeout=300, check=False,
+    )
+
+
+def test_rl_zoo3_enjoys_a_shipped_policy(tmp_path):
+    import shutil
+
+    from uam_gym import baselines
+
+    # rl-zoo3's layout for --exp-id -1: FOLDER/ALGO/ENV.zip
+    (tmp_path / "ppo").mkdir()
+    shutil.copy(baselines.path("residual-ppo"), tmp_path / "ppo" / "uam_gym-UAMResidual-v0.zip")
+    proc = _enjoy(tmp_path, "-1", "--env-kwargs", "scenario:'randomized'")
+    assert proc.returncode == 0, proc.stderr[-3000:]
+    assert "uam_gym-UAMResidual-v0.zip" in proc.stdout
 
 
 def test_bench_passes_its_arguments_through(capsys):
@@ -150,3 +179,121 @@ def test_bench_passes_its_arguments_through(capsys):
         cli.main(["bench", "--help"])
     assert exc.value.code == 0
     assert "uam_gym.bench" in capsys.readouterr().out
+
+
+# ---------------------------------------------------------------------------------------
+# What a user can get wrong: one line on stderr, exit code 2, before any work
+
+
+def _cli(args, tmp_path, missing=()):
+    """``uam-gym ARGS`` in a subprocess; ``missing`` modules fail to import (a missing extra)."""
+    code = ("import sys\n"
+            f"for m in {list(missing)!r}:\n    sys.modules[m] = None\n"
+            "from uam_gym.cli import main\nsys.exit(main())")
+    return subprocess.run([sys.executable, "-c", code, *args], capture_output=True, text=True,
+                          timeout=300, check=False, cwd=tmp_path)
+
+
+def _notes(tmp_path):
+    p = tmp_path / "notes.zip"
+    p.write_text("not a zip")
+    return p
+
+
+USER_ERRORS = [
+    # (arguments, modules that fail to import, what the one line says)
+    (["train", "--env", "residual", "--algo", "dqn"], (), "invalid choice: 'dqn'"),
+    (["train", "--env", "moon"], (), "invalid choice: 'moon'"),
+    (["evaluate", "--controllers", "dqn:policy.zip"], (), "unknown algorithm 'dqn'"),
+    (["evaluate", "--controllers", "paper,missing.zip"], (), "'missing.zip' not found"),
+    (["evaluate", "--controllers", "NOTES"], (), "is not a zip"),
+    (["evaluate", "--controllers", "paper,pid"], (), "unknown controller 'pid'"),
+    (["evaluate", "--controllers", "paper", "--scenarios", "paper,moon"], (),
+     "unknown scenario 'moon': allowed paper, randomized"),
+    (["evaluate", "--controllers", "paper", "--seeds", "x"], (), "not a seed list"),
+    (["evaluate", "--controllers", "paper,residual-ppo"], ("stable_baselines3",),
+     "needs the rl extra (pip install 'uam-gym[rl]')"),
+    (["evaluate", "--controllers", "tuned:missing.json"], (), "'missing.json' not found"),
+    (["train", "--env", "residual"], ("stable_baselines3",), "needs the rl extra"),
+    (["train", "--env", "gains"], ("torch",), "needs the rl extra"),
+    (["tune", "--trials", "1"], ("optuna",), "needs the rl extra"),
+    (["train", "--env", "residual", "--timesteps", "0"], (),
+     "--timesteps: 0 is out of range: allowed >= 1"),
+    (["train", "--env", "residual", "--timesteps", "-5"], (),
+     "--timesteps: -5 is out of range: allowed >= 1"),
+    (["train", "--env", "residual", "--timesteps", "1e3"], (), "'1e3' is not an integer"),
+    (["train", "--env", "residual", "--config", "missing.yml"], (), "'missing.yml' not found"),
+    (["tune", "--trials", "0"], (), "--trials: 0 is out of range"),
+    (["tune", "--scenario", "moon"], (), "invalid choice: 'moon'"),
+    (["frobnicate"], (), "invalid choice: 'frobnicate'"),
+]
+
+
+@pytest.mark.parametrize(("args", "missing", "message"), USER_ERRORS,
+                         ids=[" ".join(a) + (f" [no {m[0]}]" if m else "")
+                              for a, m, _ in USER_ERRORS])
+def test_a_user_error_is_one_line_and_exit_code_2(tmp_path, args, missing, message):
+    args = [str(_notes(tmp_path)) if a == "NOTES" else a for a in args]
+    out = tmp_path / "out"
+    proc = _cli([*args, "--out", str(out)] if args[0] != "frobnicate" else args, tmp_path,
+                missing)
+    assert proc.returncode == 2, proc.stderr
+    lines = proc.stderr.strip().splitlines()
+    assert len(lines) == 1, proc.stderr
+    assert lines[0].startswith("uam-gym")
+    assert message in lines[0]
+    assert proc.stdout == ""
+    assert not out.exists()  # found before any work
+
+
+def test_help_shows_the_defaults(tmp_path):
+    for cmd, want in (("evaluate", ["(default: 2000-2029)", "(default: paper,randomized)",
+                                    "(default: out/evaluate)"]),
+                      ("train", ["(default: ppo)", "(default: 100000)", "(default: runs/train)"]),
+                      ("tune", ["(default: 60)", "(default: 100-119)", "(default: kfri)"])):
+        proc = _cli([cmd, "--help"], tmp_path)
+        assert proc.returncode == 0
+        text = " ".join(proc.stdout.split())  # argparse wraps lines
+        for w in want:
+            assert w in text, (cmd, w)
+
+
+def test_version_is_the_package_and_core_version(tmp_path):
+    from uam_gym import _core
+
+    proc = _cli(["--version"], tmp_path)
+    assert proc.returncode == 0
+    pyproject = Path(__file__).resolve().parent.parent / "pyproject.toml"
+    if pyproject.is_file():  # a source tree: the version it declares
+        declared = re.search(r'^version = "([^"]+)"', pyproject.read_text(), re.M).group(1)
+        assert uam_gym.__version__ == declared
+    assert proc.stdout.strip() == f"uam-gym {uam_gym.__version__} (core {_core.__version__})"
+
+
+@pytest.mark.parametrize("algo", ["sac", "td3"])
+def test_off_policy_budget_below_learning_starts_warns(tmp_path, algo, capsys):
+    env_id = "uam_gym/UAMResidual-v0"
+    cfg = tmp_path / f"{algo}.yml"
+    cfg.write_text(f"{env_id}:\n  {TINY[algo]}")  # learning_starts: 50
+    rc = cli.main(["train", "--env", "residual", "--algo", algo, "--timesteps", "40",
+                   "--config", str(cfg), "--out", str(tmp_path / "run"), "--no-progress"])
+    assert rc == 0
+    err = capsys.readouterr().err
+    assert f"uam-gym train: warning: 40 timesteps <= learning_starts = 50: {algo.upper()}" in err
+    rc = cli.main(["train", "--env", "residual", "--algo", algo, "--timesteps", "80",
+                   "--config", str(cfg), "--out", str(tmp_path / "run2"), "--no-progress"])
+    assert rc == 0
+    assert "warning" not in capsys.readouterr().err
+
+
+def test_evaluate_resolves_the_shipped_names(tmp_path):
+    out = tmp_path / "ev"
+    rc = cli.main(["evaluate", "--controllers", "paper,tuned,residual-ppo,gains-ppo", "--seeds",
+                   "2000", "--scenarios", "randomized", "--out", str(out), "--no-progress",
+                   "--no-figure"])
+    assert rc == 0
+    rows = json.loads((out / "episodes.json").read_text())
+    assert [r["controller"] for r in rows] == ["paper", "tuned", "residual-ppo", "gains-ppo"]
+    pos = {r["controller"]: r["pos_rmse_cm"] for r in rows}
+    # the shipped baselines are what README's table says: all better than the paper's gains
+    assert pos["tuned"] < pos["gains-ppo"] < pos["residual-ppo"] < pos["paper"]

@@ -138,16 +138,14 @@ def test_the_paper_run_matches_the_core_reproduction():
 
 
 def test_shipped_policies_act_on_raw_observations():
-    from pathlib import Path
-
     import gymnasium as gym
     from stable_baselines3 import PPO
 
     import uam_gym  # noqa: F401
+    from uam_gym import baselines
 
-    root = Path(__file__).resolve().parent.parent / "baselines" / "policies"
-    for name, env_id in (("residual_ppo", ev.RESIDUAL_ID), ("gains_ppo", ev.GAINS_ID)):
-        model = PPO.load(root / f"{name}.zip", device="cpu")
+    for name, env_id in (("residual-ppo", ev.RESIDUAL_ID), ("gains-ppo", ev.GAINS_ID)):
+        model = PPO.load(baselines.path(name), device="cpu")
         env = gym.make(env_id, scenario="randomized")
         obs, _ = env.reset(seed=2000)
         for _ in range(400):  # past t_a = 3 s
@@ -157,3 +155,45 @@ def test_shipped_policies_act_on_raw_observations():
             obs, _, terminated, truncated, info = env.step(action)
             assert not (terminated or truncated)
         assert np.all(np.abs(info["eps1"][:3]) < 0.5)  # tracking, not diverging
+
+
+def test_shipped_names_are_controllers(tmp_path):
+    from uam_gym import baselines
+
+    c = ev.parse_controller("tuned")
+    assert c.name == "tuned" and c.policy is None
+    assert c.gains == ev.load_gains(baselines.path("tuned"))
+    assert c.gains["s_hold"] != 0.5  # the tuned gains, not the paper's
+    c = ev.parse_controller("t=tuned:tsk:literal")
+    assert (c.name, c.estimator, c.post_ta) == ("t", "tsk", "literal")
+    assert c.gains == ev.load_gains(baselines.path("tuned"))
+    # a file still works, and the old `tuned:FILE` form reads it, not the shipped one
+    path = tmp_path / "best.json"
+    path.write_text(json.dumps({"rho_1": 5.0, "rho_2": 2.0, "s_hold": 0.3, "gamma_scale": 2.0}))
+    assert ev.parse_controller(f"tuned:{path}").gains["rho_1"] == 5.0
+    for name, env_id in (("residual-ppo", ev.RESIDUAL_ID), ("gains-ppo", ev.GAINS_ID)):
+        c = ev.parse_controller(name)
+        assert (c.name, c.env_id) == (name, env_id) and c.policy is not None
+        assert c.policy(np.zeros((2, 36), np.float32)).shape == (2, 8 if "res" in name else 3)
+    c = ev.parse_controller(f"mine=ppo:{baselines.path('gains-ppo')}")
+    assert (c.name, c.env_id) == ("mine", ev.GAINS_ID)
+
+
+def test_bad_policy_files_are_named(tmp_path):
+    with pytest.raises(FileNotFoundError, match="not found"):
+        ev.parse_controller(str(tmp_path / "missing.zip"))
+    text = tmp_path / "notes.zip"
+    text.write_text("not a zip")
+    with pytest.raises(ValueError, match="is not a zip"):
+        ev.parse_controller(str(text))
+    import zipfile
+
+    other = tmp_path / "other.zip"
+    with zipfile.ZipFile(other, "w") as z:
+        z.writestr("readme.txt", "hello")
+    with pytest.raises(ValueError, match="not an SB3 model"):
+        ev.parse_controller(str(other))
+    with pytest.raises(ValueError, match="unknown algorithm 'dqn'"):
+        ev.parse_controller(f"dqn:{other}")
+    with pytest.raises(ValueError, match="not JSON"):
+        ev.parse_controller(f"tuned:{text}")

@@ -9,14 +9,15 @@ TSK/K-FRI disturbance estimator simulated by a Rust core.
 
 Both have a ``vector_entry_point`` (``gym.make_vec(id, num_envs=N,
 vectorization_mode="vector_entry_point")`` steps N environments in parallel in Rust);
-``uam_gym.sb3.UAMSB3VecEnv`` is the Stable-Baselines3 counterpart.
+``uam_gym.sb3.UAMSB3VecEnv`` is the Stable-Baselines3 counterpart; ``uam_gym.baselines`` gives
+the shipped policies, tuned gains and training configs by name.
 """
 
 from __future__ import annotations
 
 import gymnasium as gym
 
-from uam_gym import plant
+from uam_gym import baselines, plant
 from uam_gym._config import default_scenario
 from uam_gym._core import ConfigError
 from uam_gym.envs import UAMEnv, UAMGainsEnv, UAMResidualEnv
@@ -31,6 +32,7 @@ __all__ = [
     "UAMResidualEnv",
     "UAMResidualVectorEnv",
     "UAMVectorEnv",
+    "baselines",
     "default_scenario",
     "plant",
 ]

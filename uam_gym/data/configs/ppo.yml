@@ -1,8 +1,9 @@
 # PPO hyperparameters in rl-zoo3's format (one entry per environment id). Used by
 #   uam-gym train --env residual --algo ppo ...
 #   python -m rl_zoo3.train --algo ppo --env uam_gym/UAMResidual-v0 --gym-packages uam_gym \
-#       --conf-file baselines/configs/ppo.yml
-# The shipped policies (baselines/policies/) were trained with exactly this file.
+#       --conf-file uam_gym/data/configs/ppo.yml     (uam_gym.baselines.config("ppo"))
+# The shipped policies (uam_gym/data/policies/) were trained with exactly this file (then at
+# baselines/configs/ppo.yml; only these comments changed since).
 #
 # - The action net starts near zero (SB3's 0.01 gain), so training starts from the paper's
 #   controller; log_std_init -1.5 keeps the exploration noise (std 0.22 of the authority) from
