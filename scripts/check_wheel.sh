@@ -48,7 +48,7 @@ wheel, readme = sys.argv[1], sys.argv[2]
 with zipfile.ZipFile(wheel) as z:
     names = z.namelist()
     meta = z.read(next(n for n in names if n.endswith(".dist-info/METADATA"))).decode()
-cores = [n for n in names if n.startswith("uam_gym/_core")]
+cores = [n for n in names if n.startswith("uam_gym/_core.") and not n.endswith(".pyi")]
 assert len(cores) == 1, f"expected one uam_gym/_core extension, got {cores}"
 data = {"uam_gym/data/policies/residual_ppo.zip", "uam_gym/data/policies/gains_ppo.zip",
         "uam_gym/data/tuned/best.json", "uam_gym/data/configs/ppo.yml",

@@ -90,6 +90,13 @@ _positive = _int_at_least(1)
 _non_negative = _int_at_least(0)
 
 
+def _specs(text: str) -> list[str]:
+    names = _names(text)
+    if not names:
+        raise argparse.ArgumentTypeError(f"no controller in {text!r} (e.g. paper,tuned)")
+    return names
+
+
 def _scenarios(text: str) -> list[str]:
     names = _names(text)
     bad = [n for n in names if n not in SCENARIOS]
@@ -274,7 +281,7 @@ def build_parser() -> argparse.ArgumentParser:
         "uam-gym tune result), residual-ppo and gains-ppo (the shipped policies), "
         "[ppo|sac|td3:]FILE.zip (an SB3 policy); label any as LABEL=SPEC.",
     )
-    e.add_argument("--controllers", type=_names, required=True,
+    e.add_argument("--controllers", type=_specs, required=True,
                    help="comma-separated controller specs, e.g. paper,tuned,residual-ppo")
     e.add_argument("--seeds", type=_seeds, default="2000-2029",
                    help="episode seeds (2000-2029 are the benchmark's test seeds: never "
