@@ -26,7 +26,8 @@ secs() { awk -v a="$1" -v b="$2" 'BEGIN { printf "%.1f", b - a }'; }
 # --- build ---------------------------------------------------------------------------------
 if command -v maturin >/dev/null; then maturin=(maturin); else maturin=("$py" -m maturin); fi
 t0=$(now)
-# -i: the interpreter the editable install was built for, so that cargo reuses its artifacts.
+# The Rust core is rebuilt for this build (pyo3's build config differs from pip's editable
+# build, ~40 s of CPU here); target/ is shared, so the other crates are reused.
 "${maturin[@]}" build --release --quiet -i "$py" --out "$tmp/dist" >"$tmp/build.log" 2>&1 \
   || { cat "$tmp/build.log" >&2; exit 1; }
 t_build=$(secs "$t0" "$(now)")

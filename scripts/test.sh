@@ -18,8 +18,8 @@ if [ -f pyproject.toml ]; then
   # Builds the Rust extension uam_gym._core (maturin, release profile) into the package.
   python -m pip install -q -e ".[test]"
   ruff check .
-  # The installed package: the release wheel (the build reuses target/ from the install above)
-  # in a fresh venv without Rust, run from another folder (scripts/check_wheel.sh).
+  # The installed package: the release wheel in a fresh venv without Rust, run from another
+  # folder (scripts/check_wheel.sh; about 2.5 minutes with the wheel's build).
   bash scripts/check_wheel.sh
   python -m pytest -q tests
 fi
