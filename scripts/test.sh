@@ -19,7 +19,7 @@ if [ -f pyproject.toml ]; then
   python -m pip install -q -e ".[test]"
   ruff check .
   # The installed package: the release wheel in a fresh venv without Rust, run from another
-  # folder (scripts/check_wheel.sh; about 2.5 minutes with the wheel's build).
+  # folder (scripts/check_wheel.sh; about 4 minutes here, 100 s of it the release build).
   bash scripts/check_wheel.sh
   python -m pytest -q tests
 fi
