@@ -6,14 +6,16 @@ The simulation, the action maps, the observation and the reward are in the Rust 
 
 from __future__ import annotations
 
+import dataclasses
 import json
 from typing import Any, ClassVar
 
 import gymnasium as gym
 import numpy as np
 from gymnasium import spaces
+from gymnasium.envs.registration import EnvSpec
 
-from uam_gym import _config, _core
+from uam_gym import _config, _core, _episode
 
 #: Observation length and bound (see the environments' docstrings for the layout).
 OBS_DIM: int = _core.OBS_DIM
@@ -65,7 +67,12 @@ _COMMON_DOC = """
 
     ## Episode End
 
-    - Truncation: the scenario's duration (40 s, 4000 agent steps at the default period).
+    - Truncation: the scenario's duration (40 s, 4000 agent steps at the default period;
+      ``env.spec.max_episode_steps`` is this length, ``duration / agent_period``).
+      ``gym.make(id, max_episode_steps=N)`` (or any ``TimeLimit(env, N)``) makes the episode
+      ``N`` agent steps long, shorter or longer than the scenario's: the core runs the
+      scenario with ``sim.duration = N * agent_period``, so it truncates on the TimeLimit's
+      step with ``info["metrics"]``, and the progress observation is ``t / (N agent_period)``.
     - Termination (divergence), with ``info["terminated_reason"]``: ``"error_bound"`` (some
       ``|eps1_i| > 100``), ``"attitude_singularity"`` (``|theta| > 1.4``, the ZYX chart's
       singularity) or ``"non_finite"``.
@@ -132,6 +139,29 @@ class UAMEnv(gym.Env[np.ndarray, np.ndarray]):
         self.action_space = spaces.Box(-1.0, 1.0, (self._core.act_dim,), np.float32)
         self.observation_space = spaces.Box(-OBS_CLIP, OBS_CLIP, (OBS_DIM,), np.float32)
         self._path: np.ndarray | None = None
+        self._spec: EnvSpec | None = None
+        self._episode_steps = _episode.episode_steps(
+            self._settings.config_json, self._settings.scenario_json
+        )
+
+    @property  # type: ignore[override]
+    def spec(self) -> EnvSpec | None:
+        """The ``EnvSpec`` ``gym.make`` set, with ``max_episode_steps`` filled in from the
+        episode's length when no ``TimeLimit`` gives it (``TimeAwareObservation`` reads it)."""
+        spec = self.__dict__.get("_spec")
+        if spec is None or spec.max_episode_steps is not None:
+            return spec
+        return dataclasses.replace(spec, max_episode_steps=self.max_episode_steps)
+
+    @spec.setter
+    def spec(self, value: EnvSpec | None) -> None:
+        self._spec = value
+
+    @property
+    def max_episode_steps(self) -> int:
+        """Agent steps of the current episode (before the first reset: of the scenario):
+        ``duration / agent_period``, or the ``max_episode_steps`` of a ``TimeLimit``."""
+        return self._episode_steps
 
     @property
     def agent_period(self) -> float:
@@ -157,6 +187,14 @@ class UAMEnv(gym.Env[np.ndarray, np.ndarray]):
     ) -> tuple[np.ndarray, dict[str, Any]]:
         super().reset(seed=seed)
         scenario = _config.reset_scenario(self._settings, options)
+        cfg, base = self._settings.config_json, self._settings.scenario_json
+        limit = _episode.time_limit_of(self)
+        if limit is not None:
+            # The episode lasts what the TimeLimit (gym.make's max_episode_steps) says.
+            scenario = _episode.with_steps(cfg, scenario or base, limit)
+            if scenario == base:
+                scenario = None
+        self._episode_steps = _episode.episode_steps(cfg, scenario or base)
         self._path = None
         return self._core.reset(int(self.np_random.integers(2**63)), scenario)
 

@@ -15,12 +15,14 @@ seeds environment k with ``s + k``, and the run is bit-identical to
 
 from __future__ import annotations
 
+import json
 from collections.abc import Sequence
 from typing import Any
 
 import gymnasium as gym
 import numpy as np
 from gymnasium import spaces
+from gymnasium.error import ClosedEnvironmentError
 from stable_baselines3.common.vec_env import VecEnv
 from stable_baselines3.common.vec_env.base_vec_env import (
     VecEnvIndices,
@@ -28,8 +30,8 @@ from stable_baselines3.common.vec_env.base_vec_env import (
     VecEnvStepReturn,
 )
 
-from uam_gym import _config, _core
-from uam_gym.vector import INFO_KEYS, Buffers, SeedStreams
+from uam_gym import _config, _core, _episode
+from uam_gym.vector import INFO_KEYS, Buffers, Members, SeedStreams, check_num_envs
 
 #: Registered ids and their action modes.
 MODES = {"uam_gym/UAMResidual-v0": "residual", "uam_gym/UAMGains-v0": "gains"}
@@ -40,10 +42,16 @@ class UAMSB3VecEnv(VecEnv):
     environments' keywords, stepped in parallel in Rust. ``seed`` (optional) is applied as
     ``venv.seed(seed)`` would be.
 
+    ``max_episode_steps`` (optional) sets the episode length in agent steps, as
+    ``gym.make(env_id, max_episode_steps=N)`` does for each member of a ``DummyVecEnv``.
+
     Observations, rewards (float32), dones and infos equal ``DummyVecEnv``'s; one difference:
     after a same-step reset ``reset_infos[k]`` is ``{}`` (``DummyVecEnv`` keeps the new
-    episode's reset info there). Members are not separate objects, so ``get_attr`` knows only
-    ``render_mode``, the spaces and ``np_random``, and ``env_method`` / ``set_attr`` raise.
+    episode's reset info there). Members are rows of the Rust batch, not objects:
+    ``get_attr`` / ``env_method`` know ``uam_gym.vector.MEMBER_ATTRS`` (``env_method`` of a
+    non-callable attribute returns it), ``set_attr`` sets ``np_random``; others raise
+    ``AttributeError``. ``env_is_wrapped`` is False (members are not wrapped). Stepping or
+    resetting after ``close()`` raises ``gymnasium.error.ClosedEnvironmentError``.
     """
 
     def __init__(
@@ -53,10 +61,11 @@ class UAMSB3VecEnv(VecEnv):
             raise _config.config_error(
                 "env_id", f"got {env_id!r}: allowed {', '.join(repr(m) for m in MODES)}"
             )
-        if isinstance(num_envs, bool) or not isinstance(num_envs, int | np.integer):
-            raise _config.config_error("num_envs", f"got {num_envs!r}: allowed an integer >= 1")
+        num_envs = check_num_envs(num_envs)
+        self._max_steps = _episode.check(kwargs.pop("max_episode_steps", None))
         self.env_id = env_id
         self._settings = _config.settings(MODES[env_id], kwargs)
+        self._settings.scenario_json = self._episode_scenario(self._settings.scenario_json)
         self._core = _core.AgentBatch(
             self._settings.config_json, self._settings.scenario_json, int(num_envs)
         )
@@ -68,11 +77,32 @@ class UAMSB3VecEnv(VecEnv):
         self.render_mode = None
         obs_space = spaces.Box(-_core.OBS_CLIP, _core.OBS_CLIP, (_core.OBS_DIM,), np.float32)
         act_space = spaces.Box(-1.0, 1.0, (self._core.act_dim,), np.float32)
+        self.closed = False
+        self._members = Members(
+            type(self).__name__, self._core, self._streams, (act_space, obs_space)
+        )
+        period = json.loads(self._settings.config_json)["agent_period"]
+        self._members.agent_period = float(period)
+        self._members.max_episode_steps = _episode.episode_steps(
+            self._settings.config_json, self._settings.scenario_json
+        )
         super().__init__(n, obs_space, act_space)
         if seed is not None:
             self.seed(seed)
 
+    def _episode_scenario(self, scenario: str | None) -> str | None:
+        if scenario is None or self._max_steps is None:
+            return scenario
+        return _episode.with_steps(self._settings.config_json, scenario, self._max_steps)
+
+    def _check_open(self) -> None:
+        if self.closed:
+            raise ClosedEnvironmentError(
+                f"{type(self).__name__} is closed: create a new one to step or reset"
+            )
+
     def reset(self) -> VecEnvObs:
+        self._check_open()
         b = self._buf
         groups: dict[str | None, list[int]] = {}
         for k in range(self.num_envs):
@@ -81,7 +111,9 @@ class UAMSB3VecEnv(VecEnv):
             # Drawn now, used when this episode ends: the same numbers, in the same order, as
             # a single environment's next reset() would draw.
             self._next_seeds[k] = self._streams.draw(k)
-            scenario = _config.reset_scenario(self._settings, self._options[k] or None)
+            scenario = self._episode_scenario(
+                _config.reset_scenario(self._settings, self._options[k] or None)
+            )
             groups.setdefault(scenario, []).append(k)
         for scenario, members in groups.items():
             mask = np.zeros(self.num_envs, np.bool_)
@@ -98,9 +130,11 @@ class UAMSB3VecEnv(VecEnv):
         return b.obs.copy()
 
     def step_async(self, actions: np.ndarray) -> None:
+        self._check_open()
         self._actions = actions
 
     def step_wait(self) -> VecEnvStepReturn:
+        self._check_open()
         b = self._buf
         if self._actions is None:
             raise RuntimeError("step_wait() without step_async()")
@@ -133,22 +167,19 @@ class UAMSB3VecEnv(VecEnv):
         return b.obs.copy(), b.reward.astype(np.float32), dones, infos
 
     def close(self) -> None:
-        pass
+        self.closed = True
 
     def _indices(self, indices: VecEnvIndices) -> list[int]:
         return list(self._get_indices(indices))
 
     def get_attr(self, attr_name: str, indices: VecEnvIndices = None) -> list[Any]:
-        if attr_name == "render_mode":
-            return [None for _ in self._indices(indices)]
-        if attr_name in ("observation_space", "action_space"):
-            return [getattr(self, attr_name) for _ in self._indices(indices)]
-        if attr_name == "np_random":
-            return [self._streams.rngs[k] for k in self._indices(indices)]
-        raise AttributeError(f"UAMSB3VecEnv members have no attribute {attr_name!r}")
+        """Per member of ``indices``, as ``DummyVecEnv.get_attr``."""
+        return [self._members.get(k, attr_name) for k in self._indices(indices)]
 
     def set_attr(self, attr_name: str, value: Any, indices: VecEnvIndices = None) -> None:
-        raise AttributeError(f"UAMSB3VecEnv members do not support setting {attr_name!r}")
+        """Sets ``value`` on every member of ``indices``, as ``DummyVecEnv.set_attr``."""
+        for k in self._indices(indices):
+            self._members.set(k, attr_name, value)
 
     def env_method(
         self,
@@ -157,7 +188,12 @@ class UAMSB3VecEnv(VecEnv):
         indices: VecEnvIndices = None,
         **method_kwargs: Any,
     ) -> list[Any]:
-        raise AttributeError(f"UAMSB3VecEnv members have no method {method_name!r}")
+        """Per member of ``indices``: the attribute called with the arguments if callable."""
+        out = []
+        for k in self._indices(indices):
+            value = self._members.get(k, method_name)
+            out.append(value(*method_args, **method_kwargs) if callable(value) else value)
+        return out
 
     def env_is_wrapped(
         self, wrapper_class: type[gym.Wrapper], indices: VecEnvIndices = None

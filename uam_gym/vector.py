@@ -15,11 +15,12 @@ from typing import Any, ClassVar
 
 import numpy as np
 from gymnasium import spaces
+from gymnasium.error import ClosedEnvironmentError
 from gymnasium.utils import seeding
 from gymnasium.vector import AutoresetMode, VectorEnv
 from gymnasium.vector.utils import batch_space
 
-from uam_gym import _config, _core
+from uam_gym import _config, _core, _episode
 
 INFO_KEYS = ("eps1", "eps2", "d", "d_hat", "tau")
 NDOF: int = _core.NDOF
@@ -64,11 +65,74 @@ class SeedStreams:
         if seed is not None or self.rngs[k] is None:
             self.rngs[k] = seeding.np_random(seed)[0]
 
-    def draw(self, k: int) -> int:
+    def generator(self, k: int) -> np.random.Generator:
+        """Member k's generator (created unseeded on first use, as ``Env.np_random``)."""
         rng = self.rngs[k]
         if rng is None:
             rng = self.rngs[k] = seeding.np_random()[0]
-        return _draw(rng)
+        return rng
+
+    def draw(self, k: int) -> int:
+        return _draw(self.generator(k))
+
+
+def check_num_envs(num_envs: Any) -> int:
+    """``num_envs`` as an int, or a ``ConfigError`` naming it."""
+    if isinstance(num_envs, bool) or not isinstance(num_envs, int | np.integer) or num_envs < 1:
+        raise _config.config_error("num_envs", f"got {num_envs!r}: allowed an integer >= 1")
+    return int(num_envs)
+
+
+#: What ``get_attr`` / ``call`` (SB3: ``get_attr`` / ``env_method``) read of a member. Members
+#: are rows of the Rust batch, not environment objects: these are the single environment's
+#: attributes the batch holds per member.
+MEMBER_ATTRS = (
+    "action_space",
+    "agent_period",
+    "episode_seed",
+    "max_episode_steps",
+    "np_random",
+    "observation_space",
+    "render_mode",
+)
+#: What ``set_attr`` writes (a member's generator, as ``env.np_random = g`` does).
+SETTABLE_ATTRS = ("np_random",)
+
+
+class Members:
+    """Per-member attributes of a batch (shared by the Gymnasium and SB3 vector envs)."""
+
+    def __init__(self, owner: str, core: Any, streams: SeedStreams, spaces_: tuple) -> None:
+        self.owner = owner
+        self.core = core
+        self.streams = streams
+        self.action_space, self.observation_space = spaces_
+        self.agent_period = 0.0
+        self.max_episode_steps = 0
+
+    def get(self, k: int, name: str) -> Any:
+        if name == "np_random":
+            return self.streams.generator(k)
+        if name == "episode_seed":
+            return int(self.core.seed(k))
+        if name == "render_mode":
+            return None
+        if name in MEMBER_ATTRS:
+            return getattr(self, name)
+        raise AttributeError(
+            f"{self.owner} members have no attribute {name!r}: allowed "
+            f"{', '.join(repr(a) for a in MEMBER_ATTRS)}"
+        )
+
+    def set(self, k: int, name: str, value: Any) -> None:
+        if name not in SETTABLE_ATTRS:
+            raise AttributeError(
+                f"{self.owner} members cannot set {name!r}: allowed "
+                f"{', '.join(repr(a) for a in SETTABLE_ATTRS)}"
+            )
+        if not isinstance(value, np.random.Generator):
+            raise ValueError(f"np_random: got {type(value).__name__}: allowed a numpy Generator")
+        self.streams.rngs[k] = value
 
 
 def seed_list(seed: int | Sequence[int | None] | None, n: int) -> list[int | None]:
@@ -117,9 +181,10 @@ class UAMVectorEnv(VectorEnv):
                 "render_mode", "the vector environment does not render: allowed None"
             )
         kwargs.pop("render_mode", None)
-        if isinstance(num_envs, bool) or not isinstance(num_envs, int | np.integer):
-            raise _config.config_error("num_envs", f"got {num_envs!r}: allowed an integer >= 1")
+        num_envs = check_num_envs(num_envs)
+        self._max_steps = _episode.check(kwargs.pop("max_episode_steps", None))
         self._settings = _config.settings(self._mode, kwargs)
+        self._settings.scenario_json = self._episode_scenario(self._settings.scenario_json)
         self._core = _core.AgentBatch(
             self._settings.config_json, self._settings.scenario_json, int(num_envs)
         )
@@ -139,11 +204,63 @@ class UAMVectorEnv(VectorEnv):
         # The "_key" masks of a full step: the same read-only rows every step.
         self._all_present = np.ones((len(INFO_KEYS) + 1, self.num_envs), np.bool_)
         self._all_present.flags.writeable = False
+        self._members = Members(
+            type(self).__name__,
+            self._core,
+            self._streams,
+            (self.single_action_space, self.single_observation_space),
+        )
+        self._members.agent_period = self.agent_period
+        self._members.max_episode_steps = self.max_episode_steps
+
+    def _episode_scenario(self, scenario: str | None) -> str | None:
+        # max_episode_steps sets the length of every episode (as a TimeLimit does for the
+        # single environment, see uam_gym._episode).
+        if scenario is None or self._max_steps is None:
+            return scenario
+        return _episode.with_steps(self._settings.config_json, scenario, self._max_steps)
 
     @property
     def agent_period(self) -> float:
         """Seconds of simulated time per step."""
         return float(json.loads(self._settings.config_json)["agent_period"])
+
+    @property
+    def max_episode_steps(self) -> int:
+        """Agent steps of an episode of the base scenario (``max_episode_steps`` if given)."""
+        return _episode.episode_steps(self._settings.config_json, self._settings.scenario_json)
+
+    def _check_open(self) -> None:
+        if self.closed:
+            raise ClosedEnvironmentError(
+                f"{type(self).__name__} is closed: create a new one to step or reset"
+            )
+
+    def call(self, name: str, *args: Any, **kwargs: Any) -> tuple[Any, ...]:
+        """Per member, as ``SyncVectorEnv.call``: the attribute ``name`` of each member, called
+        with ``args``/``kwargs`` if it is callable. Members know ``MEMBER_ATTRS``."""
+        results = []
+        for k in range(self.num_envs):
+            value = self._members.get(k, name)
+            results.append(value(*args, **kwargs) if callable(value) else value)
+        return tuple(results)
+
+    def get_attr(self, name: str) -> tuple[Any, ...]:
+        """Per member, as ``SyncVectorEnv.get_attr``."""
+        return tuple(self._members.get(k, name) for k in range(self.num_envs))
+
+    def set_attr(self, name: str, values: list[Any] | tuple[Any, ...] | Any) -> None:
+        """As ``SyncVectorEnv.set_attr``: a list or tuple gives one value per member, anything
+        else is set on every member. Settable: ``SETTABLE_ATTRS``."""
+        if not isinstance(values, list | tuple):
+            values = [values] * self.num_envs
+        if len(values) != self.num_envs:
+            raise ValueError(
+                "Values must be a list or tuple with length equal to the number of "
+                f"environments. Got `{len(values)}` values for {self.num_envs} environments."
+            )
+        for k, value in enumerate(values):
+            self._members.set(k, name, value)
 
     def reset(
         self,
@@ -154,6 +271,7 @@ class UAMVectorEnv(VectorEnv):
         """Resets every member (or those of ``options["reset_mask"]``); ``seed`` as in
         Gymnasium (``s`` gives member k the seed ``s + k``). ``options["scenario"]`` as in the
         single environment, for every member reset."""
+        self._check_open()
         n = self.num_envs
         options = dict(options or {})
         mask = options.pop("reset_mask", None)
@@ -164,7 +282,7 @@ class UAMVectorEnv(VectorEnv):
                     f"options['reset_mask'] must be a bool array of shape ({n},), "
                     f"got {mask.dtype} {mask.shape}"
                 )
-        scenario = _config.reset_scenario(self._settings, options)
+        scenario = self._episode_scenario(_config.reset_scenario(self._settings, options))
         seeds = seed_list(seed, n)
         members = range(n) if mask is None else np.flatnonzero(mask)
         for k in members:
@@ -185,6 +303,7 @@ class UAMVectorEnv(VectorEnv):
         """Steps every member; a member whose episode ended at the previous step is reset
         instead (``NEXT_STEP``). Actions: shape ``(num_envs, act_dim)``, finite, clipped to
         ``[-1, 1]``."""
+        self._check_open()
         b = self._buf
         if self._n_autoreset:
             for k in np.flatnonzero(self._autoreset):

@@ -1,0 +1,88 @@
+"""Episode length in agent steps, and ``max_episode_steps``.
+
+An episode lasts the scenario's ``sim.duration``: ``ceil(round(duration / dt) / n_sub)`` agent
+steps of ``n_sub = agent_period / dt`` physics steps (the last one shorter if they do not
+divide). ``max_episode_steps = N`` sets the episode to ``N`` agent steps: the core then runs a
+scenario of duration ``N * agent_period``, so that its own truncation, ``info["metrics"]`` and
+the progress observation ``t / T`` all fall on the TimeLimit's step, shorter or longer than the
+scenario's own length.
+
+A single environment from ``gym.make(id, max_episode_steps=N)`` never sees ``N`` (Gymnasium
+keeps it for its ``TimeLimit`` wrapper); ``time_limit_of`` finds it on the call stack of
+``reset``, inside the running ``TimeLimit.reset``.
+"""
+
+from __future__ import annotations
+
+import json
+import sys
+from functools import lru_cache
+from typing import Any
+
+import numpy as np
+from gymnasium.wrappers import TimeLimit
+
+from uam_gym import _config, _core
+
+_TIME_LIMIT_RESET = TimeLimit.reset.__code__
+
+
+def _sim(config_json: str, scenario_json: str) -> tuple[int, int, float]:
+    """``(physics steps of the episode, physics steps per agent step, dt)``."""
+    sim = json.loads(scenario_json)["sim"]
+    period = json.loads(config_json)["agent_period"]
+    dt = float(sim["dt"])
+    return round(sim["duration"] / dt), max(1, round(period / dt)), dt
+
+
+@lru_cache(maxsize=256)
+def episode_steps(config_json: str, scenario_json: str) -> int:
+    """Agent steps of an episode of ``scenario_json`` (its own duration)."""
+    n_phys, n_sub, _ = _sim(config_json, scenario_json)
+    return -(-n_phys // n_sub)
+
+
+@lru_cache(maxsize=256)
+def with_steps(config_json: str, scenario_json: str, n: int) -> str:
+    """``scenario_json`` lasting exactly ``n`` agent steps (itself if it already does)."""
+    if episode_steps(config_json, scenario_json) == n:
+        return scenario_json
+    _, n_sub, dt = _sim(config_json, scenario_json)
+    sc = json.loads(scenario_json)
+    sc["sim"]["duration"] = n * n_sub * dt
+    return _core.validate_scenario(json.dumps(sc))
+
+
+def check(value: Any) -> int | None:
+    """A ``max_episode_steps`` keyword: an integer >= 1, or None / -1 for the scenario's own
+    length (Gymnasium's ``make`` reads -1 as "no TimeLimit")."""
+    if value is None:
+        return None
+    if isinstance(value, bool) or not isinstance(value, int | np.integer):
+        raise _config.config_error(
+            "max_episode_steps",
+            f"got {value!r}: allowed an integer >= 1 (or None, -1: the scenario's length)",
+        )
+    if value == -1:
+        return None
+    if value < 1:
+        raise _config.config_error(
+            "max_episode_steps",
+            f"= {value} is out of range: allowed [1, inf) (or None, -1: the scenario's length)",
+        )
+    return int(value)
+
+
+def time_limit_of(env: Any) -> int | None:
+    """The smallest ``max_episode_steps`` of the ``TimeLimit`` wrappers of ``env`` whose
+    ``reset`` is running (None if there is none): called from ``env.reset``."""
+    found: int | None = None
+    frame = sys._getframe(1)
+    while frame is not None:
+        if frame.f_code is _TIME_LIMIT_RESET:
+            wrapper = frame.f_locals.get("self")
+            if isinstance(wrapper, TimeLimit) and wrapper.unwrapped is env:
+                n = int(wrapper._max_episode_steps)
+                found = n if found is None else min(found, n)
+        frame = frame.f_back
+    return found
