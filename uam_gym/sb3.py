@@ -108,9 +108,10 @@ class UAMSB3VecEnv(VecEnv):
         for k in range(self.num_envs):
             self._streams.seed(k, self._seeds[k])
             b.seeds[k] = self._streams.draw(k)
-            # Drawn now, used when this episode ends: the same numbers, in the same order, as
-            # a single environment's next reset() would draw.
-            self._next_seeds[k] = self._streams.draw(k)
+            # Known now, used (and drawn) when this episode ends: the number a single
+            # environment's next reset() draws. Peeked, so that np_random stays where a single
+            # environment's is.
+            self._next_seeds[k] = self._streams.peek(k)
             scenario = self._episode_scenario(
                 _config.reset_scenario(self._settings, self._options[k] or None)
             )
@@ -163,7 +164,8 @@ class UAMSB3VecEnv(VecEnv):
                 infos[k]["metrics"] = metrics
             infos[k]["terminal_observation"] = b.final_obs[k].copy()
             self.reset_infos[k] = {}
-            self._next_seeds[k] = self._streams.draw(k)
+            self._streams.draw(k)  # the seed the core just reset member k with
+            self._next_seeds[k] = self._streams.peek(k)
         return b.obs.copy(), b.reward.astype(np.float32), dones, infos
 
     def close(self) -> None:
@@ -180,6 +182,7 @@ class UAMSB3VecEnv(VecEnv):
         """Sets ``value`` on every member of ``indices``, as ``DummyVecEnv.set_attr``."""
         for k in self._indices(indices):
             self._members.set(k, attr_name, value)
+            self._next_seeds[k] = self._streams.peek(k)  # from the new generator
 
     def env_method(
         self,

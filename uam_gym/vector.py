@@ -75,6 +75,13 @@ class SeedStreams:
     def draw(self, k: int) -> int:
         return _draw(self.generator(k))
 
+    def peek(self, k: int) -> int:
+        """The number the next ``draw(k)`` will return, without drawing it."""
+        rng = self.generator(k)
+        bits = type(rng.bit_generator)()
+        bits.state = rng.bit_generator.state
+        return _draw(np.random.Generator(bits))
+
 
 def check_num_envs(num_envs: Any) -> int:
     """``num_envs`` as an int, or a ``ConfigError`` naming it."""
