@@ -162,6 +162,34 @@ def test_sb3_adapter_max_episode_steps_equals_dummy_vec_env_of_gym_make(n):
     assert ours.get_attr("max_episode_steps") == [n, n]
 
 
+def test_async_vector_env_honours_max_episode_steps_like_sync():
+    kw = {"scenario": short_randomized(0.1), "max_episode_steps": 4}
+    sync = gym.make_vec(RESIDUAL, 2, vectorization_mode="sync", **kw)
+    asyn = gym.make_vec(RESIDUAL, 2, vectorization_mode="async", **kw)
+    try:
+        np.testing.assert_array_equal(sync.reset(seed=1)[0], asyn.reset(seed=1)[0])
+        for a in actions(RESIDUAL, 6, 2):
+            x, y = sync.step(a), asyn.step(a)
+            for p, q in zip(x[:4], y[:4], strict=True):
+                np.testing.assert_array_equal(p, q)
+        assert x[3].tolist() == [False, False]  # truncated at step 4, reset at 5, 1 step in
+    finally:
+        asyn.close()
+
+
+def test_a_pickled_env_keeps_its_episode_length():
+    import pickle
+
+    env = gym.make(RESIDUAL, scenario=short_randomized(0.1), max_episode_steps=15)
+    env.reset(seed=2)
+    for _ in range(12):
+        env.step(np.zeros(8, np.float32))
+    copy = pickle.loads(pickle.dumps(env))
+    for e in (env, copy):
+        steps, _, _, truncated, info = episode_length(e, 8)
+        assert (steps, truncated, info["metrics"]["t_end"]) == (3, True, pytest.approx(0.15))
+
+
 @pytest.mark.parametrize("bad", [0, -3, 2.5, True, "10"])
 def test_bad_max_episode_steps_names_the_keyword(bad):
     with pytest.raises(uam_gym.ConfigError, match=r"^max_episode_steps"):

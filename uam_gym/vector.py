@@ -160,9 +160,16 @@ class UAMVectorEnv(VectorEnv):
     """N aerial-manipulator environments stepped in parallel in Rust.
 
     Members behave exactly as the single environments (see ``uam_gym.envs.UAMResidualEnv``
-    for spaces, reward, keywords); this class adds ``num_envs`` and ``copy`` (default True:
-    return copies of the preallocated output buffers, as ``SyncVectorEnv`` does; False returns
-    the buffers themselves, overwritten by the next call).
+    for spaces, reward, keywords); this class adds ``num_envs`` (an integer >= 1),
+    ``max_episode_steps`` (the episode length in agent steps, as ``gym.make(id,
+    max_episode_steps=N)`` gives each member of ``make_vec(..., vectorization_mode="sync")``;
+    default the scenario's) and ``copy`` (default True: return copies of the preallocated
+    output buffers, as ``SyncVectorEnv`` does; False returns the buffers themselves,
+    overwritten by the next call).
+
+    ``call`` / ``get_attr`` / ``set_attr`` work per member as in ``SyncVectorEnv``; members are
+    rows of the Rust batch, not objects, and know ``MEMBER_ATTRS`` (``set_attr``:
+    ``np_random``). After ``close()`` ``step`` and ``reset`` raise ``ClosedEnvironmentError``.
 
     ``info`` follows the Gymnasium vector convention: ``info["eps1"]`` is ``(N, 8)`` with the
     mask ``info["_eps1"]``; at an episode's end ``info["metrics"]`` and
