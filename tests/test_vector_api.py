@@ -300,9 +300,9 @@ def test_step_and_reset_after_close_raise():
 
 @pytest.mark.parametrize("bad", [-3, 0, 2.5, True, "2", None])
 def test_bad_num_envs_is_a_config_error_naming_num_envs(bad):
-    with pytest.raises(uam_gym.ConfigError, match=r"^num_envs: got"):
+    with pytest.raises(uam_gym.ConfigError, match=r"^num_envs: .*allowed (an integer )?>= 1"):
         uam_gym.UAMResidualVectorEnv(num_envs=bad)
-    with pytest.raises(uam_gym.ConfigError, match=r"^num_envs: got"):
+    with pytest.raises(uam_gym.ConfigError, match=r"^num_envs: .*allowed (an integer )?>= 1"):
         UAMSB3VecEnv(RESIDUAL, num_envs=bad)
 
 

@@ -85,8 +85,13 @@ class SeedStreams:
 
 def check_num_envs(num_envs: Any) -> int:
     """``num_envs`` as an int, or a ``ConfigError`` naming it."""
-    if isinstance(num_envs, bool) or not isinstance(num_envs, int | np.integer) or num_envs < 1:
+    if isinstance(num_envs, bool) or not isinstance(num_envs, int | np.integer):
         raise _config.config_error("num_envs", f"got {num_envs!r}: allowed an integer >= 1")
+    if num_envs < 1:
+        # The core's message (it would refuse 0 itself; a negative count cannot reach it).
+        raise _config.config_error(
+            "num_envs", f"a batch needs at least one environment: allowed >= 1, got {num_envs}"
+        )
     return int(num_envs)
 
 
