@@ -7,10 +7,14 @@ seeds environment k with ``s + k``, and the run is bit-identical to
 ``DummyVecEnv([lambda: gym.make(id) for _ in range(n)])`` seeded the same way::
 
     from stable_baselines3 import PPO
+    from stable_baselines3.common.vec_env import VecMonitor  # logs ep_rew_mean
     from uam_gym.sb3 import UAMSB3VecEnv
 
-    venv = UAMSB3VecEnv("uam_gym/UAMResidual-v0", num_envs=8, seed=0)
-    PPO("MlpPolicy", venv).learn(10_000)
+    venv = UAMSB3VecEnv("uam_gym/UAMResidual-v0", num_envs=16, seed=0)
+    PPO("MlpPolicy", VecMonitor(venv), n_steps=64).learn(100_000)  # 16 x 64 steps per update
+
+Episodes end only on truncation or divergence (4000 steps by default), so PPO's ``n_steps``
+times ``num_envs`` is what one update collects.
 """
 
 from __future__ import annotations
