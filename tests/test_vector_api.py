@@ -235,6 +235,22 @@ def test_vector_get_attr_and_call_equal_sync_vector_env():
         ours.get_attr("no_such_attribute")
 
 
+def test_vector_call_of_member_methods_equals_sync_vector_env():
+    ours, sync = pair()
+    ours.reset(seed=3, options={"scenario": "paper"})
+    sync.reset(seed=3, options={"scenario": "paper"})
+    for a in actions(RESIDUAL, 4, 3, seed=1):
+        ours.step(a)
+        sync.step(a)
+    assert ours.get_attr("t") == sync.get_attr("t") == (pytest.approx(0.04),) * 3
+    for (xi1, xid1), (xi2, xid2) in zip(ours.call("state"), sync.call("state"), strict=True):
+        np.testing.assert_array_equal(xi1, xi2)
+        np.testing.assert_array_equal(xid1, xid2)
+    assert ours.call("body_params") == sync.call("body_params")
+    assert ours.call("scenario") == sync.call("scenario")
+    assert ours.call("scenario")[0]["name"] == "paper"
+
+
 def test_vector_set_attr_np_random_equals_sync_vector_env():
     ours, sync = pair()
     for v in (ours, sync):
@@ -275,6 +291,18 @@ def test_sb3_get_attr_env_method_set_attr_with_indices_equal_dummy_vec_env():
         v.set_attr("np_random", np.random.default_rng(55), indices=[1])
     np.testing.assert_array_equal(ours.reset(), dummy.reset())
     assert ours.get_attr("episode_seed") == dummy.get_attr("episode_seed")
+    for a in actions(RESIDUAL, 3, 3):
+        ours.step(a)
+        dummy.step(a)
+    for (xi1, xid1), (xi2, xid2) in zip(
+        ours.env_method("state", indices=[0, 2]),
+        dummy.env_method("state", indices=[0, 2]),
+        strict=True,
+    ):
+        np.testing.assert_array_equal(xi1, xi2)
+        np.testing.assert_array_equal(xid1, xid2)
+    assert ours.env_method("body_params", indices=1) == dummy.env_method("body_params", indices=1)
+    assert ours.get_attr("t") == dummy.get_attr("t")
     assert ours.env_is_wrapped(Monitor) == [False] * 3
     assert ours.env_is_wrapped(Monitor, indices=[0, 2]) == [False, False]
     with pytest.raises(AttributeError, match="allowed"):

@@ -97,15 +97,19 @@ def check_num_envs(num_envs: Any) -> int:
 
 #: What ``get_attr`` / ``call`` (SB3: ``get_attr`` / ``env_method``) read of a member. Members
 #: are rows of the Rust batch, not environment objects: these are the single environment's
-#: attributes the batch holds per member.
+#: attributes and methods the batch holds per member.
 MEMBER_ATTRS = (
     "action_space",
     "agent_period",
+    "body_params",
     "episode_seed",
     "max_episode_steps",
     "np_random",
     "observation_space",
     "render_mode",
+    "scenario",
+    "state",
+    "t",
 )
 #: What ``set_attr`` writes (a member's generator, as ``env.np_random = g`` does).
 SETTABLE_ATTRS = ("np_random",)
@@ -129,6 +133,15 @@ class Members:
             return int(self.core.seed(k))
         if name == "render_mode":
             return None
+        if name == "t":
+            return float(self.core.t(k))
+        # Methods, as the single environment's (bound to member k).
+        if name == "state":
+            return lambda: (self.core.xi(k), self.core.xi_dot(k))
+        if name == "body_params":
+            return lambda: self.core.body_params(k)
+        if name == "scenario":
+            return lambda: json.loads(self.core.scenario_json(k))
         if name in MEMBER_ATTRS:
             return getattr(self, name)
         raise AttributeError(
@@ -265,8 +278,9 @@ class UAMVectorEnv(VectorEnv):
         return tuple(results)
 
     def get_attr(self, name: str) -> tuple[Any, ...]:
-        """Per member, as ``SyncVectorEnv.get_attr``."""
-        return tuple(self._members.get(k, name) for k in range(self.num_envs))
+        """Per member, as ``SyncVectorEnv.get_attr`` (which is ``call(name)``: methods are
+        called)."""
+        return self.call(name)
 
     def set_attr(self, name: str, values: list[Any] | tuple[Any, ...] | Any) -> None:
         """As ``SyncVectorEnv.set_attr``: a list or tuple gives one value per member, anything

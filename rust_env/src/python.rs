@@ -956,6 +956,30 @@ impl PyAgentBatch {
         Ok(self.env(k)?.seed())
     }
 
+    /// Environment `k`'s true `xi_dot` (8,).
+    fn xi_dot<'py>(&self, py: Python<'py>, k: usize) -> PyResult<Bound<'py, PyArray1<f64>>> {
+        let env = self.env(k)?;
+        Ok(PyArray1::from_slice(
+            py,
+            env.sim().state().xi_dot.as_slice(),
+        ))
+    }
+
+    /// Environment `k`'s simulated time, s.
+    fn t(&self, k: usize) -> PyResult<f64> {
+        Ok(self.env(k)?.sim().t())
+    }
+
+    /// Environment `k`'s true (possibly perturbed) body parameters, as a dict.
+    fn body_params<'py>(&self, py: Python<'py>, k: usize) -> PyResult<Bound<'py, PyDict>> {
+        body_params_dict(py, &self.env(k)?.sim().plant().params)
+    }
+
+    /// The JSON of environment `k`'s current scenario.
+    fn scenario_json(&self, k: usize) -> PyResult<String> {
+        Ok(self.env(k)?.sim().scenario().to_json_string())
+    }
+
     fn __reduce__<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyTuple>> {
         let cls = py.get_type::<PyAgentBatch>();
         let args = (
