@@ -7,6 +7,7 @@
 //! module docs cite its sections.
 #![warn(missing_docs)]
 
+pub mod actuation;
 pub mod agent;
 pub mod batch;
 pub mod controller;
@@ -19,6 +20,7 @@ pub mod plant;
 pub mod python;
 pub mod reference;
 pub mod scenario;
+pub mod sensing;
 pub mod sim;
 pub mod types;
 

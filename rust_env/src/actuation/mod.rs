@@ -1,0 +1,365 @@
+//! Actuation between the controller and the plant: rotors, their allocation and motor lag,
+//! and the arm's joint servos.
+//!
+//! The controller (E16) commands a generalised force `tau` in the plant's coordinates. With
+//! `model = "ideal"` (the default) the plant receives exactly that `tau`, as in the paper.
+//! Otherwise, once per control update,
+//!
+//! 1. the base channels of `tau` are turned into a body wrench with the *measured* attitude
+//!    (`f_b = R' tau_p`, `tau_b = W^-T tau_eta`, see [`rotors::body_wrench_from_generalized`]),
+//! 2. [`allocation`] solves for rotor thrust commands in `[0, thrust_max_n]` (saturating with
+//!    a documented priority when the wrench is infeasible),
+//! 3. the joint channels go to the [`servo`]s (torque limit, then lag),
+//!
+//! and once per physics step the motors and servos advance by their exact first-order
+//! response ([`FirstOrderLag`]), and the applied rotor thrusts are mapped back into the eight
+//! generalised forces at the *true* state (`R f_b` for `p`, `W' tau_b` for the Euler angles),
+//! held over the RK4 step like the ideal `tau`.
+//!
+//! Default numbers ([`ActuationConfig::hexarotor`]) describe a ~2-kg class hexacopter
+//! carrying the paper's bodies (`m_tot = 2.2 kg`, [`crate::plant::BodyParams`]):
+//!
+//! - `arm_length_m = 0.275`: half the 550-mm motor-to-motor diagonal of the common DJI
+//!   F550 hexacopter frame (takeoff weights of about 1.2–2.4 kg);
+//! - `thrust_max_n = 8`: thrust-to-weight about 2 at the default tilt
+//!   (`6 * 8 * cos 20° / (2.2 * 9.8) = 2.09`), the usual margin for a multirotor that must
+//!   both hover and manoeuvre (about 0.8 kgf per rotor, in the range of 10-inch propellers on
+//!   4S motors of this class);
+//! - `tilt_deg = 20`: alternating lateral tilt of a fixed-tilt fully actuated hexarotor, of
+//!   the order of the optimum found by Rajappa, Ryll, Bülthoff and Franchi, "Modeling, control
+//!   and design optimization for a fully-actuated hexarotor aerial vehicle with tilted
+//!   propellers", ICRA 2015;
+//! - `torque_coefficient_m = 0.016`: drag-torque to thrust ratio `c_q / c_t` of 10-inch
+//!   propellers (typically 0.01–0.02 m);
+//! - `motor_time_constant_s = 0.03`: the 20–50-ms first-order thrust response usually
+//!   identified for small brushless propulsion units (e.g. Bangura and Mahony, "Nonlinear
+//!   dynamic modeling for high performance control of a quadrotor", ACRA 2012);
+//! - `servo_torque_max_nm = 4.1`, `servo_time_constant_s = 0.02`: a Dynamixel XM430-W350
+//!   class joint servo (4.1 N m stall torque at 12 V), with a 20-ms current/torque loop lag.
+//!
+//! These are representative values of the platform class, not the identification of one
+//! vehicle; every one is configurable.
+
+pub mod allocation;
+pub mod rotors;
+pub mod servo;
+
+use serde::{Deserialize, Serialize};
+
+use crate::error::{check, ConfigError};
+use crate::plant::BodyParams;
+use crate::types::{Vec3, Vec8};
+
+pub use allocation::{Allocation, Allocator};
+pub use rotors::{Rotor, RotorSet, MAX_ROTORS};
+pub use servo::Servo;
+
+/// Which actuation sits between the controller and the plant.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, Default)]
+#[serde(rename_all = "lowercase")]
+pub enum ActuationModel {
+    /// The paper's fully actuated model: the plant receives the commanded generalised force.
+    #[default]
+    Ideal,
+    /// Six rotors tilted alternately by `±tilt_deg` about their arms: fully actuated (6x6).
+    Hexarotor,
+    /// Four coplanar rotors along body z (the paper's E1): collective thrust and three
+    /// torques (rank 4). The lateral force of the command is not produced (see
+    /// [`allocation`]).
+    Quadrotor,
+}
+
+/// `scenario.actuation`. The `Default` is `model = "ideal"` (today's plant, bit for bit)
+/// with the numbers of [`ActuationConfig::hexarotor`] in the other fields, so that setting
+/// only `model` selects a realistic vehicle.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct ActuationConfig {
+    /// `ideal`, `hexarotor` or `quadrotor`.
+    pub model: ActuationModel,
+    /// Maximum thrust of one rotor, N (the minimum is 0: rotors do not reverse).
+    pub thrust_max_n: f64,
+    /// First-order motor time constant, s (0: the thrust follows its command at once).
+    pub motor_time_constant_s: f64,
+    /// Hexarotor: tilt of each rotor about its arm, alternating in sign, degrees.
+    pub tilt_deg: f64,
+    /// Distance of each rotor from the base origin, m.
+    pub arm_length_m: f64,
+    /// Drag torque per unit thrust about the rotor axis, m.
+    pub torque_coefficient_m: f64,
+    /// Joint servo torque limit (both joints), N m.
+    pub servo_torque_max_nm: f64,
+    /// Joint servo first-order time constant, s (0: no lag).
+    pub servo_time_constant_s: f64,
+}
+
+impl Default for ActuationConfig {
+    fn default() -> Self {
+        ActuationConfig {
+            model: ActuationModel::Ideal,
+            ..ActuationConfig::hexarotor()
+        }
+    }
+}
+
+/// Upper bound of both time constants, s.
+pub const MAX_TIME_CONSTANT_S: f64 = 1.0;
+/// Upper bound of `tilt_deg`.
+pub const MAX_TILT_DEG: f64 = 45.0;
+
+impl ActuationConfig {
+    /// A ~2-kg class fully actuated hexarotor (the numbers and their sources: module docs).
+    pub fn hexarotor() -> Self {
+        ActuationConfig {
+            model: ActuationModel::Hexarotor,
+            thrust_max_n: 8.0,
+            motor_time_constant_s: 0.03,
+            tilt_deg: 20.0,
+            arm_length_m: 0.275,
+            torque_coefficient_m: 0.016,
+            servo_torque_max_nm: 4.1,
+            servo_time_constant_s: 0.02,
+        }
+    }
+
+    /// The same vehicle class as a quadrotor (four untilted rotors, X layout). Its rotors
+    /// are larger (12 N each) so that the thrust-to-weight stays about 2.
+    pub fn quadrotor() -> Self {
+        ActuationConfig {
+            model: ActuationModel::Quadrotor,
+            thrust_max_n: 12.0,
+            tilt_deg: 0.0,
+            ..ActuationConfig::hexarotor()
+        }
+    }
+
+    /// Checks ranges; `prefix` is the dotted path (`actuation`), `body` the nominal bodies
+    /// (the thrust limit must hold the total mass in a level hover).
+    pub fn validate(&self, prefix: &str, body: &BodyParams) -> Result<(), ConfigError> {
+        let f = |name: &str| format!("{prefix}.{name}");
+        check::positive(&f("thrust_max_n"), self.thrust_max_n)?;
+        check::in_closed(
+            &f("motor_time_constant_s"),
+            self.motor_time_constant_s,
+            0.0,
+            MAX_TIME_CONSTANT_S,
+        )?;
+        check::in_closed(&f("tilt_deg"), self.tilt_deg, 0.0, MAX_TILT_DEG)?;
+        check::in_closed(&f("arm_length_m"), self.arm_length_m, 1e-3, 2.0)?;
+        check::in_closed(
+            &f("torque_coefficient_m"),
+            self.torque_coefficient_m,
+            0.0,
+            0.1,
+        )?;
+        check::positive(&f("servo_torque_max_nm"), self.servo_torque_max_nm)?;
+        check::in_closed(
+            &f("servo_time_constant_s"),
+            self.servo_time_constant_s,
+            0.0,
+            MAX_TIME_CONSTANT_S,
+        )?;
+        if self.model == ActuationModel::Ideal {
+            return Ok(());
+        }
+        if self.model == ActuationModel::Hexarotor && self.tilt_deg == 0.0 {
+            return Err(ConfigError::out_of_range(
+                f("tilt_deg"),
+                self.tilt_deg,
+                format!(
+                    "(0, {MAX_TILT_DEG}] for a hexarotor (untilted rotors cannot push sideways)"
+                ),
+            ));
+        }
+        if self.model == ActuationModel::Quadrotor && self.torque_coefficient_m == 0.0 {
+            return Err(ConfigError::out_of_range(
+                f("torque_coefficient_m"),
+                0.0,
+                "(0, 0.1] for a quadrotor (its yaw torque is the rotors' drag torque)",
+            ));
+        }
+        let rotors = RotorSet::from_config(self);
+        let Some(alloc) = Allocator::new(&rotors) else {
+            return Err(ConfigError::invalid(
+                prefix,
+                "the rotor geometry gives a singular allocation (check tilt_deg, arm_length_m, torque_coefficient_m)",
+            ));
+        };
+        // Level hover with the arm hanging straight down: a pure vertical force m_tot g.
+        let m_tot = body.m_u + body.m_1 + body.m_2;
+        let hover = alloc.solve(&Vec3::new(0.0, 0.0, m_tot * body.g), &Vec3::zeros());
+        let need = hover[..rotors.len()].iter().fold(0.0f64, |a, &u| a.max(u));
+        if self.thrust_max_n < need {
+            return Err(ConfigError::out_of_range(
+                f("thrust_max_n"),
+                self.thrust_max_n,
+                format!("[{need}, inf): hovering m_tot = {m_tot} kg needs {need} N per rotor"),
+            ));
+        }
+        Ok(())
+    }
+}
+
+/// A first-order lag `x' = (x_cmd - x) / T` discretised **exactly** for a command held over
+/// a step of length `dt`: `x(t + dt) = x_cmd + (x - x_cmd) exp(-dt/T)`. What the plant
+/// receives over the step is the exact step mean
+/// `x_cmd + (x - x_cmd) (T/dt) (1 - exp(-dt/T))`, so the impulse delivered over every step is
+/// exact and `T -> 0` recovers the ideal, instantaneous actuator (no extra delay of a step).
+/// The motor and servo states are therefore *not* RK4 states.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct FirstOrderLag {
+    /// `exp(-dt/T)` (0 for `T = 0`).
+    pub decay: f64,
+    /// `(T/dt) (1 - exp(-dt/T))` (0 for `T = 0`).
+    pub mean_gain: f64,
+}
+
+impl FirstOrderLag {
+    /// The lag of time constant `t_const` (s, `>= 0`) over steps of `dt` (s, `> 0`).
+    pub fn new(t_const: f64, dt: f64) -> Self {
+        if t_const <= 0.0 {
+            return FirstOrderLag {
+                decay: 0.0,
+                mean_gain: 0.0,
+            };
+        }
+        let r = dt / t_const;
+        FirstOrderLag {
+            decay: (-r).exp(),
+            // -expm1 keeps precision when dt << T.
+            mean_gain: -(-r).exp_m1() / r,
+        }
+    }
+
+    /// Advances `x` by one step towards `cmd`; returns the step mean.
+    #[inline]
+    pub fn step(&self, x: &mut f64, cmd: f64) -> f64 {
+        let e = *x - cmd;
+        let mean = cmd + e * self.mean_gain;
+        *x = cmd + e * self.decay;
+        mean
+    }
+}
+
+/// The run-time actuator of one episode: rotors, allocation, motor states and servos.
+#[derive(Debug, Clone)]
+pub struct Actuator {
+    rotors: RotorSet,
+    alloc: Allocator,
+    thrust_max: f64,
+    motor: FirstOrderLag,
+    servo: Servo,
+    /// Commanded thrusts (held over the control period), N.
+    cmd: [f64; MAX_ROTORS],
+    /// Motor thrust states at the current time, N.
+    thrust: [f64; MAX_ROTORS],
+    /// Thrusts applied over the last physics step (its exact mean), N.
+    applied: [f64; MAX_ROTORS],
+    tau_applied: Vec8,
+    saturated: bool,
+    started: bool,
+}
+
+impl Actuator {
+    /// The actuator of `cfg` for physics steps of `dt`; `None` for `model = "ideal"`.
+    /// `cfg` must have passed [`ActuationConfig::validate`].
+    pub fn new(cfg: &ActuationConfig, dt: f64) -> Option<Self> {
+        if cfg.model == ActuationModel::Ideal {
+            return None;
+        }
+        let rotors = RotorSet::from_config(cfg);
+        let alloc = Allocator::new(&rotors)?;
+        Some(Actuator {
+            rotors,
+            alloc,
+            thrust_max: cfg.thrust_max_n,
+            motor: FirstOrderLag::new(cfg.motor_time_constant_s, dt),
+            servo: Servo::new(cfg.servo_torque_max_nm, cfg.servo_time_constant_s, dt),
+            cmd: [0.0; MAX_ROTORS],
+            thrust: [0.0; MAX_ROTORS],
+            applied: [0.0; MAX_ROTORS],
+            tau_applied: Vec8::zeros(),
+            saturated: false,
+            started: false,
+        })
+    }
+
+    /// Back to the start of an episode: the motor and servo states are set from the first
+    /// command (the vehicle is already flying at `t = 0`).
+    pub fn reset(&mut self) {
+        self.started = false;
+        self.cmd = [0.0; MAX_ROTORS];
+        self.thrust = [0.0; MAX_ROTORS];
+        self.applied = [0.0; MAX_ROTORS];
+        self.tau_applied = Vec8::zeros();
+        self.saturated = false;
+        self.servo.reset();
+    }
+
+    /// The rotor geometry.
+    pub fn rotors(&self) -> &RotorSet {
+        &self.rotors
+    }
+
+    /// Sets the commands from the commanded generalised force `tau` at the measured
+    /// coordinates `xi` (once per control update). Returns whether anything saturated.
+    pub fn command(&mut self, tau: &Vec8, xi: &Vec8) -> bool {
+        let (f_b, tau_b) = rotors::body_wrench_from_generalized(tau, xi);
+        let a = self.alloc.allocate(&f_b, &tau_b, self.thrust_max);
+        self.cmd = a.thrust;
+        let servo_sat = self.servo.command([tau[6], tau[7]]);
+        if !self.started {
+            self.thrust = self.cmd;
+            self.servo.start_at_command();
+            self.started = true;
+        }
+        self.saturated = a.saturated || servo_sat;
+        self.saturated
+    }
+
+    /// One physics step: advances motors and servos exactly, and returns the generalised
+    /// force they apply over the step at the true coordinates `xi` (held over the step).
+    pub fn advance(&mut self, xi: &Vec8) -> Vec8 {
+        let n = self.rotors.len();
+        for i in 0..n {
+            self.applied[i] = self.motor.step(&mut self.thrust[i], self.cmd[i]);
+        }
+        let (f_b, tau_b) = self.rotors.wrench(&self.applied[..n]);
+        let mut tau = rotors::generalized_from_body_wrench(&f_b, &tau_b, xi);
+        let q = self.servo.advance();
+        tau[6] = q[0];
+        tau[7] = q[1];
+        self.tau_applied = tau;
+        tau
+    }
+
+    /// Rotor thrust commands of the last control update, N.
+    pub fn commands(&self) -> &[f64] {
+        &self.cmd[..self.rotors.len()]
+    }
+
+    /// Thrusts applied over the last physics step (exact step means), N.
+    pub fn applied_thrusts(&self) -> &[f64] {
+        &self.applied[..self.rotors.len()]
+    }
+
+    /// Motor thrust states now, N.
+    pub fn thrust_states(&self) -> &[f64] {
+        &self.thrust[..self.rotors.len()]
+    }
+
+    /// The generalised force applied over the last physics step.
+    pub fn tau_applied(&self) -> Vec8 {
+        self.tau_applied
+    }
+
+    /// Whether the last command saturated (rotor allocation or servo torque limit).
+    pub fn saturated(&self) -> bool {
+        self.saturated
+    }
+
+    /// The joint servos.
+    pub fn servo(&self) -> &Servo {
+        &self.servo
+    }
+}
