@@ -29,6 +29,14 @@ pub struct MetricsAccumulator {
     max_eps1_at_ta: Option<f64>,
     last_t: f64,
     dt: f64,
+    /// Control updates with actuation samples, and how many of them saturated.
+    n_act: u64,
+    n_saturated: u64,
+    /// Rotor samples (updates x rotors), sum of squares, peak and sum of `sum_i f_i^1.5`.
+    n_rotor: u64,
+    sumsq_thrust: f64,
+    peak_thrust: f64,
+    sum_power_proxy: f64,
 }
 
 /// One sample fed to the accumulator: the true errors and what the controller applied.
@@ -77,6 +85,20 @@ pub struct Metrics {
     pub t_end: f64,
     /// `None` if the run reached its end time, else why it stopped.
     pub terminated: Option<Termination>,
+    /// Fraction of control updates whose command saturated the actuators (rotor allocation
+    /// or servo torque limit); `None` with the ideal actuation.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub actuator_saturation_fraction: Option<f64>,
+    /// RMS over control updates and rotors of the applied rotor thrust, N.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub rotor_thrust_rms: Option<f64>,
+    /// Peak applied rotor thrust, N.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub rotor_thrust_peak: Option<f64>,
+    /// Mean over control updates of the rotor-power proxy `sum_i f_i^1.5` (momentum theory:
+    /// induced power in hover is proportional to `f^1.5`), N^1.5.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub rotor_power_proxy: Option<f64>,
 }
 
 fn by_channel(v: &Vec8, position_scale: f64) -> BTreeMap<String, f64> {
@@ -131,6 +153,21 @@ impl MetricsAccumulator {
         self.last_t = s.t;
     }
 
+    /// Adds the actuation sample of one control update: whether it saturated, and the
+    /// rotor thrusts applied over the following physics step (N).
+    pub fn push_actuation(&mut self, saturated: bool, thrusts: &[f64]) {
+        self.n_act += 1;
+        self.n_saturated += u64::from(saturated);
+        let mut power = 0.0;
+        for &f in thrusts {
+            self.n_rotor += 1;
+            self.sumsq_thrust += f * f;
+            self.peak_thrust = self.peak_thrust.max(f);
+            power += f * f.sqrt();
+        }
+        self.sum_power_proxy += power;
+    }
+
     /// The figures so far.
     pub fn finish(
         &self,
@@ -175,6 +212,12 @@ impl MetricsAccumulator {
             rule_count,
             t_end,
             terminated,
+            actuator_saturation_fraction: (self.n_act > 0)
+                .then(|| self.n_saturated as f64 / self.n_act as f64),
+            rotor_thrust_rms: (self.n_rotor > 0)
+                .then(|| (self.sumsq_thrust / self.n_rotor as f64).sqrt()),
+            rotor_thrust_peak: (self.n_rotor > 0).then_some(self.peak_thrust),
+            rotor_power_proxy: (self.n_act > 0).then(|| self.sum_power_proxy / self.n_act as f64),
         }
     }
 }

@@ -3,6 +3,7 @@
 
 use serde::{Deserialize, Serialize};
 
+use crate::actuation::ActuationConfig;
 use crate::controller::ControllerConfig;
 use crate::disturbance::DisturbanceConfig;
 use crate::error::{check, ConfigError};
@@ -10,6 +11,7 @@ use crate::estimator::{EstimatorConfig, EstimatorKind};
 use crate::metrics::DEFAULT_CONVERGENCE_TOL;
 use crate::plant::BodyParams;
 use crate::reference::ReferenceConfig;
+use crate::sensing::SensingConfig;
 
 /// Integration and episode settings.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
@@ -76,6 +78,11 @@ impl SimConfig {
         )?;
         check::positive(&format!("{prefix}.max_abs_error"), self.max_abs_error)?;
         check::positive(&format!("{prefix}.convergence_tol"), self.convergence_tol)
+    }
+
+    /// The control period `dt * control_divisor`, s.
+    pub fn control_period(&self) -> f64 {
+        self.dt * self.control_divisor as f64
     }
 
     /// Number of physics steps in an episode.
@@ -145,6 +152,10 @@ pub struct Scenario {
     pub controller: ControllerConfig,
     /// Disturbance estimator.
     pub estimator: EstimatorConfig,
+    /// Actuation between the controller and the plant (`Default`: ideal, the paper's).
+    pub actuation: ActuationConfig,
+    /// Measurement latency and bias (`Default`: none).
+    pub sensing: SensingConfig,
 }
 
 impl Default for Scenario {
@@ -166,6 +177,8 @@ impl Scenario {
             disturbance: DisturbanceConfig::paper(),
             controller: ControllerConfig::default(),
             estimator: EstimatorConfig::default(),
+            actuation: ActuationConfig::default(),
+            sensing: SensingConfig::default(),
         }
     }
 
@@ -194,7 +207,9 @@ impl Scenario {
         self.reference.validate("reference")?;
         self.disturbance.validate("disturbance")?;
         self.controller.validate("controller")?;
-        self.estimator.validate("estimator")
+        self.estimator.validate("estimator")?;
+        self.actuation.validate("actuation", &self.model)?;
+        self.sensing.validate("sensing", self.sim.control_period())
     }
 
     /// Parses TOML and validates.

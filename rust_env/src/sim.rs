@@ -4,6 +4,7 @@
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 
+use crate::actuation::Actuator;
 use crate::controller::{control, law_terms, LawTerms, Overrides};
 use crate::disturbance::{ExternalDisturbance, SensorNoise};
 use crate::error::{ConfigError, Termination};
@@ -12,6 +13,7 @@ use crate::metrics::{Metrics, MetricsAccumulator, Sample};
 use crate::plant::{MassFactor, Plant, State};
 use crate::reference::RefSample;
 use crate::scenario::Scenario;
+use crate::sensing::Sensor;
 use crate::types::Vec8;
 
 /// RNG stream of the initial-state offsets (the disturbance families use their own streams).
@@ -24,6 +26,8 @@ pub struct ControlRecord {
     pub t: f64,
     /// True state of the plant at `t`.
     pub state: State,
+    /// What the controller saw at `t`: the state, delayed, biased and noisy as configured.
+    pub measured: State,
     /// Reference at `t`.
     pub reference: RefSample,
     /// Errors and E14/E17 terms from the *measured* state.
@@ -32,8 +36,14 @@ pub struct ControlRecord {
     pub d: Vec8,
     /// The estimate.
     pub d_hat: Vec8,
-    /// The generalised force applied (held until the next update).
+    /// The generalised force commanded by the controller (with the ideal actuation, the one
+    /// applied, held until the next update).
     pub tau: Vec8,
+    /// The generalised force the actuators applied over the physics step that follows the
+    /// update (equal to `tau` with the ideal actuation).
+    pub tau_applied: Vec8,
+    /// Whether the actuators saturated on this command (always false when ideal).
+    pub saturated: bool,
     /// Rules in the estimator's base.
     pub rule_count: usize,
 }
@@ -48,6 +58,12 @@ pub struct Sim {
     mismatch: bool,
     dist: ExternalDisturbance,
     sensor: Option<SensorNoise>,
+    /// Latency and bias; `None` for the ideal sensor.
+    sensing: Option<Sensor>,
+    /// Rotors, motors and servos; `None` for the ideal actuation.
+    actuator: Option<Actuator>,
+    /// The actuator already advanced over the coming physics step (at the control update).
+    actuator_advanced: bool,
     estimator: AnyEstimator,
     state: State,
     step: u64,
@@ -79,6 +95,9 @@ impl Sim {
             mismatch: false,
             dist: scenario.disturbance.sample(seed, scenario.sim.duration),
             sensor: None,
+            sensing: Sensor::new(&scenario.sensing, scenario.sim.control_period()),
+            actuator: Actuator::new(&scenario.actuation, scenario.sim.dt),
+            actuator_advanced: false,
             estimator,
             state: State::default(),
             step: 0,
@@ -122,6 +141,13 @@ impl Sim {
         );
         self.last = None;
         self.k1 = None;
+        if let Some(s) = self.sensing.as_mut() {
+            s.reset();
+        }
+        if let Some(a) = self.actuator.as_mut() {
+            a.reset();
+        }
+        self.actuator_advanced = false;
     }
 
     /// The scenario this simulation runs.
@@ -157,6 +183,36 @@ impl Sim {
     /// The external disturbance of this episode.
     pub fn disturbance(&self) -> &ExternalDisturbance {
         &self.dist
+    }
+
+    /// The actuator (rotors, motors, servos); `None` with the ideal actuation.
+    pub fn actuator(&self) -> Option<&Actuator> {
+        self.actuator.as_ref()
+    }
+
+    /// Rotor thrusts applied over the last physics step (exact step means of the motor
+    /// response), N; empty with the ideal actuation.
+    pub fn rotor_thrusts(&self) -> &[f64] {
+        self.actuator.as_ref().map_or(&[], |a| a.applied_thrusts())
+    }
+
+    /// Rotor thrust commands of the last control update, N; empty with the ideal actuation.
+    pub fn rotor_commands(&self) -> &[f64] {
+        self.actuator.as_ref().map_or(&[], |a| a.commands())
+    }
+
+    /// The generalised force applied over the last physics step (the held `tau` with the
+    /// ideal actuation; zero before the first step).
+    pub fn tau_applied(&self) -> Vec8 {
+        match &self.actuator {
+            Some(a) => a.tau_applied(),
+            None => self.last.as_ref().map(|r| r.tau).unwrap_or_default(),
+        }
+    }
+
+    /// Whether the last control update's command saturated the actuators.
+    pub fn saturated(&self) -> bool {
+        self.actuator.as_ref().is_some_and(|a| a.saturated())
     }
 
     /// The estimator.
@@ -249,6 +305,12 @@ impl Sim {
             xi += n_xi;
             xi_dot += n_xi_dot;
         }
+        if let Some(sensing) = self.sensing.as_mut() {
+            let m = sensing.measure(State { xi, xi_dot });
+            (xi, xi_dot) = (m.xi, m.xi_dot);
+        }
+        // The controller sees the true state: its model evaluations are the plant's.
+        let measured_true = self.sensor.is_none() && self.sensing.is_none();
         let eps1_true = r.xi - self.state.xi;
         let bound = sc.sim.max_abs_error;
         if !eps1_true.iter().all(|e| e.abs() <= bound) {
@@ -265,7 +327,7 @@ impl Sim {
         };
         let minv_delta = chol_n.solve(&terms.delta);
         let d_ext = self.dist.eval(t);
-        let exact = !self.mismatch && self.sensor.is_none();
+        let exact = !self.mismatch && measured_true;
         // The oracle knows the lumped disturbance, model mismatch included: with it E16
         // becomes exact feedback linearisation on the true model (see README).
         let oracle = self.estimator.kind() == EstimatorKind::Oracle;
@@ -288,11 +350,26 @@ impl Sim {
         if !tau.iter().all(|v| v.is_finite()) || !minv_delta.iter().all(|v| v.is_finite()) {
             return self.terminate(Termination::NonFinite);
         }
+        // Actuation: allocate at the measured attitude, then advance over the coming
+        // physics step at the true one (physics_step applies the result).
+        let (tau_app, saturated) = match self.actuator.as_mut() {
+            None => (tau, false),
+            Some(act) => {
+                let sat = act.command(&tau, &xi);
+                self.actuator_advanced = true;
+                (act.advance(&self.state.xi), sat)
+            }
+        };
+        let actuated = self.actuator.is_some();
         // The true lumped disturbance: what the nominal model misses, M_n a + h_n + G_n - tau.
         let (d, k1) = if exact {
             (
-                d_ext,
-                Some(chol_n.solve(&(tau + d_ext - dyn_n.h - dyn_n.g))),
+                if actuated {
+                    d_ext + (tau_app - tau)
+                } else {
+                    d_ext
+                },
+                Some(chol_n.solve(&(tau_app + d_ext - dyn_n.h - dyn_n.g))),
             )
         } else if self.mismatch {
             let s = &self.state;
@@ -300,17 +377,19 @@ impl Sim {
             let Some(acc) = dyn_t
                 .m
                 .cholesky()
-                .map(|c| c.solve(&(tau + d_ext - dyn_t.h - dyn_t.g)))
+                .map(|c| c.solve(&(tau_app + d_ext - dyn_t.h - dyn_t.g)))
             else {
                 return self.terminate(Termination::NonFinite);
             };
             // Without sensor noise the controller already evaluated the model here.
-            let dn = if self.sensor.is_none() {
+            let dn = if measured_true {
                 dyn_n
             } else {
                 self.model.dynamics(&s.xi, &s.xi_dot)
             };
             (dn.m * acc + dn.h + dn.g - tau, Some(acc))
+        } else if actuated {
+            (d_ext + (tau_app - tau), None)
         } else {
             (d_ext, None)
         };
@@ -322,14 +401,20 @@ impl Sim {
             d_hat: &d_hat,
             tau: &tau,
         });
+        if let Some(act) = &self.actuator {
+            self.acc.push_actuation(saturated, act.applied_thrusts());
+        }
         Some(ControlRecord {
             t,
             state: self.state,
+            measured: State { xi, xi_dot },
             reference: r,
             terms,
             d,
             d_hat,
             tau,
+            tau_applied: tau_app,
+            saturated,
             rule_count: self.estimator.rule_count(),
         })
     }
@@ -338,7 +423,11 @@ impl Sim {
         let sc = &self.scenario;
         let dt = sc.sim.dt;
         let t = self.t();
-        let tau = self.last.as_ref().map(|r| r.tau).unwrap_or_default();
+        let tau = match self.actuator.as_mut() {
+            None => self.last.as_ref().map(|r| r.tau).unwrap_or_default(),
+            Some(act) if std::mem::take(&mut self.actuator_advanced) => act.tau_applied(),
+            Some(act) => act.advance(&self.state.xi),
+        };
         let dist = &self.dist;
         let next =
             self.plant

@@ -9,15 +9,21 @@
 //!   them into an attitude command is not implemented yet), which is not counted as
 //!   saturation.
 //!
-//! **Saturation.** When the exact solution leaves `[0, thrust_max]` the command is infeasible
-//! and the allocation keeps the torques first: with `u_t` the solution for the torque alone
-//! and `u_f` for the force alone, it takes the largest torque scale `lambda in [0, 1]` for
-//! which some force scale `s in [0, 1]` gives `0 <= lambda u_t + s u_f <= thrust_max`, then the
-//! largest such `s`. The torque is thus kept exactly whenever that is possible at all, the
-//! force keeps its direction and is shortened, and `lambda = s = 0` (all rotors off) is
-//! always feasible. `lambda` is found by bisection (the feasible set is convex and contains
-//! 0, so feasibility is monotone in `lambda`) to 2^-50, `s` exactly; the result is finally
-//! clipped to `[0, thrust_max]` against rounding, and [`Allocation::saturated`] is set.
+//! **Saturation.** When the exact solution leaves `[0, thrust_max]` the command is infeasible.
+//! Write it as `u = u_t + u_z + u_xy`, the solutions for the torque alone, the body-z force
+//! alone and the lateral body force alone. The allocation keeps, in this order of priority,
+//! the torques (attitude), the body-z force (thrust against gravity) and the lateral force,
+//! each scaled by the largest factor in `[0, 1]` that the higher priorities leave room for:
+//!
+//! 1. `lambda` (torque) and `s_z` (body z): the largest `lambda` for which some `s_z in [0, 1]`
+//!    gives `0 <= lambda u_t + s_z u_z <= thrust_max`, then the largest such `s_z`;
+//! 2. `s_xy`: the largest factor with `0 <= lambda u_t + s_z u_z + s_xy u_xy <= thrust_max`.
+//!
+//! Each part keeps its direction and is only shortened; `lambda = s_z = s_xy = 0` (all
+//! rotors off) is always feasible. `lambda` is found by bisection (the feasible set is convex
+//! and contains 0, so feasibility is monotone in `lambda`) to 2^-50, the force scales exactly;
+//! the result is finally clipped to `[0, thrust_max]` against rounding, and
+//! [`Allocation::saturated`] is set.
 
 use nalgebra::{SMatrix, SVector};
 
@@ -36,8 +42,10 @@ pub struct Allocation {
     pub saturated: bool,
     /// Torque scale `lambda` that was kept (1 unless saturated).
     pub torque_scale: f64,
-    /// Force scale `s` that was kept (1 unless saturated).
+    /// Body-z force scale `s_z` that was kept (1 unless saturated).
     pub force_scale: f64,
+    /// Lateral body force scale `s_xy` that was kept (1 unless saturated).
+    pub lateral_scale: f64,
 }
 
 /// The allocation of one rotor set.
@@ -113,11 +121,14 @@ impl Allocator {
                 saturated: false,
                 torque_scale: 1.0,
                 force_scale: 1.0,
+                lateral_scale: 1.0,
             };
         }
-        let u_t = self.solve(&Vec3::zeros(), tau_b);
-        let u_f = self.solve(f_b, &Vec3::zeros());
-        let interval = |lambda: f64| force_interval(&u_t[..n], &u_f[..n], lambda, thrust_max);
+        let zero = Vec3::zeros();
+        let u_t = self.solve(&zero, tau_b);
+        let u_z = self.solve(&Vec3::new(0.0, 0.0, f_b.z), &zero);
+        let u_xy = self.solve(&Vec3::new(f_b.x, f_b.y, 0.0), &zero);
+        let interval = |lambda: f64| force_interval(&u_t[..n], &u_z[..n], lambda, thrust_max);
         let lambda = if interval(1.0).is_some() {
             1.0
         } else {
@@ -132,16 +143,24 @@ impl Allocator {
             }
             lo
         };
-        let s = interval(lambda).map(|(_, hi)| hi).unwrap_or(0.0);
+        let s_z = interval(lambda).map(|(_, hi)| hi).unwrap_or(0.0);
+        let mut base = [0.0; MAX_ROTORS];
+        for i in 0..n {
+            base[i] = lambda * u_t[i] + s_z * u_z[i];
+        }
+        let s_xy = force_interval(&base[..n], &u_xy[..n], 1.0, thrust_max)
+            .map(|(_, hi)| hi)
+            .unwrap_or(0.0);
         let mut thrust = [0.0; MAX_ROTORS];
         for i in 0..n {
-            thrust[i] = (lambda * u_t[i] + s * u_f[i]).clamp(0.0, thrust_max);
+            thrust[i] = (base[i] + s_xy * u_xy[i]).clamp(0.0, thrust_max);
         }
         Allocation {
             thrust,
             saturated: true,
             torque_scale: lambda,
-            force_scale: s,
+            force_scale: s_z,
+            lateral_scale: s_xy,
         }
     }
 }

@@ -1,0 +1,469 @@
+//! Actuation between controller and plant, checked against hand computation and independent
+//! numerics: rotor wrench and its generalised force (finite differences of the rotor points),
+//! allocation, saturation limits, exact motor and servo lag, hover, and the ideal model
+//! reproducing today's plant bit for bit.
+
+use rand::{Rng, SeedableRng};
+use rand_chacha::ChaCha8Rng;
+use uam_env::actuation::rotors::{body_wrench_from_generalized, generalized_from_body_wrench};
+use uam_env::actuation::{
+    ActuationConfig, ActuationModel, Actuator, Allocator, FirstOrderLag, RotorSet, Servo,
+};
+use uam_env::plant::{rotation, BodyParams};
+use uam_env::types::{Mat3, Vec3, Vec8};
+use uam_env::{Overrides, Scenario, Sim};
+
+const DT: f64 = 1e-3;
+
+fn m_tot_g() -> f64 {
+    let b = BodyParams::default();
+    (b.m_u + b.m_1 + b.m_2) * b.g
+}
+
+fn random_attitude(rng: &mut ChaCha8Rng) -> Vec8 {
+    let mut xi = Vec8::zeros();
+    for k in 0..3 {
+        xi[k] = rng.gen_range(-2.0..2.0);
+    }
+    xi[3] = rng.gen_range(-0.5..0.5);
+    xi[4] = rng.gen_range(-0.5..0.5);
+    xi[5] = rng.gen_range(-3.0..3.0);
+    xi[6] = rng.gen_range(-1.0..1.0);
+    xi[7] = rng.gen_range(-1.0..1.0);
+    xi
+}
+
+fn vee(m: &Mat3) -> Vec3 {
+    Vec3::new(m[(2, 1)], m[(0, 2)], m[(1, 0)])
+}
+
+#[test]
+fn generalized_force_of_rotor_thrusts_matches_virtual_work_by_finite_differences() {
+    // Q_j = sum_i F_i . d p_i / d xi_j (point forces at the rotor hubs, world frame) plus the
+    // drag couples' power tau_drag . omega_b per unit xi_dot_j, omega_b from R' dR by
+    // central differences: independent of W and of the wrench matrix.
+    let mut rng = ChaCha8Rng::seed_from_u64(3);
+    let rotors = RotorSet::hexarotor(0.275, 20f64.to_radians(), 0.016);
+    for _ in 0..20 {
+        let xi = random_attitude(&mut rng);
+        let f: Vec<f64> = (0..6).map(|_| rng.gen_range(0.0..8.0)).collect();
+        let (fb, tb) = rotors.wrench(&f);
+        let q = generalized_from_body_wrench(&fb, &tb, &xi);
+        let h = 1e-6;
+        let r0 = rotation(xi[3], xi[4], xi[5]);
+        for j in 0..8 {
+            let mut xp = xi;
+            let mut xm = xi;
+            xp[j] += h;
+            xm[j] -= h;
+            let rp = rotation(xp[3], xp[4], xp[5]);
+            let rm = rotation(xm[3], xm[4], xm[5]);
+            let dr = (rp - rm) / (2.0 * h);
+            let omega_b = vee(&(r0.transpose() * dr));
+            let mut qj = 0.0;
+            for (rot, fi) in rotors.rotors().iter().zip(&f) {
+                let force_w = r0 * rot.axis * *fi;
+                let pp = Vec3::new(xp[0], xp[1], xp[2]) + rp * rot.position;
+                let pm = Vec3::new(xm[0], xm[1], xm[2]) + rm * rot.position;
+                qj += force_w.dot(&((pp - pm) / (2.0 * h)));
+                let drag_b = -rot.axis * (rot.spin * rot.kappa * *fi);
+                qj += drag_b.dot(&omega_b);
+            }
+            assert!(
+                (q[j] - qj).abs() < 1e-7 * (1.0 + qj.abs()),
+                "channel {j}: {} vs finite differences {qj}",
+                q[j]
+            );
+        }
+    }
+}
+
+#[test]
+fn hexarotor_allocation_reproduces_in_limit_wrenches() {
+    let cfg = ActuationConfig::hexarotor();
+    let rotors = RotorSet::from_config(&cfg);
+    let alloc = Allocator::new(&rotors).expect("full rank");
+    let mut rng = ChaCha8Rng::seed_from_u64(1);
+    let mut checked = 0;
+    for _ in 0..500 {
+        let mut xi = random_attitude(&mut rng);
+        // Near level (a tilted hexarotor's lateral authority is a few N).
+        xi[3] *= 0.1;
+        xi[4] *= 0.1;
+        // Around hover: gravity plus a few N of force and a few tenths of N m of torque.
+        let mut tau = Vec8::zeros();
+        tau[2] = m_tot_g();
+        for k in 0..3 {
+            tau[k] += rng.gen_range(-3.0..3.0);
+            tau[3 + k] = rng.gen_range(-0.3..0.3);
+        }
+        let (fb, tb) = body_wrench_from_generalized(&tau, &xi);
+        let a = alloc.allocate(&fb, &tb, cfg.thrust_max_n);
+        if a.saturated {
+            continue;
+        }
+        checked += 1;
+        assert!(a
+            .thrust
+            .iter()
+            .all(|&f| (0.0..=cfg.thrust_max_n).contains(&f)));
+        let (f2, t2) = rotors.wrench(&a.thrust);
+        assert!((f2 - fb).amax() < 1e-12, "force {f2} vs {fb}");
+        assert!((t2 - tb).amax() < 1e-12, "torque {t2} vs {tb}");
+        let back = generalized_from_body_wrench(&f2, &t2, &xi);
+        for k in 0..6 {
+            assert!(
+                (back[k] - tau[k]).abs() < 1e-12 * (1.0 + tau[k].abs()),
+                "channel {k}: {} vs {}",
+                back[k],
+                tau[k]
+            );
+        }
+    }
+    assert!(
+        checked > 400,
+        "most near-hover commands are feasible ({checked})"
+    );
+}
+
+#[test]
+fn applied_thrusts_never_leave_their_limits_and_torque_is_kept_when_possible() {
+    for model in [ActuationModel::Hexarotor, ActuationModel::Quadrotor] {
+        let cfg = ActuationConfig {
+            model,
+            ..if model == ActuationModel::Hexarotor {
+                ActuationConfig::hexarotor()
+            } else {
+                ActuationConfig::quadrotor()
+            }
+        };
+        let rotors = RotorSet::from_config(&cfg);
+        let alloc = Allocator::new(&rotors).unwrap();
+        let mut n_sat = 0;
+        for seed in 0..20 {
+            let mut rng = ChaCha8Rng::seed_from_u64(100 + seed);
+            let mut act = Actuator::new(&cfg, DT).unwrap();
+            for _ in 0..200 {
+                let xi = random_attitude(&mut rng);
+                let scale = if rng.gen_bool(0.5) { 1.0 } else { 20.0 };
+                let mut tau = Vec8::from_fn(|_, _| rng.gen_range(-1.0..1.0) * scale);
+                tau[2] += m_tot_g();
+                let sat = act.command(&tau, &xi);
+                n_sat += usize::from(sat);
+                for _ in 0..rng.gen_range(1..5) {
+                    act.advance(&xi);
+                    for (&f, &c) in act.applied_thrusts().iter().zip(act.commands()) {
+                        assert!((0.0..=cfg.thrust_max_n).contains(&f), "applied {f}");
+                        assert!((0.0..=cfg.thrust_max_n).contains(&c), "command {c}");
+                    }
+                    assert!(act
+                        .servo()
+                        .torques()
+                        .iter()
+                        .all(|t| t.abs() <= cfg.servo_torque_max_nm));
+                }
+                // Priority: when the torque could be kept, it was kept exactly.
+                let (fb, tb) = body_wrench_from_generalized(&tau, &xi);
+                let a = alloc.allocate(&fb, &tb, cfg.thrust_max_n);
+                if a.saturated && a.torque_scale == 1.0 {
+                    let (_, t2) = rotors.wrench(&a.thrust);
+                    assert!((t2 - tb).amax() < 1e-9, "{t2} vs {tb}");
+                    assert!(a.force_scale < 1.0 || a.lateral_scale < 1.0);
+                }
+            }
+        }
+        assert!(
+            n_sat > 100,
+            "{model:?}: the property saw saturation ({n_sat})"
+        );
+    }
+}
+
+#[test]
+fn quadrotor_applied_force_is_along_body_z() {
+    let cfg = ActuationConfig::quadrotor();
+    let mut act = Actuator::new(&cfg, DT).unwrap();
+    let mut rng = ChaCha8Rng::seed_from_u64(5);
+    for _ in 0..500 {
+        let xi = random_attitude(&mut rng);
+        let mut tau = Vec8::from_fn(|_, _| rng.gen_range(-3.0..3.0));
+        tau[2] += m_tot_g();
+        act.command(&tau, &xi);
+        let q = act.advance(&xi);
+        let r = rotation(xi[3], xi[4], xi[5]);
+        let f_world = Vec3::new(q[0], q[1], q[2]);
+        let body_z = r.column(2).into_owned();
+        let perp = f_world - body_z * f_world.dot(&body_z);
+        assert!(perp.norm() < 1e-12 * (1.0 + f_world.norm()), "{perp}");
+        assert!(f_world.dot(&body_z) >= 0.0, "thrust does not reverse");
+    }
+}
+
+#[test]
+fn motor_step_response_is_the_exact_first_order_solution() {
+    let t_m = 0.03;
+    let cfg = ActuationConfig {
+        motor_time_constant_s: t_m,
+        ..ActuationConfig::hexarotor()
+    };
+    let mut act = Actuator::new(&cfg, DT).unwrap();
+    let xi = Vec8::zeros();
+    act.command(&Vec8::zeros(), &xi); // the motors start at rest (zero command)
+    let mut hover = Vec8::zeros();
+    hover[2] = m_tot_g();
+    act.command(&hover, &xi);
+    let u: Vec<f64> = act.commands().to_vec();
+    for k in 1..=200 {
+        act.advance(&xi);
+        let t = k as f64 * DT;
+        for i in 0..6 {
+            let exact = u[i] * (1.0 - (-t / t_m).exp());
+            let got = act.thrust_states()[i];
+            assert!((got - exact).abs() < 1e-12, "t = {t}: {got} vs {exact}");
+            // The applied thrust is the exact mean over the step of u (1 - exp(-t/T)).
+            let t0 = t - DT;
+            let mean = u[i] * (1.0 - t_m / DT * ((-t0 / t_m).exp() - (-t / t_m).exp()));
+            let got = act.applied_thrusts()[i];
+            assert!((got - mean).abs() < 1e-12, "t = {t}: mean {got} vs {mean}");
+        }
+    }
+    // T = 0: no lag at all.
+    let lag = FirstOrderLag::new(0.0, DT);
+    let mut x = 0.0;
+    assert_eq!(lag.step(&mut x, 3.5), 3.5);
+    assert_eq!(x, 3.5);
+}
+
+#[test]
+fn servo_lags_exactly_and_never_exceeds_its_torque_limit() {
+    let (t_s, lim) = (0.02, 4.1);
+    let mut servo = Servo::new(lim, t_s, DT);
+    assert!(servo.command([10.0, -1.0]), "10 N m is beyond the limit");
+    assert_eq!(servo.commands(), [lim, -1.0]);
+    for k in 1..=300 {
+        let applied = servo.advance();
+        let t = k as f64 * DT;
+        let g = 1.0 - (-t / t_s).exp();
+        assert!((servo.torques()[0] - lim * g).abs() < 1e-12);
+        assert!((servo.torques()[1] + g).abs() < 1e-12);
+        assert!(applied.iter().all(|a| a.abs() <= lim));
+    }
+    assert!(!servo.command([-4.0, 4.0]), "within the limit");
+}
+
+#[test]
+fn hexarotor_hover_needs_the_weight_along_z() {
+    let cfg = ActuationConfig::hexarotor();
+    let rotors = RotorSet::from_config(&cfg);
+    let alloc = Allocator::new(&rotors).unwrap();
+    let w = m_tot_g();
+    let a = alloc.allocate(&Vec3::new(0.0, 0.0, w), &Vec3::zeros(), cfg.thrust_max_n);
+    assert!(!a.saturated);
+    let along_z: f64 = rotors
+        .rotors()
+        .iter()
+        .zip(&a.thrust)
+        .map(|(r, f)| r.axis.z * f)
+        .sum();
+    assert!((along_z - w).abs() < 1e-12, "{along_z} vs {w}");
+    // By symmetry every rotor carries the same share: m_tot g / (6 cos tilt).
+    let tilt = cfg.tilt_deg.to_radians();
+    for f in &a.thrust {
+        assert!((f - w / (6.0 * tilt.cos())).abs() < 1e-12, "{f}");
+    }
+    // Thrust-to-weight of the default vehicle ~ 2.
+    let tw = 6.0 * cfg.thrust_max_n * tilt.cos() / w;
+    assert!((1.9..2.2).contains(&tw), "{tw}");
+}
+
+#[test]
+fn invalid_actuation_names_its_field() {
+    let w = m_tot_g();
+    let need = w / (6.0 * 20f64.to_radians().cos());
+    let with = |c: ActuationConfig| {
+        let mut sc = Scenario::paper();
+        sc.actuation = c;
+        sc.validate()
+    };
+    let hex = ActuationConfig::hexarotor();
+    with(ActuationConfig {
+        thrust_max_n: need * (1.0 + 1e-9),
+        ..hex
+    })
+    .expect("just enough to hover");
+    let err = with(ActuationConfig {
+        thrust_max_n: need * (1.0 - 1e-6),
+        ..hex
+    })
+    .unwrap_err();
+    assert_eq!(err.field(), "actuation.thrust_max_n", "{err}");
+    assert!(err.to_string().contains("hover"), "{err}");
+    let cases: Vec<(&str, ActuationConfig)> = vec![
+        (
+            "actuation.tilt_deg",
+            ActuationConfig {
+                tilt_deg: 0.0,
+                ..hex
+            },
+        ),
+        (
+            "actuation.motor_time_constant_s",
+            ActuationConfig {
+                motor_time_constant_s: -0.01,
+                ..hex
+            },
+        ),
+        (
+            "actuation.servo_torque_max_nm",
+            ActuationConfig {
+                servo_torque_max_nm: 0.0,
+                ..hex
+            },
+        ),
+        (
+            "actuation.arm_length_m",
+            ActuationConfig {
+                arm_length_m: f64::NAN,
+                ..hex
+            },
+        ),
+        (
+            "actuation.thrust_max_n",
+            ActuationConfig {
+                thrust_max_n: 5.0, // 4 x 5 N < 21.56 N
+                ..ActuationConfig::quadrotor()
+            },
+        ),
+    ];
+    for (field, c) in cases {
+        let err = with(c).expect_err(field);
+        assert_eq!(err.field(), field, "{err}");
+    }
+    let err =
+        Scenario::from_toml_str("[actuation]\nmodel = \"hexarotor\"\nbogus = 1\n").unwrap_err();
+    assert!(err.to_string().contains("bogus"), "{err}");
+    let err = Scenario::from_toml_str("[actuation]\nmodel = \"octo\"\n").unwrap_err();
+    assert!(err.to_string().contains("octo"), "{err}");
+}
+
+type Trace = Vec<(Vec8, Vec8, Vec8)>;
+
+fn trace(sc: &Scenario, seed: u64, duration: f64) -> (Trace, uam_env::metrics::Metrics) {
+    let mut sc = sc.clone();
+    sc.sim.duration = duration;
+    let mut sim = Sim::with_seed(&sc, seed).unwrap();
+    let mut v = Vec::new();
+    let m = sim
+        .run(&Overrides::nominal(&sc.controller), |r| {
+            v.push((r.state.xi, r.tau, r.d_hat))
+        })
+        .unwrap();
+    (v, m)
+}
+
+#[test]
+fn explicit_ideal_actuation_is_today_bit_for_bit() {
+    for base in [Scenario::paper(), Scenario::randomized()] {
+        let text = format!(
+            "{}\n",
+            base.to_toml_string()
+                .replace("thrust_max_n = 8.0", "thrust_max_n = 1000.0")
+        );
+        let explicit = Scenario::from_toml_str(&text).unwrap();
+        assert_eq!(explicit.actuation.model, ActuationModel::Ideal);
+        assert_eq!(explicit.actuation.thrust_max_n, 1000.0);
+        let (a, ma) = trace(&base, 4, 3.0);
+        let (b, mb) = trace(&explicit, 4, 3.0);
+        assert_eq!(a, b);
+        // (Debug text: the metrics hold NaN for the empty steady-state window.)
+        assert_eq!(format!("{ma:?}"), format!("{mb:?}"));
+        assert_eq!(ma.rotor_thrust_rms, None);
+        assert_eq!(ma.actuator_saturation_fraction, None);
+    }
+    // A scenario without the new sections parses to the ideal defaults.
+    let sc = Scenario::from_toml_str("name = \"old\"\n").unwrap();
+    assert_eq!(sc.actuation, ActuationConfig::default());
+    assert_eq!(sc.actuation.model, ActuationModel::Ideal);
+}
+
+#[test]
+fn a_fast_unsaturated_hexarotor_converges_to_the_ideal_plant() {
+    // With no lag and no limits in reach, the hexarotor applies the commanded force up to
+    // the allocation's rounding (and the held-over-the-step attitude of the map back, which
+    // is the state at the step start, exactly what the ideal tau is applied at).
+    // Start on the reference (the paper's start, q = 0 against q_d = [1, -0.5], asks for
+    // lateral forces no tilted hexarotor has).
+    let mut start = Scenario::paper();
+    let r = start.reference.eval(0.0);
+    start.initial.xi = r.xi.into();
+    start.initial.xi_dot = r.xi_dot.into();
+    let mut sc = start.clone();
+    sc.actuation = ActuationConfig {
+        motor_time_constant_s: 0.0,
+        servo_time_constant_s: 0.0,
+        thrust_max_n: 1e3,
+        servo_torque_max_nm: 1e3,
+        ..ActuationConfig::hexarotor()
+    };
+    // (At 1.38 s the arm's pitch torque drives a rotor to zero thrust: saturation.)
+    let (ideal, _) = trace(&start, 0, 1.3);
+    let (hex, m) = trace(&sc, 0, 1.3);
+    assert_eq!(ideal.len(), hex.len());
+    let worst = ideal
+        .iter()
+        .zip(&hex)
+        .map(|(a, b)| (a.0 - b.0).amax())
+        .fold(0.0f64, f64::max);
+    assert!(worst < 1e-9, "max state difference {worst}");
+    assert_eq!(m.actuator_saturation_fraction, Some(0.0));
+}
+
+#[test]
+fn a_lag_free_hexarotor_with_realistic_limits_flies_the_paper_reference() {
+    // The default limits (8 N per rotor, 4.1 N m per joint) without motor or servo lag, from
+    // the reference's start: the allocation saturates briefly (a rotor at zero thrust) and
+    // the run completes. (With the default 30-ms / 20-ms lags the paper's gains diverge
+    // within 1.5 s: the lag enters the estimator's adaptive loop; see the README.)
+    let mut sc = Scenario::paper();
+    let r = sc.reference.eval(0.0);
+    sc.initial.xi = r.xi.into();
+    sc.initial.xi_dot = r.xi_dot.into();
+    sc.actuation = ActuationConfig {
+        motor_time_constant_s: 0.0,
+        servo_time_constant_s: 0.0,
+        ..ActuationConfig::hexarotor()
+    };
+    let limit = sc.actuation.thrust_max_n;
+    let mut sim = Sim::new(&sc).unwrap();
+    let (mut sum_z, mut n, mut n_sat) = (0.0, 0usize, 0usize);
+    let rotors = RotorSet::from_config(&sc.actuation);
+    let m = sim
+        .run(&Overrides::nominal(&sc.controller), |r| {
+            n += 1;
+            n_sat += usize::from(r.saturated);
+            sum_z += r.tau_applied[2];
+        })
+        .unwrap();
+    assert_eq!(m.terminated, None);
+    let w = m_tot_g();
+    // The reference climbs at constant speed: the mean vertical force is the weight.
+    let mean_z = sum_z / n as f64;
+    assert!((mean_z - w).abs() < 0.02 * w, "{mean_z} vs {w}");
+    let frac = m.actuator_saturation_fraction.unwrap();
+    assert_eq!(frac, n_sat as f64 / n as f64);
+    assert!(frac > 0.0 && frac < 0.05, "{frac}");
+    let rms = m.rotor_thrust_rms.unwrap();
+    assert!(rms > w / 6.0 && rms < limit, "{rms}");
+    assert!(m.rotor_thrust_peak.unwrap() <= limit);
+    // The accessors: the applied generalised force is the map of the applied thrusts.
+    assert_eq!(sim.rotor_thrusts().len(), 6);
+    assert_eq!(sim.rotor_commands().len(), 6);
+    let (fb, tb) = rotors.wrench(sim.rotor_thrusts());
+    let q = sim.tau_applied();
+    let fb_norm = fb.norm();
+    assert!((Vec3::new(q[0], q[1], q[2]).norm() - fb_norm).abs() < 1e-12 * fb_norm);
+    assert!(tb.iter().all(|v| v.is_finite()));
+    // Hand check of the power proxy's units: sum f^1.5 of six hover thrusts is below the mean.
+    let hover = w / (6.0 * sc.actuation.tilt_deg.to_radians().cos());
+    assert!(m.rotor_power_proxy.unwrap() >= 6.0 * hover.powf(1.5) * 0.9);
+}
