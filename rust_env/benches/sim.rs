@@ -1,10 +1,37 @@
 //! Criterion benchmarks of the core: one physics step (controller + estimator + RK4), the
-//! 40-s paper run, and a batch of 1024 simulations x 10 steps.
+//! same with the realistic hexarotor between controller and plant, the 40-s paper run, and a
+//! batch of 1024 simulations x 10 steps.
 //!
 //! `cargo bench --bench sim` (add `-- --quick` for a shorter run).
 
 use criterion::{black_box, criterion_group, criterion_main, BatchSize, Criterion, Throughput};
+use uam_env::actuation::ActuationConfig;
 use uam_env::{Batch, EstimatorKind, Overrides, Scenario, Sim};
+
+/// The paper scenario started on the reference (ideal actuation): the baseline of the
+/// hexarotor case.
+fn on_reference() -> Scenario {
+    let mut sc = Scenario::paper();
+    let r = sc.reference.eval(0.0);
+    sc.initial.xi = r.xi.into();
+    sc.initial.xi_dot = r.xi_dot.into();
+    sc
+}
+
+/// The paper scenario flown by a hexarotor with the default limits, started on the
+/// reference and without motor/servo lag (the paper's gains do not survive the default lags,
+/// see the README), so that the benchmark stays mid-episode on a live run; the allocation,
+/// motor and servo updates run every step all the same (a zero time constant is an exact
+/// lag with decay 0).
+fn hexarotor_scenario() -> Scenario {
+    let mut sc = on_reference();
+    sc.actuation = ActuationConfig {
+        motor_time_constant_s: 0.0,
+        servo_time_constant_s: 0.0,
+        ..ActuationConfig::hexarotor()
+    };
+    sc
+}
 
 fn one_step(c: &mut Criterion) {
     let mut g = c.benchmark_group("step");
@@ -15,6 +42,8 @@ fn one_step(c: &mut Criterion) {
             Scenario::paper().with_estimator(EstimatorKind::Tsk),
         ),
         ("randomized_kfri", Scenario::randomized()),
+        ("on_reference_kfri_ideal", on_reference()),
+        ("on_reference_kfri_hexarotor", hexarotor_scenario()),
     ] {
         let ov = Overrides::nominal(&sc.controller);
         let mut warm = Sim::with_seed(&sc, 7).unwrap();

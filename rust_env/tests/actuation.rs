@@ -216,13 +216,13 @@ fn motor_step_response_is_the_exact_first_order_solution() {
     for k in 1..=200 {
         act.advance(&xi);
         let t = k as f64 * DT;
-        for i in 0..6 {
-            let exact = u[i] * (1.0 - (-t / t_m).exp());
+        for (i, &ui) in u.iter().enumerate() {
+            let exact = ui * (1.0 - (-t / t_m).exp());
             let got = act.thrust_states()[i];
             assert!((got - exact).abs() < 1e-12, "t = {t}: {got} vs {exact}");
             // The applied thrust is the exact mean over the step of u (1 - exp(-t/T)).
             let t0 = t - DT;
-            let mean = u[i] * (1.0 - t_m / DT * ((-t0 / t_m).exp() - (-t / t_m).exp()));
+            let mean = ui * (1.0 - t_m / DT * ((-t0 / t_m).exp() - (-t / t_m).exp()));
             let got = act.applied_thrusts()[i];
             assert!((got - mean).abs() < 1e-12, "t = {t}: mean {got} vs {mean}");
         }

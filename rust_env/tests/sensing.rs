@@ -110,12 +110,11 @@ fn explicit_zero_latency_is_today_bit_for_bit() {
     let base = Scenario::randomized();
     let mut short = base.clone();
     short.sim.duration = 2.0;
-    let explicit = Scenario::from_toml_str(&format!(
-        "{}",
-        short
+    let explicit = Scenario::from_toml_str(
+        &short
             .to_toml_string()
-            .replace("latency_s = 0.0", "latency_s = 0")
-    ))
+            .replace("latency_s = 0.0", "latency_s = 0"),
+    )
     .unwrap();
     assert_eq!(explicit, short);
     let trace = |sc: &Scenario| {
