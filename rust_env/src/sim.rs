@@ -32,7 +32,9 @@ pub struct ControlRecord {
     pub reference: RefSample,
     /// Errors and E14/E17 terms from the *measured* state.
     pub terms: LawTerms,
-    /// True lumped disturbance at `t` (external plus model mismatch), N / N m.
+    /// True lumped disturbance at `t` (external plus model mismatch, plus, with non-ideal
+    /// actuation, `tau_applied - tau`), N / N m. (The oracle estimator does not see the
+    /// actuation part: it is known only after the command.)
     pub d: Vec8,
     /// The estimate.
     pub d_hat: Vec8,
