@@ -258,6 +258,18 @@ mod tests {
         assert_eq!(m.max_abs_eps1_at_ta, Some(0.002));
         assert!((m.estimation_rmse["x"] - 2.0).abs() < 1e-12);
         assert!((m.effort_peak["x"] - 2.0).abs() < 1e-12);
+        // Without actuation samples the actuation figures are absent.
+        assert_eq!(m.rotor_thrust_rms, None);
+        assert_eq!(m.actuator_saturation_fraction, None);
+        // Two updates of two rotors: thrusts [1, 4] (saturated) and [9, 0].
+        acc.push_actuation(true, &[1.0, 4.0]);
+        acc.push_actuation(false, &[9.0, 0.0]);
+        let m = acc.finish(2.5, 0, 25, None);
+        assert_eq!(m.actuator_saturation_fraction, Some(0.5));
+        // sqrt((1 + 16 + 81 + 0) / 4) = 4.9497..., peak 9, mean of (1 + 8) and (27 + 0).
+        assert!((m.rotor_thrust_rms.unwrap() - (98.0f64 / 4.0).sqrt()).abs() < 1e-12);
+        assert_eq!(m.rotor_thrust_peak, Some(9.0));
+        assert!((m.rotor_power_proxy.unwrap() - 18.0).abs() < 1e-12);
         // A terminated run has no convergence time.
         assert_eq!(
             acc.finish(2.5, 0, 25, Some(Termination::NonFinite))
