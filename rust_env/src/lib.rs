@@ -7,6 +7,7 @@
 //! module docs cite its sections.
 #![warn(missing_docs)]
 
+pub mod actuation;
 pub mod agent;
 pub mod batch;
 pub mod controller;
@@ -20,6 +21,7 @@ pub mod python;
 pub mod reference;
 pub mod reproduce;
 pub mod scenario;
+pub mod sensing;
 pub mod sim;
 pub mod types;
 
