@@ -256,3 +256,140 @@ fn free_fall_accelerates_at_g() {
         assert!(a[k].abs() < 1e-12, "a[{k}] = {}", a[k]);
     }
 }
+
+// ------------------------------------------------------------------ unequal links
+
+/// Bodies with no symmetry: unequal link masses and lengths (so swapping `m_1`/`m_2`,
+/// `l_1`/`l_2` or `j_1`/`j_2` anywhere changes `M` and `G`), an offset attachment point and a
+/// non-default `g`.
+fn unequal() -> BodyParams {
+    BodyParams {
+        m_u: 1.3,
+        i_b: [0.011, 0.023, 0.031],
+        m_1: 0.42,
+        m_2: 0.17,
+        l_1: 0.27,
+        l_2: 0.13,
+        r_0: [0.02, -0.015, -0.06],
+        g: 9.81,
+    }
+}
+
+/// `V = g sum_k m_k z_k` over the three CoMs of [`poses`] (not the plant's potential).
+fn potential_by_poses(p: &BodyParams, xi: &Vec8) -> f64 {
+    let b = poses(p, xi);
+    p.g * (p.m_u * b[0].0.z + p.m_1 * b[1].0.z + p.m_2 * b[2].0.z)
+}
+
+#[test]
+fn gravity_with_unequal_links_is_the_gradient_of_an_independent_potential() {
+    let p = unequal();
+    let plant = Plant::new(p);
+    let mut rng = ChaCha8Rng::seed_from_u64(7);
+    for _ in 0..100 {
+        let (xi, xi_dot) = random_state(&mut rng);
+        let g = plant.dynamics(&xi, &xi_dot).g;
+        let v = potential_by_poses(&p, &xi);
+        assert!((plant.potential_energy(&xi) - v).abs() < 1e-12 * (1.0 + v.abs()));
+        for k in 0..8 {
+            let eps = 1e-6;
+            let mut a = xi;
+            let mut b = xi;
+            a[k] += eps;
+            b[k] -= eps;
+            let fd = (potential_by_poses(&p, &a) - potential_by_poses(&p, &b)) / (2.0 * eps);
+            assert!(
+                (g[k] - fd).abs() < 1e-8 * (1.0 + g.norm()),
+                "G[{k}] {} vs dV/dxi {fd}",
+                g[k]
+            );
+        }
+    }
+}
+
+#[test]
+fn mass_matrix_with_unequal_links_matches_the_kinetic_energy_of_body_poses_entrywise() {
+    // T(v) = v' M v / 2, so M_kk = 2 T(e_k) and M_kl = T(e_k + e_l) - T(e_k) - T(e_l), with T
+    // from the poses' finite-difference velocities: every entry is checked, not a quadratic
+    // form that could hide compensating errors.
+    let p = unequal();
+    let plant = Plant::new(p);
+    let mut rng = ChaCha8Rng::seed_from_u64(8);
+    let unit = |k: usize| Vec8::from_fn(|i, _| if i == k { 1.0 } else { 0.0 });
+    for _ in 0..30 {
+        let (xi, xi_dot) = random_state(&mut rng);
+        let m = plant.dynamics(&xi, &xi_dot).m;
+        let t1: Vec<f64> = (0..8)
+            .map(|k| kinetic_energy_by_poses(&p, &xi, &unit(k)))
+            .collect();
+        for k in 0..8 {
+            for l in 0..8 {
+                let want = if k == l {
+                    2.0 * t1[k]
+                } else {
+                    kinetic_energy_by_poses(&p, &xi, &(unit(k) + unit(l))) - t1[k] - t1[l]
+                };
+                assert!(
+                    (m[(k, l)] - want).abs() < 1e-8 * m.norm(),
+                    "M[{k},{l}] = {} but from T {want}",
+                    m[(k, l)]
+                );
+            }
+        }
+        let t = kinetic_energy_by_poses(&p, &xi, &xi_dot);
+        assert!(rel(0.5 * xi_dot.dot(&(m * xi_dot)), t, t) < 1e-7);
+        assert!(rel(plant.kinetic_energy(&xi, &xi_dot), t, t) < 1e-7);
+    }
+}
+
+#[test]
+fn coriolis_vector_with_unequal_links_is_mdot_xidot_minus_dt_dxi() {
+    let p = unequal();
+    let plant = Plant::new(p);
+    let mut rng = ChaCha8Rng::seed_from_u64(9);
+    for _ in 0..50 {
+        let (xi, xi_dot) = random_state(&mut rng);
+        let h = plant.dynamics(&xi, &xi_dot).h;
+        let eps = 1e-6;
+        let mp = plant.dynamics(&(xi + xi_dot * eps), &xi_dot).m;
+        let mm = plant.dynamics(&(xi - xi_dot * eps), &xi_dot).m;
+        let mdot_v = (mp - mm) * xi_dot / (2.0 * eps);
+        let mut dt_dxi = Vec8::zeros();
+        for k in 0..8 {
+            let mut a = xi;
+            let mut b = xi;
+            a[k] += eps;
+            b[k] -= eps;
+            dt_dxi[k] = (kinetic_energy_by_poses(&p, &a, &xi_dot)
+                - kinetic_energy_by_poses(&p, &b, &xi_dot))
+                / (2.0 * eps);
+        }
+        let expected = mdot_v - dt_dxi;
+        assert!(
+            (h - expected).norm() < 2e-4 * (1.0 + expected.norm()),
+            "h {h} vs {expected}"
+        );
+    }
+}
+
+#[test]
+fn energy_is_conserved_without_forces_with_unequal_links() {
+    let plant = Plant::new(unequal());
+    let mut rng = ChaCha8Rng::seed_from_u64(10);
+    let (mut xi, mut xi_dot) = random_state(&mut rng);
+    xi[4] = -0.4;
+    xi_dot *= 0.5;
+    let mut s = State { xi, xi_dot };
+    let e0 = plant.energy(&s);
+    let scale = e0.abs().max(plant.kinetic_energy(&s.xi, &s.xi_dot));
+    let dt = 1e-4;
+    let mut worst: f64 = 0.0;
+    for k in 0..10_000 {
+        s = plant
+            .rk4_step(&s, k as f64 * dt, dt, &Vec8::zeros(), |_| Vec8::zeros())
+            .expect("finite");
+        worst = worst.max((plant.energy(&s) - e0).abs());
+    }
+    assert!(worst / scale < 1e-8, "relative drift {}", worst / scale);
+    assert!((s.xi - xi).norm() > 0.1);
+}
