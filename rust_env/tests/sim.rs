@@ -210,3 +210,107 @@ fn literal_post_ta_mode_is_available_and_runs() {
     let m = run_metrics(&sc);
     assert!(m.t_end > 0.0);
 }
+
+// ------------------------------------------------------------------ control_divisor > 1
+
+/// The paper scenario with a short episode, errors at t = 0 and the K-FRI estimator.
+fn divisor_scenario(divisor: u32) -> Scenario {
+    let mut sc = Scenario::paper();
+    sc.sim.duration = 0.3;
+    sc.sim.control_divisor = divisor;
+    sc.initial.xi = [0.12, -0.08, 0.05, 0.03, -0.04, 0.06, 0.2, -0.15];
+    sc
+}
+
+fn first_record(sc: &Scenario, gamma_scale: f64) -> uam_env::sim::ControlRecord {
+    let mut sim = Sim::new(sc).unwrap();
+    let mut ov = Overrides::nominal(&sc.controller);
+    ov.gamma_scale = gamma_scale;
+    sim.step(1, &ov).unwrap();
+    *sim.last_control().unwrap()
+}
+
+#[test]
+fn estimator_period_is_dt_times_control_divisor() {
+    // The estimator's first update from its zero parameters is one Euler step of E18, so
+    // d_hat is proportional to Gamma * gamma_scale * (control period). Run A: dt = 1e-3,
+    // divisor 2, gamma_scale 1 (period 2e-3). Run B: dt = 1e-3, divisor 1, gamma_scale 2
+    // (period 1e-3). Both see the same state at t = 0, so their first d_hat must agree to the
+    // bit (scaling by 2 is exact). An estimator stepped with dt instead of dt * divisor gives
+    // run A half of run B's d_hat.
+    let a = first_record(&divisor_scenario(2), 1.0);
+    let b = first_record(&divisor_scenario(1), 2.0);
+    assert!(a.d_hat.amax() > 1e-6, "the estimator moved: {}", a.d_hat);
+    assert_eq!(a.terms, b.terms);
+    assert_eq!(
+        a.d_hat, b.d_hat,
+        "period 2 dt with Gamma vs dt with 2 Gamma"
+    );
+    // And run B is twice a divisor-1 run with gamma_scale 1.
+    let c = first_record(&divisor_scenario(1), 1.0);
+    assert_eq!(b.d_hat, c.d_hat * 2.0);
+}
+
+#[test]
+fn control_updates_every_divisor_steps_hold_tau_and_step_the_estimator_at_that_period() {
+    // Replays a divisor-3 run: (1) the updates happen at t = k * 3 dt; (2) between them the
+    // plant is three RK4 steps with the update's tau held (disturbance at the stage times);
+    // (3) a separate estimator fed each update's errors and M^-1 delta with dt = 3e-3
+    // reproduces every d_hat of the run (an estimator stepped with 1e-3 would drift off at
+    // once).
+    let divisor = 3;
+    let sc = divisor_scenario(divisor);
+    let dt = sc.sim.dt;
+    let period = dt * divisor as f64;
+    let plant = uam_env::plant::Plant::new(sc.model);
+    let dist = sc.disturbance.sample(sc.seed, sc.sim.duration);
+    let mut est = uam_env::estimator::AnyEstimator::new(&sc.estimator).unwrap();
+    let mut sim = Sim::new(&sc).unwrap();
+    let ov = Overrides::nominal(&sc.controller);
+    let mut records = Vec::new();
+    sim.run(&ov, |r| records.push(*r)).unwrap();
+    assert_eq!(sim.terminated(), None);
+    assert_eq!(
+        records.len() as u64,
+        sc.sim.n_steps().div_ceil(divisor as u64)
+    );
+    for (k, rec) in records.iter().enumerate() {
+        assert!(
+            (rec.t - k as f64 * period).abs() < 1e-12,
+            "update {k} at t = {}",
+            rec.t
+        );
+        // (3) The estimator at period dt * divisor.
+        let m = plant.dynamics(&rec.state.xi, &rec.state.xi_dot).m;
+        let minv_delta = m.lu().solve(&rec.terms.delta).unwrap();
+        let d_hat = uam_env::estimator::Estimator::step(
+            &mut est,
+            &uam_env::estimator::EstimatorInput {
+                eps1: &rec.terms.eps1,
+                eps2: &rec.terms.eps2,
+                minv_delta: &minv_delta,
+                gamma_scale: 1.0,
+                dt: period,
+                d_true: &rec.d,
+            },
+        );
+        assert!(
+            (d_hat - rec.d_hat).amax() <= 1e-9 * (1.0 + rec.d_hat.amax()),
+            "update {k}: replayed d_hat {d_hat} vs the run's {}",
+            rec.d_hat
+        );
+        // (2) Zero-order hold over `divisor` physics steps.
+        if let Some(next) = records.get(k + 1) {
+            let mut s = rec.state;
+            for j in 0..divisor {
+                let t = rec.t + j as f64 * dt;
+                s = plant
+                    .rk4_step(&s, t, dt, &rec.tau, |x| dist.eval(x))
+                    .unwrap();
+            }
+            let err = (s.xi - next.state.xi).amax() + (s.xi_dot - next.state.xi_dot).amax();
+            assert!(err < 1e-12, "update {k}: held-tau replay off by {err}");
+        }
+    }
+    assert!(records.last().unwrap().d_hat.amax() > 1e-3);
+}
