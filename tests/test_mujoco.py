@@ -1,6 +1,6 @@
 """Physics cross-check: our ``M``, ``C xi_dot``, ``G`` against MuJoCo for the same bodies.
 
-MuJoCo is an independent rigid-body engine. We build the aerial manipulator of MODEL.md §2 in
+MuJoCo is an independent rigid-body engine. We build the aerial manipulator of docs/model.md §2 in
 MJCF -- a base with a free joint, link 1 hinged about body y at ``r_0``, link 2 hinged about y
 at the end of link 1 -- and map MuJoCo's generalised velocities to our coordinates.
 
@@ -58,7 +58,7 @@ PARAM_SETS = [
 ]
 
 
-# --- kinematics of our coordinates (MODEL.md §1) -------------------------------------------
+# --- kinematics of our coordinates (docs/model.md §1) -------------------------------------------
 
 
 def rotation(phi: float, theta: float, psi: float) -> np.ndarray:
@@ -125,7 +125,7 @@ def jacobian_dot_times(xi: np.ndarray, xi_dot: np.ndarray) -> np.ndarray:
 
 
 def mjcf(p: dict) -> str:
-    """MJCF of the bodies of MODEL.md §2 with parameters ``p`` (complete)."""
+    """MJCF of the bodies of docs/model.md §2 with parameters ``p`` (complete)."""
     j1 = p["m_1"] * p["l_1"] ** 2 / 12
     j2 = p["m_2"] * p["l_2"] ** 2 / 12
     ib, r0 = p["i_b"], p["r_0"]
@@ -313,7 +313,7 @@ def test_mujoco_model_has_our_bodies():
 
 
 def test_mujoco_kinematics_match_model_md():
-    """Base pose and link CoMs in MuJoCo are MODEL.md's ``p + R c_i`` (so the dynamics below
+    """Base pose and link CoMs in MuJoCo are docs/model.md §2's ``p + R c_i`` (so the dynamics below
     compare the same bodies in the same places)."""
     p = PERTURBED
     sim = MuJoCoUAM(p)

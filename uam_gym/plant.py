@@ -1,7 +1,7 @@
 """The aerial manipulator's rigid-body model, from Python.
 
 Thin numpy wrappers over the Rust core (``uam_gym._core``) that expose the terms of the
-equations of motion (MODEL.md §3)::
+equations of motion (docs/model.md §3)::
 
     M(xi) xi_ddot + C(xi, xi_dot) xi_dot + G(xi) = f
 
@@ -10,7 +10,7 @@ of the base origin, z up; ZYX Euler angles with ``R = Rz(psi) Ry(theta) Rx(phi)`
 arm joints, both about the body y axis). ``f`` is the total generalised force in these
 coordinates (its components 4-6 are Euler-coordinate torques, not body torques).
 
-Every function takes an optional ``params`` mapping of body parameters (MODEL.md §2):
+Every function takes an optional ``params`` mapping of body parameters (docs/model.md §2):
 
 ========  ==========================================================  =================
 key       meaning                                                     paper value
@@ -61,7 +61,7 @@ __all__ = [
     "mass_matrix",
 ]
 
-#: The paper's bodies (MODEL.md §2), which are also the core's defaults for missing keys
+#: The paper's bodies (docs/model.md §2), which are also the core's defaults for missing keys
 #: (``tests/test_mujoco.py`` checks that the two agree).
 PAPER_PARAMS: dict[str, Any] = {
     "m_u": 1.5,

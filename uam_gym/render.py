@@ -4,9 +4,9 @@
 ``elev = 22°``, ``azim = -58°``):
 
 - the base as a cross of four arms with a rotor circle at each tip, in the body frame
-  (``R = Rz(psi) Ry(theta) Rx(phi)``, MODEL.md §1);
+  (``R = Rz(psi) Ry(theta) Rx(phi)``, docs/model.md §1);
 - the two links of the arm from the attachment point ``r_0``, along
-  ``e_1 = Ry(q1) [0, 0, -1]`` and ``e_2 = Ry(q1 + q2) [0, 0, -1]`` in body axes (MODEL.md §2);
+  ``e_1 = Ry(q1) [0, 0, -1]`` and ``e_2 = Ry(q1 + q2) [0, 0, -1]`` in body axes (docs/model.md §2);
 - the desired path as a thin line, the base position as a marker;
 - grid lines every 0.5 m with their values (m), and the time in the title.
 
@@ -55,7 +55,7 @@ HALF_BOX = 1.0
 VIEW_ELEV = 22.0
 VIEW_AZIM = -58.0
 
-# Geometric defaults: the paper's bodies (MODEL.md §2); kept here so that drawing does not
+# Geometric defaults: the paper's bodies (docs/model.md §2); kept here so that drawing does not
 # need the compiled core.
 _GEOMETRY = {"l_1": 0.2, "l_2": 0.2, "r_0": (0.0, 0.0, -0.05)}
 

@@ -1,4 +1,4 @@
-//! What a run reports (MODEL.md §7), accumulated online so a run stores no trace.
+//! What a run reports (docs/model.md §7), accumulated online so a run stores no trace.
 
 use serde::{Deserialize, Serialize};
 use std::collections::BTreeMap;

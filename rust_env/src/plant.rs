@@ -1,5 +1,5 @@
 //! The aerial manipulator: bodies, `M(xi)`, `C(xi, xi_dot) xi_dot`, `G(xi)`, energy and RK4
-//! (MODEL.md §1–3).
+//! (docs/model.md §1–3).
 
 use nalgebra::{Cholesky, SMatrix, U5};
 use serde::{Deserialize, Serialize};
@@ -8,7 +8,7 @@ use crate::error::{check, ConfigError};
 use crate::types::{Mat3, Mat8, Vec3, Vec8};
 
 /// Rigid-body parameters of the base and the two-link arm. The `Default` is the paper's
-/// scenario (MODEL.md §2).
+/// scenario (docs/model.md §2).
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
 pub struct BodyParams {
@@ -207,7 +207,7 @@ impl Plant {
         }
     }
 
-    /// `M(xi)`, `h(xi, xi_dot)`, `G(xi)` in closed form (MODEL.md §3).
+    /// `M(xi)`, `h(xi, xi_dot)`, `G(xi)` in closed form (docs/model.md §3).
     ///
     /// Derived by Kane's method with body-axis Jacobians, which is equivalent to Lagrange's
     /// equations in these coordinates: for a CoM with body-axis velocity

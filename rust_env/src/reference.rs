@@ -1,5 +1,5 @@
 //! The desired trajectory `xi_d(t)` and its exact first and second time derivatives
-//! (MODEL.md §4).
+//! (docs/model.md §4).
 //!
 //! The paper's reference is
 //! `p_d = [sin(pi t / 9.5), sin(pi t / 9.5), t]`, `phi_d = theta_d = psi_d = 0`,
@@ -20,7 +20,7 @@ use serde::{Deserialize, Serialize};
 use crate::error::{check, ConfigError};
 use crate::types::Vec8;
 
-/// Parameters of the desired trajectory. The `Default` is the paper's scenario (MODEL.md §4).
+/// Parameters of the desired trajectory. The `Default` is the paper's scenario (docs/model.md §4).
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
 pub struct ReferenceConfig {

@@ -55,7 +55,7 @@ const UNITS: &str = "steady_state_* in cm for x, y, z and rad otherwise; SI else
 
 /// `summary.json`'s note on the disturbance the paper leaves incomplete.
 const DISTURBANCE_COMPLETION: &str = "d_ext = [s, s, s, 0.2 s, 0.2 s, 0.2 s, 0.2 s, 0.2 s], \
-                                      s = sin(pi t / 8) (MODEL.md §4)";
+                                      s = sin(pi t / 8) (docs/model.md §4)";
 
 /// Why a reproduction could not be run or written.
 #[derive(Debug, Error)]

@@ -1,4 +1,4 @@
-//! The arbitrary-time law by hand (paper E14, E16, E17; MODEL.md §5): `eps2d`, `delta`, `Xi`
+//! The arbitrary-time law by hand (paper E14, E16, E17; docs/model.md §5): `eps2d`, `delta`, `Xi`
 //! and E16's `tau` at chosen errors and times to go, before `t_a`, at the floor `t_floor`, in
 //! `hold` mode with `s_hold` and in `literal` mode, and the same law inside a closed-loop run.
 //!

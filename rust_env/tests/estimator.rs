@@ -1,4 +1,4 @@
-//! Integration tests of the disturbance estimators (MODEL.md §6). Every expected number is
+//! Integration tests of the disturbance estimators (docs/model.md §6). Every expected number is
 //! computed by hand in the comments (fractions where they are exact), not taken from the
 //! implementation's output.
 
@@ -537,7 +537,7 @@ fn reference_adapts_on_weakly_firing_rules() {
 
 /// The sign of E18, in a closed loop.
 ///
-/// Derivation. The plant is `M xi_ddot + h + G = tau + d` (MODEL §3), so with
+/// Derivation. The plant is `M xi_ddot + h + G = tau + d` (docs/model.md §3), so with
 /// `eps2 = xi_d_dot - xi_dot`, E13 reads `eps2_dot = xi_d_ddot - M^-1 (tau + d - h - G)`.
 /// Substituting E16, `tau = h + G + M (xi_d_ddot + eps1) - d_hat + M Xi`, gives
 /// `eps2_dot = -eps1 - Xi - M^-1 (d - d_hat)`, and `delta = eps2 - eps2d` obeys

@@ -1,4 +1,4 @@
-//! The order of the plant's integrator (MODEL.md §3: classical RK4, control held over the step,
+//! The order of the plant's integrator (docs/model.md §3: classical RK4, control held over the step,
 //! disturbance evaluated at the stage times), measured by step doubling on the nonlinear plant
 //! driven by a time-varying force.
 //!

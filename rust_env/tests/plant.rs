@@ -1,4 +1,4 @@
-//! Physics checks of the plant against independent evaluations (MODEL.md §1–3).
+//! Physics checks of the plant against independent evaluations (docs/model.md §1–3).
 
 use nalgebra::{Matrix3, Vector3};
 use rand::{Rng, SeedableRng};
@@ -32,7 +32,7 @@ fn rz(a: f64) -> Matrix3<f64> {
     Matrix3::new(c, -s, 0.0, s, c, 0.0, 0.0, 0.0, 1.0)
 }
 
-/// World poses of the three bodies built from MODEL.md §2 literally: (CoM, orientation).
+/// World poses of the three bodies built from docs/model.md §2 literally: (CoM, orientation).
 fn poses(p: &BodyParams, xi: &Vec8) -> [(Vector3<f64>, Matrix3<f64>); 3] {
     let r = rz(xi[5]) * ry(xi[4]) * rx(xi[3]);
     let pos = Vector3::new(xi[0], xi[1], xi[2]);

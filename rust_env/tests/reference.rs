@@ -1,4 +1,4 @@
-//! The desired trajectory (MODEL.md §4): the paper's values by hand, and exact derivatives.
+//! The desired trajectory (docs/model.md §4): the paper's values by hand, and exact derivatives.
 
 use std::f64::consts::PI;
 

@@ -1,4 +1,4 @@
-//! Independence of the random draws by property (MODEL.md §4, `disturbance/rng.rs`): every
+//! Independence of the random draws by property (docs/model.md §4, `disturbance/rng.rs`): every
 //! family (multi-sine, gusts, band noise, mismatch, sensor noise) and the initial offsets draw
 //! from their own stream of the episode seed, so
 //!

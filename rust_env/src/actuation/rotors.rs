@@ -1,7 +1,7 @@
 //! The rotor model: N rotors fixed on the base, each with a body-frame position, a unit
 //! thrust axis, a spin direction and a thrust-to-torque coefficient; the body wrench they
 //! produce about the base origin; and the map between body wrenches and the plant's
-//! generalised forces (MODEL.md §1, §3).
+//! generalised forces (docs/model.md §1, §3).
 
 use nalgebra::SMatrix;
 

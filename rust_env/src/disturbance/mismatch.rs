@@ -10,7 +10,7 @@ use crate::plant::BodyParams;
 pub const MAX_MISMATCH_REL: f64 = 0.9;
 
 /// Relative perturbation of the plant's body parameters, applied to the *plant* only; the
-/// controller keeps the nominal model (MODEL.md §4), so the mismatch becomes part of the
+/// controller keeps the nominal model (docs/model.md §4), so the mismatch becomes part of the
 /// lumped disturbance. Each perturbed parameter is `nominal * (1 + r u)` with an independent
 /// `u ~ U[-1, 1)` and the `r` of its group. The arm's inertias follow from the perturbed
 /// masses and lengths (thin rods); `r_0` and `g` are not perturbed.

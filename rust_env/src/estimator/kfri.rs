@@ -1,4 +1,4 @@
-//! K-closest fuzzy rule interpolation (E5–E9, MODEL.md §6).
+//! K-closest fuzzy rule interpolation (E5–E9, docs/model.md §6).
 
 use std::cmp::Ordering;
 
@@ -77,7 +77,7 @@ fn weights(best: &[(usize, f64)]) -> (impl Iterator<Item = (usize, f64)> + '_, f
     )
 }
 
-/// The new rule at the observation `b` from the K closest rules `best` (E8, E9 and MODEL §6
+/// The new rule at the observation `b` from the K closest rules `best` (E8, E9 and docs/model.md §6
 /// step 4): consequent parameters are the beta-weighted means of the K rules' parameters;
 /// each antecedent has its peak at `b_j` and half-widths the beta-weighted means of the K
 /// rules' half-widths.
@@ -108,7 +108,7 @@ pub(crate) fn interpolate(
 }
 
 /// The beta-weighted mean of the K closest rules' consequents evaluated at `x` (the
-/// full-base fallback of MODEL §6).
+/// full-base fallback of docs/model.md §6).
 pub(crate) fn weighted_consequent(base: &RuleBase, best: &[(usize, f64)], x: [f64; 3]) -> Vec8 {
     let mut d = Vec8::zeros();
     if best.is_empty() {

@@ -2,7 +2,7 @@
 
 use serde::{Deserialize, Serialize};
 
-/// A triangular fuzzy set `(a, b, c)` on one estimator input (MODEL.md §6).
+/// A triangular fuzzy set `(a, b, c)` on one estimator input (docs/model.md §6).
 ///
 /// The membership is 1 at the peak `b`, 0 outside the open support `(a, c)` and linear in
 /// between. The units are those of the input it fuzzifies: `sigma_1` is a maximum absolute
