@@ -1,6 +1,8 @@
 """Type stubs of the Rust extension ``uam_gym._core`` (``rust_env/src/python.rs``); checked
 against the built module by ``mypy.stubtest`` in the tests."""
 
+import os
+from collections.abc import Sequence
 from typing import Any, final
 
 import numpy as np
@@ -45,6 +47,7 @@ __all__ = [
     "forward_dynamics",
     "gravity",
     "mass_matrix",
+    "reproduce",
     "run_scenario",
 ]
 
@@ -101,6 +104,16 @@ def forward_dynamics(
 def default_scenario(name: str) -> str: ...
 def run_scenario(
     scenario: Scenario | str | dict[str, Any], seed: int | None = None
+) -> dict[str, Any]: ...
+
+def reproduce(
+    out: str | os.PathLike[str] | None = None,
+    *,
+    duration: float | None = None,
+    s_hold: float | None = None,
+    post_ta: str | None = None,
+    estimators: Sequence[str] | None = None,
+    scenario: Scenario | dict[str, Any] | str | os.PathLike[str] | None = None,
 ) -> dict[str, Any]: ...
 
 @final
@@ -212,4 +225,8 @@ class AgentBatch:
     def take_end(self, k: int) -> tuple[str | None, dict[str, Any]] | None: ...
     def xi(self, k: int) -> npt.NDArray[np.float64]: ...
     def seed(self, k: int) -> int: ...
+    def xi_dot(self, k: int) -> npt.NDArray[np.float64]: ...
+    def t(self, k: int) -> float: ...
+    def body_params(self, k: int) -> dict[str, Any]: ...
+    def scenario(self, k: int) -> Scenario: ...
     def __reduce__(self) -> tuple[Any, ...]: ...

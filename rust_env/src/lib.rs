@@ -7,6 +7,7 @@
 //! module docs cite its sections.
 #![warn(missing_docs)]
 
+pub mod actuation;
 pub mod agent;
 pub mod controller;
 pub mod disturbance;
@@ -17,7 +18,9 @@ pub mod plant;
 #[cfg(feature = "python")]
 pub mod python;
 pub mod reference;
+pub mod reproduce;
 pub mod scenario;
+pub mod sensing;
 pub mod sim;
 pub mod types;
 

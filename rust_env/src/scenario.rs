@@ -23,6 +23,7 @@ use std::ops::Deref;
 
 use serde::{Deserialize, Deserializer, Serialize};
 
+use crate::actuation::ActuationConfig;
 use crate::controller::ControllerConfig;
 use crate::disturbance::DisturbanceConfig;
 use crate::error::{check, ConfigError};
@@ -30,6 +31,7 @@ use crate::estimator::{EstimatorConfig, EstimatorKind};
 use crate::metrics::DEFAULT_CONVERGENCE_TOL;
 use crate::plant::BodyParams;
 use crate::reference::ReferenceConfig;
+use crate::sensing::SensingConfig;
 
 /// Integration and episode settings.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
@@ -96,6 +98,11 @@ impl SimConfig {
         )?;
         check::positive(&format!("{prefix}.max_abs_error"), self.max_abs_error)?;
         check::positive(&format!("{prefix}.convergence_tol"), self.convergence_tol)
+    }
+
+    /// The control period `dt * control_divisor`, s.
+    pub fn control_period(&self) -> f64 {
+        self.dt * self.control_divisor as f64
     }
 
     /// Number of physics steps in an episode.
@@ -168,6 +175,10 @@ pub struct Scenario {
     pub controller: ControllerConfig,
     /// Disturbance estimator.
     pub estimator: EstimatorConfig,
+    /// Actuation between the controller and the plant (`Default`: ideal, the paper's).
+    pub actuation: ActuationConfig,
+    /// Measurement latency and bias (`Default`: none).
+    pub sensing: SensingConfig,
 }
 
 /// Names of the preset scenarios, in the order [`Scenario::preset`] knows them.
@@ -219,6 +230,8 @@ impl Scenario {
             disturbance: DisturbanceConfig::paper(),
             controller: ControllerConfig::default(),
             estimator: EstimatorConfig::default(),
+            actuation: ActuationConfig::default(),
+            sensing: SensingConfig::default(),
         }
     }
 
@@ -263,7 +276,9 @@ impl Scenario {
         self.reference.validate("reference")?;
         self.disturbance.validate("disturbance")?;
         self.controller.validate("controller")?;
-        self.estimator.validate("estimator")
+        self.estimator.validate("estimator")?;
+        self.actuation.validate("actuation", &self.model)?;
+        self.sensing.validate("sensing", self.sim.control_period())
     }
 
     /// Validates and wraps: the only way to a [`ValidScenario`] besides the presets.

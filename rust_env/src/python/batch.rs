@@ -7,6 +7,7 @@ use pyo3::types::{PyDict, PyTuple};
 
 use super::conversions::{array1, first_non_finite, metrics_dict, shaped};
 use super::env::{config_arg, PyAgentConfig};
+use super::plant::body_params_dict;
 use super::errors::{agent_err, config_err, guard, input_err, raise};
 use super::scenario::{scenario_arg, PyScenario};
 use crate::agent::{AgentBatch, AgentEnv, Autoreset, BatchOut};
@@ -196,6 +197,29 @@ impl PyAgentBatch {
     /// Environment `k`'s episode seed.
     fn seed(&self, k: usize) -> PyResult<u64> {
         Ok(self.env(k)?.seed())
+    }
+
+    /// Environment `k`'s true `xi_dot` (8,).
+    fn xi_dot<'py>(&self, py: Python<'py>, k: usize) -> PyResult<Bound<'py, numpy::PyArray1<f64>>> {
+        let env = self.env(k)?;
+        Ok(array1(py, env.sim().state().xi_dot.as_slice()))
+    }
+
+    /// Environment `k`'s simulated time, s.
+    fn t(&self, k: usize) -> PyResult<f64> {
+        Ok(self.env(k)?.sim().t())
+    }
+
+    /// Environment `k`'s true (possibly perturbed) body parameters, as a dict.
+    fn body_params<'py>(&self, py: Python<'py>, k: usize) -> PyResult<Bound<'py, PyDict>> {
+        body_params_dict(py, &self.env(k)?.sim().plant().params)
+    }
+
+    /// Environment `k`'s current scenario.
+    fn scenario(&self, k: usize) -> PyResult<PyScenario> {
+        Ok(PyScenario {
+            inner: self.env(k)?.scenario().clone(),
+        })
     }
 
     fn __reduce__<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyTuple>> {

@@ -8,6 +8,7 @@
 //! - [`plant`]: `M`, `C xi_dot`, `G` for cross-checks;
 //! - [`scenario`]: `Scenario` (validated once, at construction), `run_scenario`;
 //! - [`env`]: `AgentConfig`, `AgentEnv`; [`batch`]: `AgentBatch`;
+//! - [`reproduce`]: the paper's reproduction (`uam-gym reproduce`);
 //! - the constants below: every name and number the Python layer uses comes from here.
 //!
 //! Robustness: every entry point runs inside [`errors::guard`], which turns a Rust panic into
@@ -19,6 +20,7 @@ pub mod conversions;
 pub mod env;
 pub mod errors;
 pub mod plant;
+pub mod reproduce;
 pub mod scenario;
 
 use pyo3::prelude::*;
@@ -97,6 +99,7 @@ fn core_module(m: &Bound<'_, PyModule>) -> PyResult<()> {
     scenario::register(m)?;
     env::register(m)?;
     batch::register(m)?;
+    reproduce::register(m)?;
     constants(m)?;
     m.add("__version__", env!("CARGO_PKG_VERSION"))?;
     Ok(())
