@@ -456,7 +456,7 @@ def test_bad_params_raise_value_error():
         plant.mass_matrix(xi, {"m_3": 1.0})
     with pytest.raises(ValueError, match="i_b"):
         plant.mass_matrix(xi, {"i_b": [1.0, 2.0]})
-    with pytest.raises(ValueError, match=r"xi has shape \(7,\)"):
+    with pytest.raises(ValueError, match=r"xi: has shape \(7,\)"):
         plant.gravity(np.zeros(7))
     with pytest.raises(ValueError, match="m_1"):
         plant.mass_matrix(xi, {"m_1": -1.0})

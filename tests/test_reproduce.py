@@ -43,7 +43,7 @@ def short() -> dict:
 @pytest.mark.parametrize("estimator", ["kfri", "tsk", "none", "oracle"])
 def test_each_run_is_the_bare_core_run_of_the_scenario(short, estimator):
     ours = short["summary"][estimator]
-    assert ours == no_nan(_core.run_scenario(json.dumps(scenario(estimator))))
+    assert ours == no_nan(_core.run_scenario(scenario(estimator)))
     if estimator != "none":  # `none` diverges at 2.99 s, before t_a
         assert ours["t_end"] == pytest.approx(DURATION) and ours["terminated"] is None
         assert all(math.isfinite(v) for v in ours["steady_state_rmse"].values())

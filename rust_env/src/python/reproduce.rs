@@ -8,7 +8,7 @@ use numpy::ndarray::Array2;
 use numpy::{IntoPyArray, PyArray1, PyArray2};
 use pyo3::exceptions::{PyFileNotFoundError, PyOSError, PyPermissionError, PyRuntimeError};
 use pyo3::prelude::*;
-use pyo3::types::{PyDict, PyList, PyString};
+use pyo3::types::{PyBool, PyDict, PyList, PyString};
 
 use super::conversions::{read, type_name};
 use super::errors::{config_err, guard};
@@ -155,10 +155,10 @@ fn reproduce<'py>(
     guard(|| {
         let opts = Options {
             duration: duration
-                .map(|d| read::<f64>(d, &Loc::from("sim.duration")).map_err(|e| config_err(&e)))
+                .map(|d| number(d, "sim.duration"))
                 .transpose()?,
             s_hold: s_hold
-                .map(|s| read::<f64>(s, &Loc::from("controller.s_hold")).map_err(|e| config_err(&e)))
+                .map(|s| number(s, "controller.s_hold"))
                 .transpose()?,
             post_ta: post_ta
                 .map(rep::parse_post_ta)
@@ -180,6 +180,17 @@ fn reproduce<'py>(
             .map_err(reproduce_err)?;
         result_dict(py, &rep, &summary, &files)
     })
+}
+
+/// A number for the scenario field `field` (a bool is refused: Python's `True` is an int).
+fn number(obj: &Bound<'_, PyAny>, field: &str) -> PyResult<f64> {
+    if obj.is_instance_of::<PyBool>() {
+        return Err(config_err(&ConfigError::invalid(
+            field,
+            "got a bool: allowed a number",
+        )));
+    }
+    read::<f64>(obj, &Loc::from(field)).map_err(|e| config_err(&e))
 }
 
 /// Registers `reproduce`.
