@@ -26,24 +26,29 @@ NAN, INF = math.nan, math.inf
         (GAINS, {"authority": [1] * 8}, "authority: unknown keyword"),
         (RES, {"scenario": "windy"}, "scenario: got 'windy': allowed 'paper', 'randomized'"),
         (RES, {"scenario": 3}, "scenario: got int: allowed 'paper', 'randomized' or a scenario"),
-        (RES, {"estimator": "kfr"}, "estimator: got 'kfr': allowed 'kfri', 'tsk', 'none'"),
-        (RES, {"post_ta": "later"}, "post_ta: got 'later': allowed 'hold', 'literal'"),
+        (RES, {"estimator": "kfr"}, "estimator.kind: unknown variant `kfr`, expected one of `kfri`"),
+        (RES, {"post_ta": "later"}, "controller.post_ta: unknown variant `later`"),
         (RES, {"agent_period": -0.01}, "agent_period = -0.01 is out of range: allowed (0, inf)"),
         (RES, {"agent_period": 0.0105}, "agent_period: 0.0105 s is not an integer multiple"),
         (RES, {"agent_period": 1e-4}, "agent_period = 0.0001 is out of range: allowed [sim.dt"),
-        (RES, {"agent_period": "fast"}, "agent_period: got str: allowed a number"),
+        (RES, {"agent_period": "fast"}, "agent_period: TypeError: must be real number, not str"),
         (RES, {"agent_period": NAN}, "agent_period = NaN is not finite"),
-        (RES, {"reward_weights": {"eps3": 1}}, "reward_weights.eps3: unknown reward weight"),
+        (RES, {"reward_weights": {"eps3": 1}}, "reward_weights.eps3: unknown field `eps3`"),
         (RES, {"reward_weights": {"eps1": -1}}, "reward_weights.eps1 = -1 is out of range"),
         (RES, {"reward_weights": {"action": INF}}, "reward_weights.action = inf is not finite"),
-        (RES, {"reward_weights": [1, 2]}, "reward_weights: got list: allowed a dict"),
-        (RES, {"authority": [1, 2]}, "authority: has shape (2,): allowed (8,)"),
+        (RES, {"reward_weights": [1, 2]}, "reward_weights: unexpected type: 'list'"),
+        (RES, {"authority": [1, 2]}, "authority: expected sequence of length 8, got 2"),
         (RES, {"authority": [1, 1, 1, 0, 1, 1, 1, 1]}, "authority[3] = 0 is out of range"),
-        (RES, {"authority": ["a"] * 8}, "authority: authority has dtype <U1"),
-        (GAINS, {"gain_range": [0.5, 3, 10]}, "gain_range[0] = 0.5 is out of range: allowed [1"),
-        (GAINS, {"gain_range": [3, NAN, 10]}, "gain_range[1] = NaN is not finite"),
-        (RES, {"disturbance": "strong"}, "disturbance: got str: allowed a dict of families"),
-        (RES, {"disturbance": {"wind": {}}}, "disturbance.wind: unknown field: allowed 'paper'"),
+        (RES, {"authority": ["a"] * 8}, "authority[0]: TypeError: must be real number"),
+        (
+            GAINS,
+            {"gain_range": [[0.5, 3], [1.5, 3], [0.1, 3]]},
+            "gain_range[1, 0] = 1.5 is out of range: allowed (0, 1]",
+        ),
+        (GAINS, {"gain_range": [3, 3, 10]}, "gain_range[0]: unexpected type"),
+        (GAINS, {"gain_range": [[1, 1], [1, NAN], [1, 1]]}, "gain_range[1, 1] = NaN is not finite"),
+        (RES, {"disturbance": "strong"}, "disturbance: unexpected type: 'str'"),
+        (RES, {"disturbance": {"wind": {}}}, "disturbance.wind: unknown field `wind`"),
         (RES, {"disturbance": {"gusts": {"rate": 1}}}, "disturbance.gusts.rate: unknown field"),
         (
             RES,
@@ -58,22 +63,23 @@ NAN, INF = math.nan, math.inf
         (
             RES,
             {"disturbance": {"noise": {"std": [0.1] * 3}}},
-            "disturbance.noise.std: has 3 entries: allowed 8",
+            "disturbance.noise.std: expected sequence of length 8, got 3",
         ),
         (
             RES,
             {"disturbance": {"multisine": {"amplitude": [[0, 1]] * 3}}},
-            "disturbance.multisine.amplitude: has 3 entries: allowed 8",
+            "disturbance.multisine.amplitude: expected sequence of length 8, got 3",
         ),
         (
             RES,
             {"disturbance": {"multisine": {"n_components": 2.5}}},
-            "disturbance.multisine.n_components: got 2.5: allowed an integer",
+            "disturbance.multisine.n_components: TypeError: 'float' object cannot be",
         ),
-        (RES, {"disturbance": {"paper": "yes"}}, "disturbance.paper: got 'yes': allowed true"),
+        (RES, {"disturbance": {"paper": "yes"}}, "disturbance.paper: invalid type: string"),
         (RES, {"scenario": {"sim": {"dt": -1}}}, "sim.dt = -1 is out of range: allowed (0, inf)"),
-        (RES, {"scenario": {"controller": {"t_a": "x"}}}, "controller.t_a: got 'x'"),
-        (RES, {"scenario": {"simulation": {}}}, "simulation: unknown field: allowed 'name'"),
+        (RES, {"scenario": {"controller": {"t_a": "x"}}}, "controller.t_a: TypeError: must be real"),
+        (RES, {"scenario": {"simulation": {}}}, "simulation: unknown field `simulation`"),
+        (RES, {"scenario": {"seed": -1}}, "seed: got -1: allowed an integer in [0, 2^64 - 1]"),
         (RES, {"render_mode": "ansi"}, "render_mode: got 'ansi': allowed None, 'rgb_array'"),
     ],
 )
@@ -83,8 +89,10 @@ def test_bad_keywords_raise_config_error_naming_the_field(env_id, kwargs, messag
         gym.make(env_id, **kwargs)
     assert isinstance(err.value, ValueError)
     assert str(err.value).startswith(message), str(err.value)
-    field = message.split(" ")[0].rstrip(":")
+    field = message.split(" = ")[0].split(": ")[0]
     assert err.value.field == field
+    # The location as data: the text form parses back to the tuple.
+    assert all(isinstance(p, str | int) for p in err.value.loc)
 
 
 def test_bad_reset_options_raise_config_error():
@@ -100,15 +108,15 @@ def test_bad_reset_options_raise_config_error():
     [
         (np.full(8, NAN, np.float32), r"^action\[0\] = NaN is not finite"),
         (np.array([0, 0, 0, INF, 0, 0, 0, 0]), r"^action\[3\] = inf is not finite"),
-        (np.zeros(3, np.float32), r"^action has shape \(3,\): allowed \(8,\)"),
-        (np.zeros((1, 8), np.float32), r"^action has shape \(1, 8\): allowed \(8,\)"),
-        (0.5, r"^action has shape \(\): allowed \(8,\)"),
-        (np.array(["a"] * 8), r"^action has dtype <U1: allowed real numbers"),
-        (np.zeros(8, complex), r"^action has dtype complex128: allowed real numbers"),
-        (np.zeros(8, bool), r"^action has dtype bool: allowed real numbers"),
-        ([None] * 8, r"^action has dtype object: allowed real numbers"),
-        ([[1.0], [1.0, 2.0]], r"^action is not an array of real numbers"),
-        ("forward", r"^action has dtype <U7"),
+        (np.zeros(3, np.float32), r"^action: has shape \(3,\): allowed \(8,\)"),
+        (np.zeros((1, 8), np.float32), r"^action: has shape \(1, 8\): allowed \(8,\)"),
+        (0.5, r"^action: has shape \(\): allowed \(8,\)"),
+        (np.array(["a"] * 8), r"^action: has dtype <U1: allowed real numbers"),
+        (np.zeros(8, complex), r"^action: has dtype complex128: allowed real numbers"),
+        (np.zeros(8, bool), r"^action: has dtype bool: allowed real numbers"),
+        ([None] * 8, r"^action: has dtype object: allowed real numbers"),
+        ([[1.0], [1.0, 2.0]], r"^action: is not an array of real numbers"),
+        ("forward", r"^action: has dtype <U7"),
     ],
 )
 def test_bad_actions_raise_value_error(action, message):
@@ -131,7 +139,7 @@ def test_real_actions_of_any_float_or_int_dtype_are_accepted():
 def test_bad_vector_actions_and_sizes():
     venv = gym.make_vec(RES, 3, vectorization_mode="vector_entry_point")
     venv.reset(seed=0)
-    with pytest.raises(ValueError, match=r"^actions has shape \(3, 3\): allowed \(3, 8\)"):
+    with pytest.raises(ValueError, match=r"^actions: has shape \(3, 3\): allowed \(3, 8\)"):
         venv.step(np.zeros((3, 3), np.float32))
     a = np.zeros((3, 8), np.float32)
     a[1, 2] = NAN
@@ -147,14 +155,14 @@ def test_bad_vector_actions_and_sizes():
         UAMSB3VecEnv("CartPole-v1", 2)
     sb3 = UAMSB3VecEnv(GAINS, 2, seed=0)
     sb3.reset()
-    with pytest.raises(ValueError, match=r"^actions has shape \(2, 8\): allowed \(2, 3\)"):
+    with pytest.raises(ValueError, match=r"^actions: has shape \(2, 8\): allowed \(2, 3\)"):
         sb3.step(np.zeros((2, 8), np.float32))
 
 
 @pytest.mark.parametrize(
     ("call", "error", "message"),
     [
-        (lambda: uam_gym.plant.mass_matrix(np.zeros(7)), ValueError, r"^xi has shape \(7,\)"),
+        (lambda: uam_gym.plant.mass_matrix(np.zeros(7)), ValueError, r"^xi: has shape \(7,\)"),
         (
             lambda: uam_gym.plant.coriolis(np.zeros(8), [NAN] * 8),
             ValueError,
@@ -163,7 +171,7 @@ def test_bad_vector_actions_and_sizes():
         (
             lambda: uam_gym.plant.forward_dynamics(np.zeros(8), np.zeros(8), np.zeros(9)),
             ValueError,
-            r"^f has shape \(9,\)",
+            r"^f: has shape \(9,\)",
         ),
         (
             lambda: uam_gym.plant.gravity(np.zeros(8), {"m_u": -1}),
@@ -173,17 +181,17 @@ def test_bad_vector_actions_and_sizes():
         (
             lambda: uam_gym.plant.gravity(np.zeros(8), {"mass": 1}),
             ConfigError,
-            r"^params\.mass: unknown body parameter: allowed m_u, i_b",
+            r"^params\.mass: unknown field `mass`, expected one of `m_u`, `i_b`",
         ),
         (
             lambda: uam_gym.plant.energy(np.zeros(8), np.zeros(8), {"i_b": [1, 2]}),
             ConfigError,
-            r"^params\.i_b: has shape \(2,\): allowed \(3,\)",
+            r"^params\.i_b: expected sequence of length 3, got 2",
         ),
         (
             lambda: uam_gym.plant.mass_matrix(np.zeros(8), {"m_u": "heavy"}),
             ConfigError,
-            r"^params\.m_u: got str: allowed a number",
+            r"^params\.m_u: TypeError: must be real number, not str",
         ),
         (
             lambda: _core.mass_matrix(np.zeros(8), "paper"),
@@ -191,11 +199,11 @@ def test_bad_vector_actions_and_sizes():
             r"^params: got str: allowed a dict",
         ),
         (lambda: _core.default_scenario("windy"), ConfigError, r"^scenario: unknown scenario"),
-        (lambda: _core.run_scenario("{"), ConfigError, r"^could not parse scenario"),
+        (lambda: _core.run_scenario("{"), ConfigError, r"^scenario: got '{': allowed 'paper'"),
         (
-            lambda: _core.make_agent_config("dance", 0.01),
+            lambda: _core.AgentConfig({"mode": "dance"}),
             ConfigError,
-            r"^mode: unknown mode \"dance\"",
+            r"^mode: unknown variant `dance`, expected `residual` or `gains`",
         ),
     ],
 )
@@ -243,23 +251,23 @@ def test_no_public_call_panics_on_hostile_input():
     env.reset(seed=0)
     venv = uam_gym.UAMResidualVectorEnv(num_envs=2)
     venv.reset(seed=0)
-    core_env = _core.AgentEnv(
-        _core.make_agent_config("residual", 0.01), env._settings.scenario_json
-    )
+    core_env = _core.AgentEnv(_core.AgentConfig({"mode": "residual"}), env._settings.scenario)
     calls = [
         *(lambda v, f=f: f(v) for f in (
             uam_gym.plant.mass_matrix, uam_gym.plant.gravity, _core.default_scenario,
-            _core.validate_scenario, _core.run_scenario, env.step, venv.step,
+            _core.Scenario, _core.AgentConfig, _core.run_scenario, env.step, venv.step,
         )),
         lambda v: uam_gym.plant.mass_matrix(np.zeros(8), v),
         lambda v: uam_gym.plant.coriolis(v, v, v),
         lambda v: uam_gym.plant.forward_dynamics(np.full(8, 1e300), np.zeros(8), v),
-        lambda v: _core.make_agent_config("residual", v, v, v, v),
-        lambda v: _core.make_agent_config(v, 0.01),
+        lambda v: _core.AgentConfig({"mode": "residual", "agent_period": v, "authority": v}),
+        lambda v: _core.AgentConfig({"mode": v}),
+        lambda v: _core.Scenario("paper", v),
+        lambda v: _core.Scenario({"initial": {"xi": v}}),
         lambda v: _core.AgentEnv(v, v),
         lambda v: _core.AgentBatch(v, v, v),
-        lambda v: _core.AgentBatch(_core.make_agent_config("gains", 0.01),
-                                   env._settings.scenario_json, v),
+        lambda v: _core.AgentBatch(_core.AgentConfig({"mode": "gains"}),
+                                   env._settings.scenario, v),
         lambda v: core_env.reset(v),
         lambda v: core_env.reset(0, v),
         lambda v: core_env.reference_path(v),
@@ -289,6 +297,6 @@ def test_no_public_call_panics_on_hostile_input():
 def test_a_rust_panic_would_surface_as_runtime_error_not_panic_exception():
     # No input is known to panic the core (that would be a bug); the guard is checked by
     # the type of what crosses the boundary on a misuse path instead.
-    env = _core.AgentEnv(_core.make_agent_config("residual", 0.01), _core.default_scenario("paper"))
+    env = _core.AgentEnv({"mode": "residual"}, "paper")
     with pytest.raises(RuntimeError, match=r"call reset\(\) before step\(\)"):
         env.step(np.zeros(8))

@@ -249,6 +249,22 @@ impl ConfigError {
     }
 }
 
+/// Deserialises a `bool` only from a boolean (readers that would take any truthy value, as
+/// Python's, otherwise accept `"yes"`). For `#[serde(deserialize_with = ...)]`.
+pub fn strict_bool<'de, D: serde::Deserializer<'de>>(d: D) -> Result<bool, D::Error> {
+    struct V;
+    impl serde::de::Visitor<'_> for V {
+        type Value = bool;
+        fn expecting(&self, f: &mut fmt::Formatter) -> fmt::Result {
+            f.write_str("true or false")
+        }
+        fn visit_bool<E: serde::de::Error>(self, v: bool) -> Result<bool, E> {
+            Ok(v)
+        }
+    }
+    d.deserialize_any(V)
+}
+
 /// Who is at fault for an error, which decides how it surfaces (Python: the exception class).
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub enum Category {

@@ -43,6 +43,7 @@ pub struct GustConfig {
     /// Probability that a gust acts on a given channel, in `[0, 1]`.
     pub channel_prob: f64,
     /// Whether each channel's magnitude gets a random sign (else always positive).
+    #[serde(deserialize_with = "crate::error::strict_bool")]
     pub random_sign: bool,
     /// Duration range `[lo, hi]`, s, with `0 < lo <= hi`: the width at half magnitude.
     pub duration_s: [f64; 2],

@@ -81,6 +81,7 @@ pub fn paper_d_ext(t: f64) -> Vec8 {
 #[serde(deny_unknown_fields, default)]
 pub struct DisturbanceConfig {
     /// Include the paper's completed disturbance [`paper_d_ext`].
+    #[serde(deserialize_with = "crate::error::strict_bool")]
     pub paper: bool,
     /// Random multi-sine on `d_ext`.
     #[serde(skip_serializing_if = "Option::is_none")]
