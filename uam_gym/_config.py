@@ -53,9 +53,7 @@ def default_scenario(name: str) -> dict[str, Any]:
     return _core.Scenario(name).to_dict()
 
 
-def overlay(
-    estimator: Any = None, post_ta: Any = None, disturbance: Any = None
-) -> dict[str, Any]:
+def overlay(estimator: Any = None, post_ta: Any = None, disturbance: Any = None) -> dict[str, Any]:
     """Where the keywords go in the scenario: ``estimator`` -> ``estimator.kind``,
     ``post_ta`` -> ``controller.post_ta``, ``disturbance`` deep-merged into ``disturbance``
     (a family set to ``None`` is switched off)."""

@@ -106,7 +106,9 @@ def run_scenario(
 @final
 class Scenario:
     def __new__(
-        cls, spec: Scenario | str | dict[str, Any] | None = None, overlay: dict[str, Any] | None = None
+        cls,
+        spec: Scenario | str | dict[str, Any] | None = None,
+        overlay: dict[str, Any] | None = None,
     ) -> Scenario: ...
     def to_dict(self) -> dict[str, Any]: ...
     def to_json(self) -> str: ...

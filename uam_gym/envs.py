@@ -226,14 +226,20 @@ class UAMGainsEnv(UAMEnv):
 
     ## Action Space
 
-    ``Box(-1, 1, (3,), float32)``, log-scaled: ``rho_1 = rho_1_nom r_0^a_0``,
-    ``rho_2 = rho_2_nom r_1^a_1``, ``Gamma = Gamma_nom r_2^a_2`` with ``gain_range =
-    (r_0, r_1, r_2) = (3, 3, 10)`` by default (``rho`` within a factor 3 of nominal, the
-    ``Gamma`` scale within ``[0.1, 10]``).
+    ``Box(-1, 1, (3,), float32)``, log-scaled on each half: a gain's factor is ``hi^a`` for
+    ``a >= 0`` and ``lo^(-a)`` for ``a < 0`` (the zero action is the nominal gain exactly), on
+    ``rho_1``, ``rho_2`` and a common scale of ``Gamma``, with ``gain_range = [[lo, hi]] * 3
+    = [[0.5, 1.25], [0.5, 1.25], [0.01, 3]]`` by default. The box is what the controller
+    survives: every corner held for 40 s runs to the end with K-FRI on the paper scenario and
+    on randomised seeds 0-2, whereas raising ``rho`` by 2-3x diverges at ``t_a`` (where the
+    gains ``rho / s`` peak) and the old ``Gamma`` x10 goes non-finite within steps. Small
+    ``Gamma`` scales (down to 0.01) are what survives under actuator lag. The reference TSK
+    estimator (``estimator="tsk"``) survives only 3 of the 8 corners on the paper scenario.
 """ + _COMMON_DOC.replace("{env_id}", "uam_gym/UAMGains-v0").replace(
         "{extra_arg}", "gain_range"
     ).replace(
         "{extra_doc}",
-        "- ``gain_range``: 3 numbers ``>= 1``, the factors ``r`` of the maps above.",
+        "- ``gain_range``: 3 pairs ``[lo, hi]`` with ``0 < lo <= 1 <= hi``, the factor ranges"
+        " above.",
     )
     _mode = "gains"

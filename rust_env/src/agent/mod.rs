@@ -10,9 +10,10 @@
 //! - [`ActionMode::Residual`] (8 components): a generalised force added to E16,
 //!   `residual_i = authority_i a_i` (N on x, y, z; N m on the other channels). The zero
 //!   action is the paper's controller.
-//! - [`ActionMode::Gains`] (3 components): `rho_1 = rho_1_nom r_0^a_0`,
-//!   `rho_2 = rho_2_nom r_1^a_1`, `Gamma scale = r_2^a_2` with `r = gain_range`. The zero
-//!   action gives the scenario's nominal gains exactly.
+//! - [`ActionMode::Gains`] (3 components): factors on `rho_1`, `rho_2` and the `Gamma`
+//!   scale, `hi^a` for `a >= 0` and `lo^(-a)` below, with `[lo, hi] = gain_range[k]` (see
+//!   [`AgentConfig::gain_range`] for the measured default box). The zero action gives the
+//!   scenario's nominal gains exactly.
 //!
 //! # Observation ([`OBS_DIM`] = 36 `f32`, each in `[-OBS_CLIP, OBS_CLIP]`)
 //! | index | feature |

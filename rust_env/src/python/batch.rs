@@ -97,7 +97,10 @@ impl PyAgentBatch {
         mut rule_count: PyReadwriteArray1<'_, i64>,
     ) -> PyResult<()> {
         guard(|| {
-            let sc = scenario.filter(|s| !s.is_none()).map(scenario_arg).transpose()?;
+            let sc = scenario
+                .filter(|s| !s.is_none())
+                .map(scenario_arg)
+                .transpose()?;
             let out = BatchOut {
                 obs: slice_mut(&mut obs, "obs")?,
                 reward: slice_mut(&mut reward, "reward")?,
@@ -213,7 +216,10 @@ impl PyAgentBatch {
         self.inner.envs().get(k).ok_or_else(|| {
             input_err(
                 "k",
-                format!("environment index {k} out of range: allowed 0..{}", self.inner.len()),
+                format!(
+                    "environment index {k} out of range: allowed 0..{}",
+                    self.inner.len()
+                ),
             )
         })
     }

@@ -31,7 +31,10 @@ pub fn plain<'py>(obj: &Bound<'py, PyAny>) -> PyResult<Bound<'py, PyAny>> {
         return Ok(out.into_any());
     }
     if obj.is_instance_of::<PyList>() || obj.is_instance_of::<PyTuple>() {
-        let items: Vec<_> = obj.try_iter()?.map(|v| plain(&v?)).collect::<PyResult<_>>()?;
+        let items: Vec<_> = obj
+            .try_iter()?
+            .map(|v| plain(&v?))
+            .collect::<PyResult<_>>()?;
         return Ok(PyList::new(py, items)?.into_any());
     }
     if obj.is_instance_of::<PyString>() || obj.is_instance_of::<PyBytes>() {
@@ -111,7 +114,9 @@ pub fn real_array(obj: &Bound<'_, PyAny>, name: &str) -> PyResult<(Vec<usize>, V
         a: &Bound<'_, PyArrayDyn<T>>,
         name: &str,
     ) -> PyResult<(Vec<usize>, Vec<f64>)> {
-        let ro = a.try_readonly().map_err(|e| input_err(name, e.to_string()))?;
+        let ro = a
+            .try_readonly()
+            .map_err(|e| input_err(name, e.to_string()))?;
         let view = ro.as_array();
         Ok((
             view.shape().to_vec(),
@@ -150,7 +155,11 @@ pub fn shaped(obj: &Bound<'_, PyAny>, name: &str, shape: &[usize]) -> PyResult<V
     if got != shape {
         return Err(input_err(
             name,
-            format!("has shape {}: allowed {}", fmt_shape(&got), fmt_shape(shape)),
+            format!(
+                "has shape {}: allowed {}",
+                fmt_shape(&got),
+                fmt_shape(shape)
+            ),
         ));
     }
     Ok(v)

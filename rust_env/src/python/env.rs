@@ -10,8 +10,8 @@ use super::errors::{agent_err, config_err, guard, input_err};
 use super::plant::body_params_dict;
 use super::scenario::{scenario_arg, PyScenario};
 use crate::agent::{AgentConfig, AgentEnv, INFO_KEYS, INFO_LEN, OBS_DIM};
-use crate::types::NDOF;
 use crate::error::Loc;
+use crate::types::NDOF;
 
 /// The agent's settings: `AgentConfig(settings)` with `settings` a dict of
 /// `uam_env::agent::AgentConfig` fields (`mode`, `agent_period`, `authority`, `gain_range`,
@@ -169,8 +169,13 @@ impl PyAgentEnv {
         scenario: Option<&Bound<'py, PyAny>>,
     ) -> PyResult<(Bound<'py, PyArray1<f32>>, Bound<'py, PyDict>)> {
         guard(|| {
-            let sc = scenario.filter(|s| !s.is_none()).map(scenario_arg).transpose()?;
-            self.inner.reset_valid(seed, sc).map_err(|e| config_err(&e))?;
+            let sc = scenario
+                .filter(|s| !s.is_none())
+                .map(scenario_arg)
+                .transpose()?;
+            self.inner
+                .reset_valid(seed, sc)
+                .map_err(|e| config_err(&e))?;
             Ok((obs_array(py, &self.inner), info_dict(py, &self.inner)?))
         })
     }
@@ -242,7 +247,11 @@ impl PyAgentEnv {
 
     /// `n` samples of the desired position over the episode, shape `(n, 3)`.
     #[pyo3(signature = (n=200))]
-    fn reference_path<'py>(&self, py: Python<'py>, n: usize) -> PyResult<Bound<'py, PyArray2<f64>>> {
+    fn reference_path<'py>(
+        &self,
+        py: Python<'py>,
+        n: usize,
+    ) -> PyResult<Bound<'py, PyArray2<f64>>> {
         guard(|| {
             let n = n.clamp(2, 100_000);
             let path = self.inner.reference_path(n);
@@ -289,7 +298,10 @@ impl PyAgentEnv {
         guard(|| {
             let mut env = PyAgentEnv::new(config, base)?;
             if started {
-                let sc = current.filter(|c| !c.is_none()).map(scenario_arg).transpose()?;
+                let sc = current
+                    .filter(|c| !c.is_none())
+                    .map(scenario_arg)
+                    .transpose()?;
                 env.inner.replay(seed, sc, &actions).map_err(agent_err)?;
             }
             Ok(env)

@@ -59,7 +59,10 @@ fn constants(m: &Bound<'_, PyModule>) -> PyResult<()> {
         d
     })?;
     m.add("DEFAULT_AUTHORITY", DEFAULT_AUTHORITY.to_vec())?;
-    m.add("DEFAULT_GAIN_RANGE", DEFAULT_GAIN_RANGE.map(|r| r.to_vec()).to_vec())?;
+    m.add(
+        "DEFAULT_GAIN_RANGE",
+        DEFAULT_GAIN_RANGE.map(|r| r.to_vec()).to_vec(),
+    )?;
     m.add(
         "DEFAULT_REWARD_WEIGHTS",
         conversions::write(py, &RewardWeights::default())?,
@@ -79,9 +82,20 @@ fn constants(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add("POST_TA", PostTa::ALL.map(|p| p.as_str()).to_vec())?;
     m.add(
         "DISTURBANCE_FAMILIES",
-        ["paper", "multisine", "gusts", "noise", "mismatch", "sensor_noise"].to_vec(),
+        [
+            "paper",
+            "multisine",
+            "gusts",
+            "noise",
+            "mismatch",
+            "sensor_noise",
+        ]
+        .to_vec(),
     )?;
-    m.add("PAPER_GAINS", conversions::write(py, &ControllerConfig::default())?)?;
+    m.add(
+        "PAPER_GAINS",
+        conversions::write(py, &ControllerConfig::default())?,
+    )?;
     m.add("PAPER_GAMMA", PAPER_GAMMA.to_vec())?;
     m.add("DEFAULT_GAMMA", DEFAULT_GAMMA.to_vec())?;
     Ok(())

@@ -17,8 +17,13 @@ fn plant(params: Option<&Bound<'_, PyAny>>) -> PyResult<Plant> {
     let Some(obj) = params.filter(|p| !p.is_none()) else {
         return Ok(Plant::new(BodyParams::default()));
     };
-    let dict = dict_arg(obj, "params", "a dict of body parameters (m_u, i_b, m_1, ...)")?;
-    let p: BodyParams = read(dict.as_any(), &Loc::root().key("params")).map_err(|e| config_err(&e))?;
+    let dict = dict_arg(
+        obj,
+        "params",
+        "a dict of body parameters (m_u, i_b, m_1, ...)",
+    )?;
+    let p: BodyParams =
+        read(dict.as_any(), &Loc::root().key("params")).map_err(|e| config_err(&e))?;
     p.validate("params").map_err(|e| config_err(&e))?;
     Ok(Plant::new(p))
 }
@@ -49,7 +54,10 @@ fn coriolis<'py>(
 ) -> PyResult<Bound<'py, PyArray1<f64>>> {
     guard(|| {
         let (xi, xi_dot) = (vec8(xi, "xi")?, vec8(xi_dot, "xi_dot")?);
-        Ok(array1(py, plant(params)?.dynamics(&xi, &xi_dot).h.as_slice()))
+        Ok(array1(
+            py,
+            plant(params)?.dynamics(&xi, &xi_dot).h.as_slice(),
+        ))
     })
 }
 
@@ -63,7 +71,10 @@ fn gravity<'py>(
 ) -> PyResult<Bound<'py, PyArray1<f64>>> {
     guard(|| {
         let xi = vec8(xi, "xi")?;
-        Ok(array1(py, plant(params)?.dynamics(&xi, &Vec8::zeros()).g.as_slice()))
+        Ok(array1(
+            py,
+            plant(params)?.dynamics(&xi, &Vec8::zeros()).g.as_slice(),
+        ))
     })
 }
 
@@ -95,7 +106,12 @@ fn forward_dynamics<'py>(
         let (xi, xi_dot, f) = (vec8(xi, "xi")?, vec8(xi_dot, "xi_dot")?, vec8(f, "f")?);
         let acc = plant(params)?
             .acceleration(&xi, &xi_dot, &f)
-            .ok_or_else(|| input_err("xi", "the mass matrix is not numerically positive definite here"))?;
+            .ok_or_else(|| {
+                input_err(
+                    "xi",
+                    "the mass matrix is not numerically positive definite here",
+                )
+            })?;
         Ok(array1(py, acc.as_slice()))
     })
 }
@@ -112,6 +128,9 @@ pub fn register(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_function(wrap_pyfunction!(gravity, m)?)?;
     m.add_function(wrap_pyfunction!(energy, m)?)?;
     m.add_function(wrap_pyfunction!(forward_dynamics, m)?)?;
-    m.add("PAPER_BODIES", super::conversions::write(m.py(), &BodyParams::default())?)?;
+    m.add(
+        "PAPER_BODIES",
+        super::conversions::write(m.py(), &BodyParams::default())?,
+    )?;
     Ok(())
 }

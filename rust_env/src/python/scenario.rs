@@ -147,7 +147,10 @@ impl PyScenario {
     }
 
     fn __repr__(&self) -> String {
-        format!("Scenario(name={:?}, seed={})", self.inner.name, self.inner.seed)
+        format!(
+            "Scenario(name={:?}, seed={})",
+            self.inner.name, self.inner.seed
+        )
     }
 
     fn __reduce__<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyTuple>> {
