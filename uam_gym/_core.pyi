@@ -119,7 +119,9 @@ def reproduce(
 @final
 class Scenario:
     def __new__(
-        cls, spec: Scenario | str | dict[str, Any] | None = None, overlay: dict[str, Any] | None = None
+        cls,
+        spec: Scenario | str | dict[str, Any] | None = None,
+        overlay: dict[str, Any] | None = None,
     ) -> Scenario: ...
     def to_dict(self) -> dict[str, Any]: ...
     def to_json(self) -> str: ...
