@@ -269,7 +269,14 @@ impl PyAgentEnv {
     fn __reduce__<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyTuple>> {
         guard(|| {
             let restore = py.get_type::<PyAgentEnv>().getattr("_restore")?;
-            let actions = self.inner.episode_actions().unwrap_or(&[]).to_vec();
+            // Recording is switched on at construction: the log is always there.
+            let actions = self
+                .inner
+                .episode_actions()
+                .ok_or_else(|| {
+                    pyo3::exceptions::PyRuntimeError::new_err("the episode was not recorded")
+                })?
+                .to_vec();
             let current = self.inner.off_base().then(|| self.scenario());
             let args = (
                 self.config(),
