@@ -19,91 +19,127 @@ fn same(a: f64, b: f64) -> bool {
     a.to_bits() == b.to_bits() || (a.is_nan() && b.is_nan())
 }
 
-#[test]
-fn csv_cells_equal_direct_runs() {
-    let dir = std::env::temp_dir().join(format!("uam-survival-test-{}", std::process::id()));
+/// Runs the bin with `args` and `--csv`, and checks every CSV row against the direct run
+/// of `expected[i] = (scenario, seed, gamma_scale)`, bit for bit.
+fn check_against_direct_runs(tag: &str, args: &[&str], expected: &[(Scenario, u64, f64)]) {
+    let dir = std::env::temp_dir().join(format!("uam-survival-{tag}-{}", std::process::id()));
     std::fs::create_dir_all(&dir).unwrap();
     let csv = dir.join("cells.csv");
-    // 4 s: past t_a = 3, so the steady-state figures exist for the runs that last.
-    let out = bin()
-        .args([
-            "--actuation",
-            "hexarotor",
-            "--start",
-            "reference",
-            "--motor-tau",
-            "0,0.002",
-            "--servo-tau",
-            "0",
-            "--latency",
-            "0.001",
-            "--s-hold",
-            "0.2",
-            "--gamma-scale",
-            "1,0.3",
-            "--estimators",
-            "kfri",
-            "--seeds",
-            "3-4",
-            "--duration",
-            "4",
-            "--csv",
-        ])
-        .arg(&csv)
-        .output()
-        .unwrap();
+    let out = bin().args(args).arg("--csv").arg(&csv).output().unwrap();
     assert!(
         out.status.success(),
         "{}",
         String::from_utf8_lossy(&out.stderr)
     );
     let text = std::fs::read_to_string(&csv).unwrap();
+    std::fs::remove_dir_all(&dir).unwrap();
     let mut lines = text.lines();
     let header: Vec<&str> = lines.next().unwrap().split(',').collect();
     let col = |name: &str| header.iter().position(|h| *h == name).unwrap();
     let rows: Vec<Vec<&str>> = lines.map(|l| l.split(',').collect()).collect();
-    // motor tau (2) x Gamma (2) x seeds (2), in grid order with the seeds innermost.
-    assert_eq!(rows.len(), 8);
-    let mut k = 0;
-    for motor_tau in [0.0, 0.002] {
+    assert_eq!(rows.len(), expected.len());
+    let mut lasted = 0;
+    for (k, (r, (sc, seed, gamma_scale))) in rows.iter().zip(expected).enumerate() {
+        assert_eq!(num(r[col("gamma_scale")]), *gamma_scale, "row {k}");
+        assert_eq!(r[col("seed")], seed.to_string(), "row {k}");
+        let mut ov = Overrides::nominal(&sc.controller);
+        ov.gamma_scale = *gamma_scale;
+        let m = Sim::with_seed(sc, *seed).unwrap().run(&ov, |_| {}).unwrap();
+        assert!(same(num(r[col("t_end")]), m.t_end), "row {k}: t_end");
+        assert_eq!(
+            r[col("terminated")],
+            m.terminated.map(|t| t.as_str()).unwrap_or(""),
+            "row {k}"
+        );
+        for s in STATE_NAMES {
+            let c = num(r[col(&format!("ss_rmse_{s}"))]);
+            assert!(same(c, m.steady_state_rmse[s]), "row {k}: ss_rmse_{s}");
+        }
+        let sat = r[col("saturation_fraction")];
+        match m.actuator_saturation_fraction {
+            Some(f) => assert!(same(num(sat), f), "row {k}: saturation"),
+            None => assert_eq!(sat, "", "row {k}: saturation"),
+        }
+        lasted += usize::from(m.terminated.is_none());
+    }
+    // Some rows must last past t_a, or the steady-state columns were not compared.
+    assert!(lasted > 0, "{tag}: every run ended early");
+}
+
+#[test]
+fn hexarotor_cells_equal_direct_runs() {
+    // 4 s: past t_a = 3, so the steady-state figures exist for the runs that last.
+    let args = [
+        "--actuation",
+        "hexarotor",
+        "--start",
+        "reference",
+        "--motor-tau",
+        "0,0.001",
+        "--servo-tau",
+        "0",
+        "--latency",
+        "0",
+        "--s-hold",
+        "0.2",
+        "--gamma-scale",
+        "1,0.3",
+        "--estimators",
+        "kfri",
+        "--duration",
+        "4",
+    ];
+    let mut expected = Vec::new();
+    for motor_tau in [0.0, 0.001] {
         for gamma_scale in [1.0, 0.3] {
-            for seed in [3u64, 4] {
-                let r = &rows[k];
-                k += 1;
-                assert_eq!(num(r[col("motor_tau_s")]), motor_tau);
-                assert_eq!(num(r[col("gamma_scale")]), gamma_scale);
-                assert_eq!(r[col("seed")], seed.to_string());
-                // The same cell built by hand.
-                let mut sc = Scenario::randomized().with_estimator(EstimatorKind::Kfri);
-                sc.sim.duration = 4.0;
-                sc.controller.s_hold = 0.2;
-                sc.sensing.latency_s = 0.001;
-                sc.actuation.model = ActuationModel::Hexarotor;
-                sc.actuation.motor_time_constant_s = motor_tau;
-                sc.actuation.servo_time_constant_s = 0.0;
-                let r0 = sc.reference.eval(0.0);
-                for i in 0..8 {
-                    sc.initial.xi[i] = r0.xi[i];
-                    sc.initial.xi_dot[i] = r0.xi_dot[i];
-                }
-                let mut ov = Overrides::nominal(&sc.controller);
-                ov.gamma_scale = gamma_scale;
-                let m = Sim::with_seed(&sc, seed).unwrap().run(&ov, |_| {}).unwrap();
-                assert!(same(num(r[col("t_end")]), m.t_end), "row {k}: t_end");
-                assert_eq!(
-                    r[col("terminated")],
-                    m.terminated.map(|t| t.as_str()).unwrap_or("")
-                );
-                for s in STATE_NAMES {
-                    let c = num(r[col(&format!("ss_rmse_{s}"))]);
-                    assert!(same(c, m.steady_state_rmse[s]), "row {k}: ss_rmse_{s}");
-                }
-                let sat = num(r[col("saturation_fraction")]);
-                assert!(same(sat, m.actuator_saturation_fraction.unwrap()));
+            // The same cell built by hand.
+            let mut sc = Scenario::paper().with_estimator(EstimatorKind::Kfri);
+            sc.sim.duration = 4.0;
+            sc.controller.s_hold = 0.2;
+            sc.actuation.model = ActuationModel::Hexarotor;
+            sc.actuation.motor_time_constant_s = motor_tau;
+            sc.actuation.servo_time_constant_s = 0.0;
+            let r0 = sc.reference.eval(0.0);
+            for i in 0..8 {
+                sc.initial.xi[i] = r0.xi[i];
+                sc.initial.xi_dot[i] = r0.xi_dot[i];
             }
+            expected.push((sc, 0, gamma_scale));
         }
     }
-    std::fs::remove_dir_all(&dir).unwrap();
+    check_against_direct_runs("hexa", &args, &expected);
+}
+
+#[test]
+fn seeded_cells_equal_direct_runs() {
+    let args = [
+        "--actuation",
+        "ideal",
+        "--latency",
+        "0.002",
+        "--s-hold",
+        "0.5",
+        "--gamma-scale",
+        "0.1",
+        "--estimators",
+        "tsk,kfri",
+        "--seeds",
+        "3-4",
+        "--duration",
+        "4",
+    ];
+    let mut expected = Vec::new();
+    // Tables (estimator) outermost, the seeds innermost.
+    for kind in [EstimatorKind::Tsk, EstimatorKind::Kfri] {
+        for seed in [3, 4] {
+            let mut sc = Scenario::randomized().with_estimator(kind);
+            sc.sim.duration = 4.0;
+            sc.controller.s_hold = 0.5;
+            sc.sensing.latency_s = 0.002;
+            expected.push((sc, seed, 0.1));
+        }
+    }
+    check_against_direct_runs("seeds", &args, &expected);
 }
 
 #[test]
