@@ -41,6 +41,6 @@ section() {
   section --actuation hexarotor --motor-tau 0,0.01,0.03 --servo-tau 0,0.02 --s-hold 0.5
   echo "## Hexarotor started on the reference: motor and servo lag, latency"
   echo
-  section --actuation hexarotor --start reference --motor-tau 0,0.001,0.002,0.005,0.01,0.03 --servo-tau 0,0.02 --latency 0,0.001 --s-hold 0.05,0.5
+  section --actuation hexarotor --start reference --motor-tau 0,0.001,0.002,0.005,0.01,0.03 --servo-tau 0,0.02 --latency 0,0.001
 } > docs/survival.md
 echo "wrote docs/survival.md in $(( $(date +%s) - start )) s"
