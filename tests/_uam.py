@@ -2,6 +2,9 @@
 
 from __future__ import annotations
 
+import threading
+import time
+from collections.abc import Callable
 from typing import Any
 
 import numpy as np
@@ -37,3 +40,27 @@ def assert_info_equal(a: dict[str, Any], b: dict[str, Any]) -> None:
             assert np.isnan(b[k]), k
         else:
             assert a[k] == b[k], k
+
+
+def assert_releases_the_interpreter(call: Callable[[], Any]) -> None:
+    """``call`` (a long call into Rust, > 0.05 s) lets this thread run while it is inside:
+    the binding released the GIL."""
+    window: list[float] = []
+
+    def work() -> None:
+        t0 = time.perf_counter()
+        call()
+        window.extend([t0, time.perf_counter()])
+
+    ticks = []
+    worker = threading.Thread(target=work)
+    worker.start()
+    while worker.is_alive():
+        ticks.append(time.perf_counter())
+        time.sleep(0.001)
+    worker.join()
+    start, end = window
+    assert end - start > 0.05
+    # This thread kept running while the other was inside the Rust call.
+    inside = [t for t in ticks if start + 0.02 < t < end - 0.01]
+    assert len(inside) >= 5

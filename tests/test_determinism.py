@@ -6,7 +6,13 @@ from __future__ import annotations
 import gymnasium as gym
 import numpy as np
 import pytest
-from _uam import ENV_IDS, actions, assert_info_equal, short_randomized
+from _uam import (
+    ENV_IDS,
+    actions,
+    assert_info_equal,
+    assert_releases_the_interpreter,
+    short_randomized,
+)
 from stable_baselines3.common.vec_env import DummyVecEnv
 
 from uam_gym.sb3 import UAMSB3VecEnv
@@ -171,31 +177,11 @@ def test_vector_masked_reset_and_buffers():
 
 
 def test_the_vector_step_releases_the_interpreter():
-    import threading
-    import time
-
     from uam_gym import UAMResidualVectorEnv
 
     # Twenty seconds of simulated time per step for 16 members (320k physics steps): a long
     # call into Rust.
     venv = UAMResidualVectorEnv(num_envs=16, scenario="paper", agent_period=20.0)
     venv.reset(seed=0)
-    window: list[float] = []
+    assert_releases_the_interpreter(lambda: venv.step(np.zeros((16, 8), np.float32)))
 
-    def work() -> None:
-        t0 = time.perf_counter()
-        venv.step(np.zeros((16, 8), np.float32))
-        window.extend([t0, time.perf_counter()])
-
-    ticks = []
-    worker = threading.Thread(target=work)
-    worker.start()
-    while worker.is_alive():
-        ticks.append(time.perf_counter())
-        time.sleep(0.001)
-    worker.join()
-    start, end = window
-    assert end - start > 0.05
-    # This thread kept running while the other was inside the Rust call.
-    inside = [t for t in ticks if start + 0.02 < t < end - 0.01]
-    assert len(inside) >= 5

@@ -15,6 +15,7 @@ from pathlib import Path
 import gymnasium as gym
 import numpy as np
 import pytest
+from _uam import assert_releases_the_interpreter
 
 import uam_gym
 from uam_gym import _core, figures
@@ -188,25 +189,8 @@ def test_uam_gym_reproduce_runs_without_cargo(tmp_path, short):
 
 
 def test_the_reproduction_releases_the_interpreter():
-    import threading
-    import time
+    # Four 40-s runs, ~0.1 s of Rust.
+    assert_releases_the_interpreter(
+        lambda: _core.reproduce(estimators=["kfri", "tsk", "none", "oracle"])
+    )
 
-    window: list[float] = []
-
-    def work() -> None:
-        t0 = time.perf_counter()
-        _core.reproduce(estimators=["kfri", "tsk", "none", "oracle"])  # 40 s each: ~0.1 s
-        window.extend([t0, time.perf_counter()])
-
-    ticks = []
-    worker = threading.Thread(target=work)
-    worker.start()
-    while worker.is_alive():
-        ticks.append(time.perf_counter())
-        time.sleep(0.001)
-    worker.join()
-    start, end = window
-    assert end - start > 0.05
-    # This thread kept running while the other was inside the Rust call.
-    inside = [t for t in ticks if start + 0.02 < t < end - 0.01]
-    assert len(inside) >= 5

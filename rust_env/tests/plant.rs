@@ -154,49 +154,44 @@ fn gravity_is_gradient_of_potential() {
     }
 }
 
-#[test]
-fn coriolis_vector_is_mdot_xidot_minus_dt_dxi() {
-    let plant = Plant::default();
-    let mut rng = ChaCha8Rng::seed_from_u64(4);
-    for _ in 0..100 {
+/// `h = M_dot xi_dot - dT/dxi` at `n` random states of the bodies `p`: against the kinetic
+/// energy of independently differentiated body poses, and tightly against the crate's own T.
+fn assert_coriolis_is_mdot_xidot_minus_dt_dxi(p: &BodyParams, seed: u64, n: usize) {
+    let plant = Plant::new(*p);
+    let mut rng = ChaCha8Rng::seed_from_u64(seed);
+    let eps = 1e-6;
+    // Central differences of `f` along each coordinate of `xi`.
+    let grad = |f: &dyn Fn(&Vec8) -> f64, xi: &Vec8| {
+        Vec8::from_fn(|k, _| {
+            let (mut a, mut b) = (*xi, *xi);
+            a[k] += eps;
+            b[k] -= eps;
+            (f(&a) - f(&b)) / (2.0 * eps)
+        })
+    };
+    for _ in 0..n {
         let (xi, xi_dot) = random_state(&mut rng);
         let h = plant.dynamics(&xi, &xi_dot).h;
-        let eps = 1e-6;
         // M_dot xi_dot = d/de M(xi + e xi_dot) xi_dot
         let mp = plant.dynamics(&(xi + xi_dot * eps), &xi_dot).m;
         let mm = plant.dynamics(&(xi - xi_dot * eps), &xi_dot).m;
         let mdot_v = (mp - mm) * xi_dot / (2.0 * eps);
-        let mut dt_dxi = Vec8::zeros();
-        for k in 0..8 {
-            let mut a = xi;
-            let mut b = xi;
-            a[k] += eps;
-            b[k] -= eps;
-            dt_dxi[k] = (kinetic_energy_by_poses(plant_params(&plant), &a, &xi_dot)
-                - kinetic_energy_by_poses(plant_params(&plant), &b, &xi_dot))
-                / (2.0 * eps);
-        }
+        let dt_dxi = grad(&|x| kinetic_energy_by_poses(p, x, &xi_dot), &xi);
         let expected = mdot_v - dt_dxi;
-        let err = (h - expected).norm();
         // dT/dxi through two nested central differences: truncation ~1e-5 of the scale.
-        assert!(err < 2e-4 * (1.0 + expected.norm()), "h {h} vs {expected}");
-        // And tightly against the crate's own analytic T (single difference).
-        let mut dt2 = Vec8::zeros();
-        for k in 0..8 {
-            let mut a = xi;
-            let mut b = xi;
-            a[k] += eps;
-            b[k] -= eps;
-            dt2[k] = (plant.kinetic_energy(&a, &xi_dot) - plant.kinetic_energy(&b, &xi_dot))
-                / (2.0 * eps);
-        }
+        assert!(
+            (h - expected).norm() < 2e-4 * (1.0 + expected.norm()),
+            "h {h} vs {expected}"
+        );
+        let dt2 = grad(&|x| plant.kinetic_energy(x, &xi_dot), &xi);
         let expected2 = mdot_v - dt2;
         assert!((h - expected2).norm() < 1e-7 * (1.0 + expected2.norm()));
     }
 }
 
-fn plant_params(p: &Plant) -> &BodyParams {
-    &p.params
+#[test]
+fn coriolis_vector_is_mdot_xidot_minus_dt_dxi() {
+    assert_coriolis_is_mdot_xidot_minus_dt_dxi(&BodyParams::default(), 4, 100);
 }
 
 #[test]
@@ -344,32 +339,7 @@ fn mass_matrix_with_unequal_links_matches_the_kinetic_energy_of_body_poses_entry
 
 #[test]
 fn coriolis_vector_with_unequal_links_is_mdot_xidot_minus_dt_dxi() {
-    let p = unequal();
-    let plant = Plant::new(p);
-    let mut rng = ChaCha8Rng::seed_from_u64(9);
-    for _ in 0..50 {
-        let (xi, xi_dot) = random_state(&mut rng);
-        let h = plant.dynamics(&xi, &xi_dot).h;
-        let eps = 1e-6;
-        let mp = plant.dynamics(&(xi + xi_dot * eps), &xi_dot).m;
-        let mm = plant.dynamics(&(xi - xi_dot * eps), &xi_dot).m;
-        let mdot_v = (mp - mm) * xi_dot / (2.0 * eps);
-        let mut dt_dxi = Vec8::zeros();
-        for k in 0..8 {
-            let mut a = xi;
-            let mut b = xi;
-            a[k] += eps;
-            b[k] -= eps;
-            dt_dxi[k] = (kinetic_energy_by_poses(&p, &a, &xi_dot)
-                - kinetic_energy_by_poses(&p, &b, &xi_dot))
-                / (2.0 * eps);
-        }
-        let expected = mdot_v - dt_dxi;
-        assert!(
-            (h - expected).norm() < 2e-4 * (1.0 + expected.norm()),
-            "h {h} vs {expected}"
-        );
-    }
+    assert_coriolis_is_mdot_xidot_minus_dt_dxi(&unequal(), 9, 50);
 }
 
 #[test]

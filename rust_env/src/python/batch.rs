@@ -7,8 +7,8 @@ use pyo3::types::{PyDict, PyTuple};
 
 use super::conversions::{array1, first_non_finite, metrics_dict, shaped};
 use super::env::{config_arg, PyAgentConfig};
-use super::plant::body_params_dict;
 use super::errors::{agent_err, config_err, guard, input_err, raise};
+use super::plant::body_params_dict;
 use super::scenario::{scenario_arg, PyScenario};
 use crate::agent::{AgentBatch, AgentEnv, Autoreset, BatchOut};
 use crate::error::{Category, ConfigError, Loc};

@@ -13,10 +13,10 @@ use pyo3::types::{PyBool, PyDict, PyList, PyString};
 use super::conversions::{read, type_name};
 use super::errors::{config_err, guard};
 use super::scenario::{scenario_arg, PyScenario};
-use crate::reproduce::{self as rep, Options, ReproduceError, Reproduction, Trace};
-use crate::types::{Vec8, NDOF};
 use crate::error::Loc;
+use crate::reproduce::{self as rep, Options, ReproduceError, Reproduction, Trace};
 use crate::scenario::PRESETS;
+use crate::types::{Vec8, NDOF};
 use crate::{ConfigError, Scenario};
 
 fn reproduce_err(e: ReproduceError) -> PyErr {
@@ -154,12 +154,8 @@ fn reproduce<'py>(
 ) -> PyResult<Bound<'py, PyDict>> {
     guard(|| {
         let opts = Options {
-            duration: duration
-                .map(|d| number(d, "sim.duration"))
-                .transpose()?,
-            s_hold: s_hold
-                .map(|s| number(s, "controller.s_hold"))
-                .transpose()?,
+            duration: duration.map(|d| number(d, "sim.duration")).transpose()?,
+            s_hold: s_hold.map(|s| number(s, "controller.s_hold")).transpose()?,
             post_ta: post_ta
                 .map(rep::parse_post_ta)
                 .transpose()
