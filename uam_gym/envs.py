@@ -79,7 +79,7 @@ _COMMON_DOC = """
     ``info`` after every step and reset: ``eps1``, ``eps2`` (SI, unscaled, at the end of the
     step), the true lumped disturbance ``d``, ``d_hat`` and the applied generalised force
     ``tau`` (of the last control update; zero at reset), and ``rule_count``; at the episode's
-    end also ``metrics`` (MODEL.md §7: steady-state RMSE/STD per state, cm for x, y, z;
+    end also ``metrics`` (docs/model.md §7: steady-state RMSE/STD per state, cm for x, y, z;
     convergence time; estimation RMSE; effort; rules added).
 
     ## Arguments

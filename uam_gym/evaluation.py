@@ -3,7 +3,7 @@
 Every controller runs on the *same* episodes: for the ``randomized`` scenario one episode per
 seed (an episode is fully determined by its seed, so controller A's episode 7 and controller
 B's episode 7 see the same disturbance, mismatch, sensor noise and initial offset), and the
-``paper`` scenario's single deterministic run. The per-episode figures are the core's MODEL.md
+``paper`` scenario's single deterministic run. The per-episode figures are the core's docs/model.md
 §7 metrics (``info["metrics"]`` at the episode's end) plus a few derived here
 (:func:`episode_row`); the summary gives means with 95 % t-intervals and, against a reference
 controller, paired differences with their intervals (:mod:`uam_gym.stats`).
@@ -514,8 +514,9 @@ def markdown(summary: Mapping[str, Any], rows: Sequence[Mapping[str, Any]],
             cells = [name] + [_iv(e["mean"][f"ss_rmse_{s}"], 3 if s in STATES[:3] else 4,
                                   total=nseeds) for s in STATES]
             lines.append("| " + " | ".join(cells) + " |")
-        lines += ["", "The other MODEL.md §7 figures (estimation RMSE: norm over x, y, z of the "
-                  "whole run's per-channel RMSE; return: the environment's default reward):", ""]
+        lines += ["", "The other docs/model.md §7 figures (estimation RMSE: norm over x, y, z "
+                  "of the whole run's per-channel RMSE; return: the environment's default "
+                  "reward):", ""]
         head = ["controller"] + [h for _, h, _ in MORE_COLUMNS]
         lines += ["| " + " | ".join(head) + " |", "|" + "---|" * len(head)]
         for name, e in ctrls.items():

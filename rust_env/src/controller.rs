@@ -1,4 +1,4 @@
-//! Arbitrary-time backstepping controller (E13–E17, MODEL.md §5).
+//! Arbitrary-time backstepping controller (E13–E17, docs/model.md §5).
 
 use serde::{Deserialize, Serialize};
 
@@ -12,7 +12,7 @@ use crate::types::Vec8;
 #[serde(rename_all = "lowercase")]
 pub enum PostTa {
     /// As printed: `eps2d = 0`, `delta = eps2`, `Xi = 0`. The error then obeys an undamped
-    /// oscillator driven by the estimation error (MODEL.md §5).
+    /// oscillator driven by the estimation error (docs/model.md §5).
     Literal,
     /// Keep E14/E17 with the time to go frozen at `s = s_hold`.
     Hold,
@@ -32,7 +32,7 @@ impl PostTa {
 }
 
 /// Gains and timing of the arbitrary-time law. `Default` is the paper's scenario with the
-/// departures of MODEL.md §5 (`t_floor`, `post_ta = hold`, `s_hold` chosen by the sweep in
+/// departures of docs/model.md §5 (`t_floor`, `post_ta = hold`, `s_hold` chosen by the sweep in
 /// the README).
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]

@@ -348,7 +348,7 @@ pub mod check {
 pub enum Termination {
     /// The state, its derivative or the control became NaN or infinite.
     NonFinite,
-    /// `|theta| > 1.4`: the ZYX Euler chart is near its singularity (MODEL.md §1).
+    /// `|theta| > 1.4`: the ZYX Euler chart is near its singularity (docs/model.md §1).
     AttitudeSingularity,
     /// The tracking error exceeded the configured bound (`sim.max_abs_error`).
     ErrorBound,

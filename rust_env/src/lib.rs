@@ -3,7 +3,7 @@
 //! An unmanned aerial manipulator (a fully actuated quadrotor base carrying a planar two-joint
 //! arm) under a lumped disturbance, controlled by the arbitrary-time backstepping law of
 //! Chen et al. with a TSK fuzzy disturbance estimator that grows its rule base by K-closest
-//! fuzzy rule interpolation (K-FRI). `shared/spec/MODEL.md` pins every modelling choice; the
+//! fuzzy rule interpolation (K-FRI). `docs/model.md` describes the model as implemented; the
 //! module docs cite its sections.
 #![warn(missing_docs)]
 

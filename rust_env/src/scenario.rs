@@ -149,7 +149,7 @@ impl InitialConfig {
 }
 
 /// Everything that defines a run. `Scenario::paper()` is the paper's section IV-A with the
-/// completions of MODEL.md.
+/// completions of docs/model.md §8.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
 pub struct Scenario {

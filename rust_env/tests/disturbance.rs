@@ -1,4 +1,4 @@
-//! The lumped disturbance (MODEL.md §4): the paper's completion by hand, and the seeded
+//! The lumped disturbance (docs/model.md §4): the paper's completion by hand, and the seeded
 //! families' reproducibility, independence, ranges, spectra and validation.
 
 use std::f64::consts::{FRAC_1_SQRT_2, TAU};

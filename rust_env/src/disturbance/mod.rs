@@ -1,7 +1,7 @@
 //! The lumped external disturbance `d_ext(t)` and the seeded disturbance families
-//! (MODEL.md §4).
+//! (docs/model.md §4).
 //!
-//! The paper's text breaks off in the middle of its disturbance; MODEL.md §4 completes it as
+//! The paper's text breaks off in the middle of its disturbance; docs/model.md §4 completes it as
 //! `d_ext = [s, s, s, 0.2 s, 0.2 s, 0.2 s, 0.2 s, 0.2 s]`, `s = sin(pi t / 8)` (N on x, y, z;
 //! generalised forces, N m, on phi, theta, psi, q1, q2), see [`paper_d_ext`].
 //!
@@ -64,7 +64,7 @@ use crate::types::Vec8;
 use gusts::GustTrain;
 use noise::BandNoise;
 
-/// The paper's completed disturbance (MODEL.md §4) at time `t` (s):
+/// The paper's completed disturbance (docs/model.md §4) at time `t` (s):
 /// `[s, s, s, 0.2 s, 0.2 s, 0.2 s, 0.2 s, 0.2 s]` with `s = sin(pi t / 8)`; N on x, y, z and
 /// N m on the other channels. One `sin`.
 #[inline]
@@ -101,7 +101,7 @@ pub struct DisturbanceConfig {
 }
 
 impl DisturbanceConfig {
-    /// The paper's scenario: the completed `d_ext` of MODEL.md §4 and nothing else.
+    /// The paper's scenario: the completed `d_ext` of docs/model.md §4 and nothing else.
     pub fn paper() -> Self {
         DisturbanceConfig {
             paper: true,

@@ -1,4 +1,4 @@
-//! Lumped-disturbance estimators (MODEL.md §6, paper section III-A, E4–E12, E18).
+//! Lumped-disturbance estimators (docs/model.md §6, paper section III-A, E4–E12, E18).
 //!
 //! The main one is the TSK fuzzy estimator with K-closest fuzzy rule interpolation (kind
 //! `kfri`): two inputs `sigma_1 = max_i |eps1_i|` and `sigma_2 = max_i |eps2_i|`, a sparse
@@ -27,10 +27,10 @@ use crate::error::{check, ConfigError};
 use crate::types::{Vec8, NDOF};
 
 /// The paper's adaptive gains `Gamma` (section IV-A), kept as a named set. With this model's
-/// link inertias the joints' sampled adaptive loops diverge with them (MODEL.md §4).
+/// link inertias the joints' sampled adaptive loops diverge with them (docs/model.md §4).
 pub const PAPER_GAMMA: [f64; NDOF] = [200.0, 160.0, 160.0, 0.5, 0.8, 1.2, 470.0, 470.0];
 
-/// The default adaptive gains `Gamma` (MODEL.md §4): the paper's, except the two joints.
+/// The default adaptive gains `Gamma` (docs/model.md §4): the paper's, except the two joints.
 pub const DEFAULT_GAMMA: [f64; NDOF] = [200.0, 160.0, 160.0, 0.5, 0.8, 1.2, 0.04, 0.002];
 
 /// The paper's five fuzzy sets of `sigma_1` (m or rad), section IV-A.
@@ -89,7 +89,7 @@ impl EstimatorKind {
     }
 }
 
-/// Estimator configuration (MODEL.md §6). The `Default` is the paper's scenario with the
+/// Estimator configuration (docs/model.md §6). The `Default` is the paper's scenario with the
 /// default gains.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]

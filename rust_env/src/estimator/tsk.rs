@@ -27,7 +27,7 @@ pub struct Rule {
 }
 
 /// The TSK fuzzy disturbance estimator, with (kind `kfri`) or without (kind `tsk`, the paper's
-/// reference) K-closest fuzzy rule interpolation. MODEL.md §6.
+/// reference) K-closest fuzzy rule interpolation. docs/model.md §6.
 ///
 /// A step costs what the rules that fire cost (a grid index finds them); the scan over the
 /// whole base for the K closest rules runs only on unmatched observations. Matched steps do
@@ -276,7 +276,7 @@ fn all_finite(v: &Vec8) -> bool {
 }
 
 impl Estimator for TskEstimator {
-    /// One control step (MODEL.md §3, §6): fuzzify; if unmatched (kind `kfri`) interpolate a
+    /// One control step (docs/model.md §3, §6): fuzzify; if unmatched (kind `kfri`) interpolate a
     /// rule, or, with a full base, fall back to the K-closest consequent; advance the
     /// parameters of the firing rules by one forward-Euler step of E18; form `d_hat` (E12)
     /// from the updated parameters.
