@@ -267,12 +267,13 @@ class UAMGainsEnv(UAMEnv):
     ``Box(-1, 1, (3,), float32)``, log-scaled on each half: a gain's factor is ``hi^a`` for
     ``a >= 0`` and ``lo^(-a)`` for ``a < 0`` (the zero action is the nominal gain exactly), on
     ``rho_1``, ``rho_2`` and a common scale of ``Gamma``, with ``gain_range = [[lo, hi]] * 3
-    = [[0.5, 1.25], [0.5, 1.25], [0.01, 3]]`` by default. The box is what the controller
-    survives: every corner held for 40 s runs to the end with K-FRI on the paper scenario and
-    on randomised seeds 0-2, whereas raising ``rho`` by 2-3x diverges at ``t_a`` (where the
-    gains ``rho / s`` peak) and the old ``Gamma`` x10 goes non-finite within steps. Small
-    ``Gamma`` scales (down to 0.01) are what survives under actuator lag. The reference TSK
-    estimator (``estimator="tsk"``) survives only 3 of the 8 corners on the paper scenario.
+    = [[0.5, 1.25], [0.5, 1.25], [0.03, 3]]`` by default. The box is what the controller
+    survives: every corner held for 40 s runs to the end with K-FRI on the paper scenario, and
+    1 of 64 corner runs on randomised core seeds 0-7 ends (the all-high corner, at ``t_a``),
+    whereas raising ``rho`` by 2-3x diverges at ``t_a`` (where the gains ``rho / s`` peak) and
+    the old ``Gamma`` x10 goes non-finite within steps. Small ``Gamma`` scales (down to 0.03)
+    are what survives under measurement latency (``docs/survival.md``). The reference TSK
+    estimator (``estimator="tsk"``) survives only some of the corners on the paper scenario.
 """ + _COMMON_DOC.replace("{env_id}", "uam_gym/UAMGains-v0").replace(
         "{extra_arg}", "gain_range"
     ).replace(

@@ -61,7 +61,7 @@ pub const ERR_CLIP: f64 = 10.0;
 pub const DEFAULT_AUTHORITY: [f64; NDOF] = [2.0, 2.0, 2.0, 0.4, 0.4, 0.4, 0.4, 0.4];
 /// Default gain ranges `[lo, hi]` of the factors on `rho_1`, `rho_2` and the `Gamma` scale
 /// (see [`AgentConfig::gain_range`] for how they were measured).
-pub const DEFAULT_GAIN_RANGE: [[f64; 2]; 3] = [[0.5, 1.25], [0.5, 1.25], [0.01, 3.0]];
+pub const DEFAULT_GAIN_RANGE: [[f64; 2]; 3] = [[0.5, 1.25], [0.5, 1.25], [0.03, 3.0]];
 
 /// What the agent's action drives.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
@@ -123,20 +123,20 @@ pub struct AgentConfig {
     /// `rho_1`, `rho_2` and the `Gamma` scale: `factor = hi^a` for `a >= 0`, `lo^(-a)` for
     /// `a < 0`, so the zero action is the nominal gain exactly.
     ///
-    /// Default [`DEFAULT_GAIN_RANGE`] `= [[0.5, 1.25], [0.5, 1.25], [0.01, 3]]`, bounded by
-    /// what the controller survives (constant corner actions held for 40 s; the measurement
-    /// is `tests/test_boundary.py::test_the_gain_box_corners_survive_the_paper_scenario`
-    /// for the paper corners):
+    /// Default [`DEFAULT_GAIN_RANGE`] `= [[0.5, 1.25], [0.5, 1.25], [0.03, 3]]`, bounded by
+    /// what the controller survives (constant corner actions held for 40 s with K-FRI; the
+    /// paper corners are `tests/test_boundary.py::test_the_gain_box_corners_survive_the_paper_scenario`):
     /// - the old symmetric box (`rho` factors `[1/3, 3]`, `Gamma` `[0.1, 10]`) diverged: the
     ///   corner `a = [1, 1, 1]` goes non-finite within steps of `t_a`, where `s` reaches
-    ///   `t_floor` and `rho / s` peaks; with K-FRI, raising `rho` by 2 or 3 already kills 27
-    ///   to 35 of 40 corner runs (paper + randomised seeds 0-2) at `t = t_a`;
-    /// - `rho` up to x1.25 and down to x0.5, `Gamma` from x0.01 (the small scales actuator lag
-    ///   needs, issue 8) to x3: all 8 corners survive 40 s with K-FRI on the paper scenario
-    ///   and on randomised seeds 0, 1, 2 (a test checks the paper corners);
-    /// - the reference TSK (no K-FRI), already fragile at nominal gains, survives only 3 of
-    ///   the 8 corners on the paper scenario (it goes non-finite near `t_a` at
-    ///   `(1, 1, +-1)` and `(1, -1, 1)`).
+    ///   `t_floor` and `rho / s` peaks; raising `rho` by 2 already ends 10 of 40 corner runs
+    ///   (paper + randomised core seeds 0-3), mostly at `t = t_a`;
+    /// - this box: all 8 corners survive the paper scenario; on randomised core seeds 0-7, 1
+    ///   of 64 corner runs ends (the all-high corner at `t_a` on seed 4). `Gamma` reaches down
+    ///   to x0.03, where the survival map (`docs/survival.md`) finds the island under latency;
+    ///   x0.01 with `rho` x0.5 drifts to `|theta| > 1.4` at 28-37 s on 4 of 8 seeds (9 of 72
+    ///   corner runs end with the floor at 0.01);
+    /// - the reference TSK (no K-FRI), already fragile at nominal gains, survives only some
+    ///   of the corners on the paper scenario.
     pub gain_range: [[f64; 2]; 3],
     /// Reward weights.
     pub reward_weights: RewardWeights,
