@@ -4,7 +4,7 @@
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 
-use crate::actuation::Actuator;
+use crate::actuation::{vectoring, Actuator, AttitudeCommand, Vectoring};
 use crate::controller::{control, law_terms, LawTerms, Overrides};
 use crate::disturbance::{ExternalDisturbance, SensorNoise};
 use crate::error::{ConfigError, Termination};
@@ -14,7 +14,7 @@ use crate::plant::{MassFactor, Plant, State};
 use crate::reference::RefSample;
 use crate::scenario::Scenario;
 use crate::sensing::Sensor;
-use crate::types::Vec8;
+use crate::types::{Vec3, Vec8};
 
 /// RNG stream of the initial-state offsets (the disturbance families use their own streams).
 const INITIAL_STREAM: u64 = 1000;
@@ -48,6 +48,9 @@ pub struct ControlRecord {
     pub saturated: bool,
     /// Rules in the estimator's base.
     pub rule_count: usize,
+    /// Quadrotor: the attitude its law tracked instead of the reference's roll and pitch,
+    /// and the thrust-vectoring command of this update (`None` otherwise).
+    pub attitude_command: Option<AttitudeCommand>,
 }
 
 /// One episode of the aerial manipulator under the arbitrary-time controller.
@@ -64,6 +67,8 @@ pub struct Sim {
     sensing: Option<Sensor>,
     /// Rotors, motors and servos; `None` for the ideal actuation.
     actuator: Option<Actuator>,
+    /// Quadrotor thrust vectoring; `None` otherwise.
+    vectoring: Option<Vectoring>,
     /// The actuator already advanced over the coming physics step (at the control update).
     actuator_advanced: bool,
     estimator: AnyEstimator,
@@ -99,6 +104,7 @@ impl Sim {
             sensor: None,
             sensing: Sensor::new(&scenario.sensing, scenario.sim.control_period()),
             actuator: Actuator::new(&scenario.actuation, scenario.sim.dt),
+            vectoring: Vectoring::from_config(&scenario.actuation, scenario.sim.control_period()),
             actuator_advanced: false,
             estimator,
             state: State::default(),
@@ -148,6 +154,9 @@ impl Sim {
         }
         if let Some(a) = self.actuator.as_mut() {
             a.reset();
+        }
+        if let Some(v) = self.vectoring.as_mut() {
+            v.reset();
         }
         self.actuator_advanced = false;
     }
@@ -215,6 +224,16 @@ impl Sim {
     /// Whether the last control update's command saturated the actuators.
     pub fn saturated(&self) -> bool {
         self.actuator.as_ref().is_some_and(|a| a.saturated())
+    }
+
+    /// Quadrotor: `[phi_c, theta_c, psi_d]` that the last control update's law tracked (the
+    /// filtered thrust-vectoring command; attitude errors can be reported against it).
+    /// `None` for the other actuation models and before the first step.
+    pub fn commanded_attitude(&self) -> Option<Vec3> {
+        self.last
+            .as_ref()
+            .and_then(|r| r.attitude_command)
+            .map(|c| c.attitude)
     }
 
     /// The estimator.
@@ -322,7 +341,16 @@ impl Sim {
                 Termination::NonFinite
             });
         }
-        let terms = law_terms(&sc.controller, t, ov.rho_1, ov.rho_2, &r, &xi, &xi_dot);
+        // Quadrotor: roll and pitch track the filtered thrust-vectoring command of the
+        // previous updates instead of the reference's (actuation::vectoring).
+        let mut r_law = r;
+        if let Some(v) = self.vectoring.as_mut() {
+            let (ph, th) = v.tracked(&xi);
+            for (k, c) in [(3, ph), (4, th)] {
+                (r_law.xi[k], r_law.xi_dot[k], r_law.xi_ddot[k]) = (c[0], c[1], c[2]);
+            }
+        }
+        let terms = law_terms(&sc.controller, t, ov.rho_1, ov.rho_2, &r_law, &xi, &xi_dot);
         let dyn_n = self.model.dynamics(&xi, &xi_dot);
         let Some(chol_n) = MassFactor::new(&dyn_n.m) else {
             return self.terminate(Termination::NonFinite);
@@ -335,7 +363,7 @@ impl Sim {
         let oracle = self.estimator.kind() == EstimatorKind::Oracle;
         let d_oracle = if oracle && self.mismatch {
             let dyn_t = self.plant.dynamics(&xi, &xi_dot);
-            let a = r.xi_ddot + terms.eps1 + terms.xi_term;
+            let a = r_law.xi_ddot + terms.eps1 + terms.xi_term;
             d_ext + (dyn_n.m - dyn_t.m) * a + (dyn_n.h - dyn_t.h) + (dyn_n.g - dyn_t.g)
         } else {
             d_ext
@@ -348,16 +376,43 @@ impl Sim {
             dt: sc.sim.dt * sc.sim.control_divisor as f64,
             d_true: &d_oracle,
         });
-        let tau = control(&dyn_n, &r, &terms, &d_hat, &ov.residual);
+        let tau = control(&dyn_n, &r_law, &terms, &d_hat, &ov.residual);
         if !tau.iter().all(|v| v.is_finite()) || !minv_delta.iter().all(|v| v.is_finite()) {
             return self.terminate(Termination::NonFinite);
         }
+        // Quadrotor: E16's force on p becomes a thrust and an attitude command, and the
+        // command sent carries T z_b on p (actuation::vectoring).
+        let mut attitude_command = None;
+        let (tau, thrust) = match self.vectoring.as_mut() {
+            None => (tau, None),
+            Some(v) => {
+                let a = r_law.xi_ddot + terms.eps1 + terms.xi_term;
+                let f = vectoring::desired_force(&tau, &dyn_n.m, &a);
+                let (thrust, dec, clipped) = v.command(&f, r.xi[5], &xi);
+                attitude_command = Some(AttitudeCommand {
+                    attitude: Vec3::new(r_law.xi[3], r_law.xi[4], r_law.xi[5]),
+                    rate: Vec3::new(r_law.xi_dot[3], r_law.xi_dot[4], r_law.xi_dot[5]),
+                    acceleration: Vec3::new(r_law.xi_ddot[3], r_law.xi_ddot[4], r_law.xi_ddot[5]),
+                    raw: Vec3::new(dec.phi, dec.theta, r.xi[5]),
+                    force: f,
+                    thrust,
+                    saturated: clipped,
+                });
+                (
+                    vectoring::vectored_command(&tau, &dyn_n.m, thrust, &xi),
+                    Some((thrust, clipped)),
+                )
+            }
+        };
         // Actuation: allocate at the measured attitude, then advance over the coming
         // physics step at the true one (physics_step applies the result).
         let (tau_app, saturated) = match self.actuator.as_mut() {
             None => (tau, false),
             Some(act) => {
-                let sat = act.command(&tau, &xi);
+                let sat = match thrust {
+                    None => act.command(&tau, &xi),
+                    Some((th, clipped)) => act.command_thrust(th, &tau, &xi) || clipped,
+                };
                 self.actuator_advanced = true;
                 (act.advance(&self.state.xi), sat)
             }
@@ -418,6 +473,7 @@ impl Sim {
             tau_applied: tau_app,
             saturated,
             rule_count: self.estimator.rule_count(),
+            attitude_command,
         })
     }
 

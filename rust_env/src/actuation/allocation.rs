@@ -5,9 +5,9 @@
 //!   inverse is factorised once per episode).
 //! - **Collective** (quadrotor, rank 4): only the body-z force and the three torques can be
 //!   produced; `f = B^-1 [f_b,z; tau_b]` with `B` the corresponding 4x4 rows of `A`. The
-//!   lateral components of `f_b` are dropped (the standard thrust-vectoring layer that turns
-//!   them into an attitude command is not implemented yet), which is not counted as
-//!   saturation.
+//!   lateral components of `f_b` are ignored here: the simulation's quadrotor asks for the
+//!   collective thrust of [`super::vectoring`], which turns the lateral force into an
+//!   attitude command.
 //!
 //! **Saturation.** When the exact solution leaves `[0, thrust_max]` the command is infeasible.
 //! Write it as `u = u_t + u_z + u_xy`, the solutions for the torque alone, the body-z force

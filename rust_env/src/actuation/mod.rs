@@ -43,6 +43,7 @@
 pub mod allocation;
 pub mod rotors;
 pub mod servo;
+pub mod vectoring;
 
 use serde::{Deserialize, Serialize};
 
@@ -53,6 +54,7 @@ use crate::types::{Vec3, Vec8};
 pub use allocation::{Allocation, Allocator};
 pub use rotors::{Rotor, RotorSet, MAX_ROTORS};
 pub use servo::Servo;
+pub use vectoring::{AttitudeCommand, CommandFilter, Vectoring};
 
 /// Which actuation sits between the controller and the plant.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, Default)]
@@ -64,8 +66,8 @@ pub enum ActuationModel {
     /// Six rotors tilted alternately by `±tilt_deg` about their arms: fully actuated (6x6).
     Hexarotor,
     /// Four coplanar rotors along body z (the paper's E1): collective thrust and three
-    /// torques (rank 4). The lateral force of the command is not produced (see
-    /// [`allocation`]).
+    /// torques (rank 4). The lateral force of the command is produced by tilting the
+    /// vehicle ([`vectoring`]).
     Quadrotor,
 }
 
@@ -91,6 +93,11 @@ pub struct ActuationConfig {
     pub servo_torque_max_nm: f64,
     /// Joint servo first-order time constant, s (0: no lag).
     pub servo_time_constant_s: f64,
+    /// Quadrotor: natural frequency of the critically damped attitude command filter,
+    /// rad/s ([`vectoring`]).
+    pub attitude_filter_omega_rad_s: f64,
+    /// Quadrotor: largest commanded tilt of body z from the vertical, degrees.
+    pub tilt_limit_deg: f64,
 }
 
 impl Default for ActuationConfig {
@@ -106,6 +113,12 @@ impl Default for ActuationConfig {
 pub const MAX_TIME_CONSTANT_S: f64 = 1.0;
 /// Upper bound of `tilt_deg`.
 pub const MAX_TILT_DEG: f64 = 45.0;
+/// Upper bound of `tilt_limit_deg` (the Euler angles stay away from `theta = 90°`).
+pub const MAX_TILT_LIMIT_DEG: f64 = 75.0;
+/// Upper bound of `attitude_filter_omega_rad_s`.
+pub const MAX_ATTITUDE_FILTER_OMEGA: f64 = 1000.0;
+/// Default `attitude_filter_omega_rad_s`: chosen by measurement (README).
+pub const DEFAULT_ATTITUDE_FILTER_OMEGA: f64 = 20.0;
 
 impl ActuationConfig {
     /// A ~2-kg class fully actuated hexarotor (the numbers and their sources: module docs).
@@ -119,6 +132,8 @@ impl ActuationConfig {
             torque_coefficient_m: 0.016,
             servo_torque_max_nm: 4.1,
             servo_time_constant_s: 0.02,
+            attitude_filter_omega_rad_s: DEFAULT_ATTITUDE_FILTER_OMEGA,
+            tilt_limit_deg: 45.0,
         }
     }
 
@@ -158,6 +173,18 @@ impl ActuationConfig {
             self.servo_time_constant_s,
             0.0,
             MAX_TIME_CONSTANT_S,
+        )?;
+        check::in_closed(
+            &f("attitude_filter_omega_rad_s"),
+            self.attitude_filter_omega_rad_s,
+            0.1,
+            MAX_ATTITUDE_FILTER_OMEGA,
+        )?;
+        check::in_closed(
+            &f("tilt_limit_deg"),
+            self.tilt_limit_deg,
+            1.0,
+            MAX_TILT_LIMIT_DEG,
         )?;
         if self.model == ActuationModel::Ideal {
             return Ok(());
@@ -306,6 +333,10 @@ impl Actuator {
     pub fn command(&mut self, tau: &Vec8, xi: &Vec8) -> bool {
         let (f_b, tau_b) = rotors::body_wrench_from_generalized(tau, xi);
         let a = self.alloc.allocate(&f_b, &tau_b, self.thrust_max);
+        self.finish_command(a, tau)
+    }
+
+    fn finish_command(&mut self, a: Allocation, tau: &Vec8) -> bool {
         self.cmd = a.thrust;
         let servo_sat = self.servo.command([tau[6], tau[7]]);
         if !self.started {
@@ -315,6 +346,22 @@ impl Actuator {
         }
         self.saturated = a.saturated || servo_sat;
         self.saturated
+    }
+
+    /// As [`Actuator::command`] with the body force replaced by the collective thrust
+    /// `[0, 0, thrust]` (the quadrotor's thrust vectoring chose it): torques from the Euler
+    /// channels of `tau` at the measured `xi`, joints to the servos.
+    pub fn command_thrust(&mut self, thrust: f64, tau: &Vec8, xi: &Vec8) -> bool {
+        let (_, tau_b) = rotors::body_wrench_from_generalized(tau, xi);
+        let a = self
+            .alloc
+            .allocate(&Vec3::new(0.0, 0.0, thrust), &tau_b, self.thrust_max);
+        self.finish_command(a, tau)
+    }
+
+    /// The rotor thrust limit times the number of rotors: the largest collective thrust, N.
+    pub fn collective_max(&self) -> f64 {
+        self.thrust_max * self.rotors.len() as f64
     }
 
     /// One physics step: advances motors and servos exactly, and returns the generalised
