@@ -117,7 +117,7 @@ pub const MAX_TILT_DEG: f64 = 45.0;
 pub const MAX_TILT_LIMIT_DEG: f64 = 75.0;
 /// Upper bound of `attitude_filter_omega_rad_s`.
 pub const MAX_ATTITUDE_FILTER_OMEGA: f64 = 1000.0;
-/// Default `attitude_filter_omega_rad_s`: chosen by measurement (README).
+/// Default `attitude_filter_omega_rad_s`: chosen by measurement ([`vectoring`] docs).
 pub const DEFAULT_ATTITUDE_FILTER_OMEGA: f64 = 20.0;
 
 impl ActuationConfig {

@@ -49,6 +49,28 @@
 //!    (the filter integrates each command over the control period that follows it), i.e. a
 //!    delay of one control period (1 ms by default) in front of the filter.
 //!
+//! **Bandwidth `w = 20` rad/s** (`attitude_filter_omega_rad_s`; -3 dB at 2 Hz), chosen by
+//! measurement: paper reference from the reference's start, oracle estimator, no motor or
+//! servo lag, 1000-N rotors and `torque_coefficient_m = 0.05` (so that yaw torque does not
+//! saturate, see below), 40 s:
+//!
+//! | w (rad/s) | t_end (s) | max position error (mm) | max attitude - command (rad) |
+//! |---|---|---|---|
+//! | 10 | 24.16 (non-finite) | 2211 | 1.2 |
+//! | 15 | 40 | 7.8 | 7.9e-4 |
+//! | 20 | 40 | 6.6 | 1.3e-3 |
+//! | 30 | 40 | 6.7 | 2.7e-3 |
+//! | 40 | 40 | 8.7 | 4.9e-3 |
+//! | 60 | 3.01 (attitude) | 50 | 1.2 |
+//!
+//! Too slow and the lateral force lags the translational loop; too fast and, as the paper's
+//! gains grow towards `t_a` (`rho / s` with `s -> t_floor`), the command's acceleration
+//! (`w^2` times the command step) drives the attitude rows beyond what the loop holds. 20 is
+//! inside the working range with margin on both sides. With the default
+//! `torque_coefficient_m = 0.016` the same run ends at 12.9 s: the arm's reaction needs
+//! more yaw torque than the rotors' drag gives (about `kappa T = 0.34` N m) and the
+//! allocation, which keeps all three torques together, scales roll and pitch with it.
+//!
 //! The filter starts at the measured roll and pitch with zero rate (the vehicle is flying at
 //! `t = 0`); `psi` is the reference's, exactly.
 
