@@ -39,7 +39,8 @@ pub struct ControlRecord {
     /// The estimate.
     pub d_hat: Vec8,
     /// The generalised force commanded by the controller (with the ideal actuation, the one
-    /// applied, held until the next update).
+    /// applied, held until the next update). Quadrotor: the vectored command, `T z_b` on
+    /// `p` (E16's force is `attitude_command.force`).
     pub tau: Vec8,
     /// The generalised force the actuators applied over the physics step that follows the
     /// update (equal to `tau` with the ideal actuation).
