@@ -1,5 +1,5 @@
 //! One simulation: plant, reference, disturbance, estimator and controller stepped together
-//! (MODEL.md §3 for the sampling order).
+//! (docs/model.md §3 for the sampling order).
 
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
@@ -341,7 +341,7 @@ impl Sim {
         None
     }
 
-    /// One control update (MODEL.md §3 order): measure, E14/E17, estimator (fuzzify,
+    /// One control update (docs/model.md §3 order): measure, E14/E17, estimator (fuzzify,
     /// interpolate, adapt, estimate), E16.
     fn control_update(&mut self, ov: &Overrides) -> Option<ControlRecord> {
         let t = self.t();

@@ -367,6 +367,7 @@ fn explicit_ideal_actuation_is_today_bit_for_bit() {
         let text = format!(
             "{}\n",
             base.to_toml_string()
+                .unwrap()
                 .replace("thrust_max_n = 8.0", "thrust_max_n = 1000.0")
         );
         let explicit = Scenario::from_toml_str(&text).unwrap();

@@ -237,8 +237,8 @@ fn scenario_files_load_as_toml_or_json() {
     let mut sc = Scenario::paper();
     sc.controller.t_a = 1.5;
     let (toml, json) = (dir.join("s.toml"), dir.join("s.json"));
-    std::fs::write(&toml, sc.to_toml_string()).unwrap();
-    std::fs::write(&json, sc.to_json_string()).unwrap();
+    std::fs::write(&toml, sc.to_toml_string().unwrap()).unwrap();
+    std::fs::write(&json, sc.to_json_string().unwrap()).unwrap();
     assert_eq!(reproduce::load_scenario_file(&toml).unwrap(), sc);
     assert_eq!(reproduce::load_scenario_file(&json).unwrap(), sc);
     std::fs::write(&json, "{\"sim\": {\"dt\": -1}}").unwrap();

@@ -113,6 +113,7 @@ fn explicit_zero_latency_is_today_bit_for_bit() {
     let explicit = Scenario::from_toml_str(
         &short
             .to_toml_string()
+            .unwrap()
             .replace("latency_s = 0.0", "latency_s = 0"),
     )
     .unwrap();
