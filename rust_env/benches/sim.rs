@@ -7,7 +7,7 @@
 
 use criterion::{black_box, criterion_group, criterion_main, BatchSize, Criterion, Throughput};
 use uam_env::actuation::ActuationConfig;
-use uam_env::agent::{AgentBatch, AgentConfig, Autoreset, BatchOut, INFO_LEN, OBS_DIM};
+use uam_env::agent::{AgentBatch, AgentConfig, Autoreset, BatchBuffers};
 use uam_env::{EstimatorKind, Overrides, Scenario, Sim};
 
 /// The paper scenario started on the reference (ideal actuation): the baseline of the
@@ -78,43 +78,6 @@ fn paper_run(c: &mut Criterion) {
     g.finish();
 }
 
-/// Output buffers of a batch of `n`.
-struct Buffers {
-    obs: Vec<f32>,
-    final_obs: Vec<f32>,
-    reward: Vec<f64>,
-    terminated: Vec<bool>,
-    truncated: Vec<bool>,
-    info: Vec<f64>,
-    rule_count: Vec<i64>,
-}
-
-impl Buffers {
-    fn new(n: usize) -> Self {
-        Buffers {
-            obs: vec![0.0; n * OBS_DIM],
-            final_obs: vec![0.0; n * OBS_DIM],
-            reward: vec![0.0; n],
-            terminated: vec![false; n],
-            truncated: vec![false; n],
-            info: vec![0.0; n * INFO_LEN],
-            rule_count: vec![0; n],
-        }
-    }
-
-    fn out(&mut self) -> BatchOut<'_> {
-        BatchOut {
-            obs: &mut self.obs,
-            reward: &mut self.reward,
-            terminated: &mut self.terminated,
-            truncated: &mut self.truncated,
-            info: &mut self.info,
-            rule_count: &mut self.rule_count,
-            final_obs: Some(&mut self.final_obs),
-        }
-    }
-}
-
 fn batch(c: &mut Criterion) {
     let mut g = c.benchmark_group("batch");
     g.sample_size(10);
@@ -125,19 +88,19 @@ fn batch(c: &mut Criterion) {
         let n = 1024;
         let seeds: Vec<u64> = (0..n as u64).collect();
         let mut batch = AgentBatch::new(AgentConfig::default(), &sc, n).unwrap();
-        let mut buf = Buffers::new(n);
+        let mut buf = BatchBuffers::new(n);
         let zeros = vec![0.0; n * batch.act_dim()];
         let auto = Autoreset::SameStep { seeds: &seeds };
-        batch.reset(&seeds, None, None, buf.out()).unwrap();
+        batch.reset(&seeds, None, None, buf.out(true)).unwrap();
         // 1000 physics steps in: past the start-up transient, the rule bases grown.
         for _ in 0..100 {
-            batch.step(&zeros, auto, buf.out()).unwrap();
+            batch.step(&zeros, auto, buf.out(true)).unwrap();
         }
         g.throughput(Throughput::Elements(n as u64 * 10));
         // One agent step is 0.01 s of a 40-s episode, so the benchmark's few hundred
         // iterations stay mid-episode (and an episode that ended is reset, SB3-style).
         g.bench_function(format!("{name}_1024x10_steps"), |b| {
-            b.iter(|| batch.step(black_box(&zeros), auto, buf.out()).unwrap())
+            b.iter(|| batch.step(black_box(&zeros), auto, buf.out(true)).unwrap())
         });
     }
     g.finish();

@@ -2,7 +2,7 @@
 //! stepped alone, both autoreset semantics, replay, and the checks on actions and config.
 
 use uam_env::agent::{
-    ActionMode, AgentBatch, AgentConfig, AgentEnv, AgentError, Autoreset, BatchOut, INFO_LEN,
+    ActionMode, AgentBatch, AgentConfig, AgentEnv, AgentError, Autoreset, BatchBuffers, INFO_LEN,
     OBS_CLIP, OBS_DIM,
 };
 use uam_env::error::{Category, Loc};
@@ -203,46 +203,6 @@ fn bad_actions_and_configs_name_the_field() {
     assert_eq!(err.field(), "reward_weights.eps2");
 }
 
-struct Buffers {
-    obs: Vec<f32>,
-    reward: Vec<f64>,
-    terminated: Vec<bool>,
-    truncated: Vec<bool>,
-    info: Vec<f64>,
-    rule_count: Vec<i64>,
-    final_obs: Vec<f32>,
-}
-
-impl Buffers {
-    fn new(n: usize) -> Self {
-        Buffers {
-            obs: vec![0.0; n * OBS_DIM],
-            reward: vec![0.0; n],
-            terminated: vec![false; n],
-            truncated: vec![false; n],
-            info: vec![0.0; n * INFO_LEN],
-            rule_count: vec![0; n],
-            final_obs: vec![0.0; n * OBS_DIM],
-        }
-    }
-
-    fn out(&mut self, with_final: bool) -> BatchOut<'_> {
-        BatchOut {
-            obs: &mut self.obs,
-            reward: &mut self.reward,
-            terminated: &mut self.terminated,
-            truncated: &mut self.truncated,
-            info: &mut self.info,
-            rule_count: &mut self.rule_count,
-            final_obs: if with_final {
-                Some(&mut self.final_obs)
-            } else {
-                None
-            },
-        }
-    }
-}
-
 fn action(k: usize, step: usize) -> [f64; 8] {
     let s = (k as f64 + 1.0) * 0.1 + step as f64 * 0.01;
     [s.sin(), s.cos(), 0.0, 0.1, -0.1, 0.0, 0.2 * s.sin(), 0.0]
@@ -256,7 +216,7 @@ fn a_batch_is_its_members_stepped_alone_across_resets() {
     let next: Vec<u64> = (0..n as u64).map(|k| 200 + k).collect();
     // Same-step (SB3): 30 steps cross one episode end (25 steps) for every member.
     let mut batch = AgentBatch::new(AgentConfig::default(), &sc, n).unwrap();
-    let mut b = Buffers::new(n);
+    let mut b = BatchBuffers::new(n);
     batch.reset(&seeds, None, None, b.out(false)).unwrap();
     let mut singles: Vec<AgentEnv> = (0..n)
         .map(|k| {
@@ -321,7 +281,7 @@ fn a_batch_is_its_members_stepped_alone_across_resets() {
 fn a_batch_checks_every_action_before_anything_moves() {
     let sc = short(Scenario::paper(), 1.0);
     let mut batch = AgentBatch::new(AgentConfig::default(), &sc, 3).unwrap();
-    let mut b = Buffers::new(3);
+    let mut b = BatchBuffers::new(3);
     let seeds = [0, 1, 2];
     batch.reset(&seeds, None, None, b.out(false)).unwrap();
     let mut acts = vec![0.0; 24];

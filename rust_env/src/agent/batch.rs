@@ -41,6 +41,55 @@ pub struct BatchOut<'a> {
     pub final_obs: Option<&'a mut [f32]>,
 }
 
+/// Owned output buffers for a batch of `n` environments, for Rust callers (the Python
+/// bindings lend numpy arrays instead): [`BatchBuffers::out`] borrows them as a [`BatchOut`].
+#[derive(Debug, Clone, PartialEq)]
+pub struct BatchBuffers {
+    /// `n x OBS_DIM` observations.
+    pub obs: Vec<f32>,
+    /// `n` rewards.
+    pub reward: Vec<f64>,
+    /// `n` terminated flags.
+    pub terminated: Vec<bool>,
+    /// `n` truncated flags.
+    pub truncated: Vec<bool>,
+    /// `n x INFO_LEN` info blocks.
+    pub info: Vec<f64>,
+    /// `n` rule counts.
+    pub rule_count: Vec<i64>,
+    /// `n x OBS_DIM` final observations (same-step resets).
+    pub final_obs: Vec<f32>,
+}
+
+impl BatchBuffers {
+    /// Zeroed buffers for `n` environments.
+    pub fn new(n: usize) -> Self {
+        BatchBuffers {
+            obs: vec![0.0; n * OBS_DIM],
+            reward: vec![0.0; n],
+            terminated: vec![false; n],
+            truncated: vec![false; n],
+            info: vec![0.0; n * INFO_LEN],
+            rule_count: vec![0; n],
+            final_obs: vec![0.0; n * OBS_DIM],
+        }
+    }
+
+    /// The buffers as a [`BatchOut`]; `with_final` lends `final_obs` (needed by
+    /// [`Autoreset::SameStep`]).
+    pub fn out(&mut self, with_final: bool) -> BatchOut<'_> {
+        BatchOut {
+            obs: &mut self.obs,
+            reward: &mut self.reward,
+            terminated: &mut self.terminated,
+            truncated: &mut self.truncated,
+            info: &mut self.info,
+            rule_count: &mut self.rule_count,
+            final_obs: with_final.then_some(&mut self.final_obs[..]),
+        }
+    }
+}
+
 /// How a batch step treats environments whose episode is over.
 #[derive(Debug, Clone, Copy)]
 pub enum Autoreset<'a> {
