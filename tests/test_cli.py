@@ -298,5 +298,6 @@ def test_evaluate_resolves_the_shipped_names(tmp_path):
     rows = json.loads((out / "episodes.json").read_text())
     assert [r["controller"] for r in rows] == ["paper", "tuned", "residual-ppo", "gains-ppo"]
     pos = {r["controller"]: r["pos_rmse_cm"] for r in rows}
-    # the shipped baselines are what README's table says: all better than the paper's gains
-    assert pos["tuned"] < pos["gains-ppo"] < pos["residual-ppo"] < pos["paper"]
+    # the shipped baselines are what README's table says: all better than the paper's gains,
+    # the tuned analytic controller best, the residual policy ahead of the bounded gain schedule
+    assert pos["tuned"] < pos["residual-ppo"] < pos["gains-ppo"] < pos["paper"]
