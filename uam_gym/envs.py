@@ -139,9 +139,7 @@ class UAMEnv(gym.Env[np.ndarray, np.ndarray]):
         self.observation_space = spaces.Box(-OBS_CLIP, OBS_CLIP, (OBS_DIM,), np.float32)
         self._path: np.ndarray | None = None
         self._spec: EnvSpec | None = None
-        self._episode_steps = _episode.episode_steps(
-            self._settings.config, self._settings.scenario
-        )
+        self._episode_steps = self._core.episode_steps
 
     @property  # type: ignore[override]
     def spec(self) -> EnvSpec | None:
@@ -193,9 +191,11 @@ class UAMEnv(gym.Env[np.ndarray, np.ndarray]):
             scenario = _episode.with_steps(cfg, scenario or base, limit)
             if scenario == base:
                 scenario = None
-        self._episode_steps = _episode.episode_steps(cfg, scenario or base)
         self._path = None
-        return self._core.reset(int(self.np_random.integers(2**63)), scenario)
+        out = self._core.reset(int(self.np_random.integers(2**63)), scenario)
+        # The core knows the episode's length; nothing to recompute here.
+        self._episode_steps = self._core.episode_steps
+        return out
 
     def step(self, action: Any) -> tuple[np.ndarray, float, bool, bool, dict[str, Any]]:
         return self._core.step(action)

@@ -13,11 +13,7 @@ use uam_env::{EstimatorKind, Overrides, Scenario, Sim};
 /// The paper scenario started on the reference (ideal actuation): the baseline of the
 /// hexarotor case.
 fn on_reference() -> Scenario {
-    let mut sc = Scenario::paper();
-    let r = sc.reference.eval(0.0);
-    sc.initial.xi = r.xi.into();
-    sc.initial.xi_dot = r.xi_dot.into();
-    sc
+    Scenario::paper().started_on_reference()
 }
 
 /// The paper scenario flown by a hexarotor with the default limits, started on the

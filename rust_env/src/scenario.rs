@@ -268,6 +268,15 @@ impl Scenario {
         self
     }
 
+    /// The same scenario started on its reference: `xi(0)`, `xi_dot(0)` = `xi_d(0)`,
+    /// `xi_d_dot(0)` (no start-up transient; the offsets, if any, still apply).
+    pub fn started_on_reference(mut self) -> Self {
+        let r = self.reference.eval(0.0);
+        self.initial.xi = r.xi.into();
+        self.initial.xi_dot = r.xi_dot.into();
+        self
+    }
+
     /// Checks every field; the error names the first offending one.
     pub fn validate(&self) -> Result<(), ConfigError> {
         self.sim.validate("sim")?;

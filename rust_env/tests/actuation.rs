@@ -394,10 +394,7 @@ fn a_fast_unsaturated_hexarotor_converges_to_the_ideal_plant() {
     // is the state at the step start, exactly what the ideal tau is applied at).
     // Start on the reference (the paper's start, q = 0 against q_d = [1, -0.5], asks for
     // lateral forces no tilted hexarotor has).
-    let mut start = Scenario::paper();
-    let r = start.reference.eval(0.0);
-    start.initial.xi = r.xi.into();
-    start.initial.xi_dot = r.xi_dot.into();
+    let start = Scenario::paper().started_on_reference();
     let mut sc = start.clone();
     sc.actuation = ActuationConfig {
         motor_time_constant_s: 0.0,
@@ -425,10 +422,7 @@ fn a_lag_free_hexarotor_with_realistic_limits_flies_the_paper_reference() {
     // the reference's start: the allocation saturates briefly (a rotor at zero thrust) and
     // the run completes. (With the default 30-ms / 20-ms lags the paper's gains diverge
     // within 1.5 s: the lag enters the estimator's adaptive loop; see the README.)
-    let mut sc = Scenario::paper();
-    let r = sc.reference.eval(0.0);
-    sc.initial.xi = r.xi.into();
-    sc.initial.xi_dot = r.xi_dot.into();
+    let mut sc = Scenario::paper().started_on_reference();
     sc.actuation = ActuationConfig {
         motor_time_constant_s: 0.0,
         servo_time_constant_s: 0.0,

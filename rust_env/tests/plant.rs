@@ -131,6 +131,16 @@ fn kinetic_energy_matches_body_poses_and_mass_matrix() {
     }
 }
 
+/// Central differences of `f` along each coordinate of `xi`.
+fn central_gradient(f: impl Fn(&Vec8) -> f64, xi: &Vec8, eps: f64) -> Vec8 {
+    Vec8::from_fn(|k, _| {
+        let (mut a, mut b) = (*xi, *xi);
+        a[k] += eps;
+        b[k] -= eps;
+        (f(&a) - f(&b)) / (2.0 * eps)
+    })
+}
+
 #[test]
 fn gravity_is_gradient_of_potential() {
     let plant = Plant::default();
@@ -138,13 +148,8 @@ fn gravity_is_gradient_of_potential() {
     for _ in 0..100 {
         let (xi, xi_dot) = random_state(&mut rng);
         let g = plant.dynamics(&xi, &xi_dot).g;
-        for k in 0..8 {
-            let eps = 1e-6;
-            let mut a = xi;
-            let mut b = xi;
-            a[k] += eps;
-            b[k] -= eps;
-            let fd = (plant.potential_energy(&a) - plant.potential_energy(&b)) / (2.0 * eps);
+        let grad = central_gradient(|x| plant.potential_energy(x), &xi, 1e-6);
+        for (k, &fd) in grad.iter().enumerate() {
             assert!(
                 (g[k] - fd).abs() < 1e-7 * (1.0 + g.norm()),
                 "G[{k}] {} vs {fd}",
@@ -160,15 +165,6 @@ fn assert_coriolis_is_mdot_xidot_minus_dt_dxi(p: &BodyParams, seed: u64, n: usiz
     let plant = Plant::new(*p);
     let mut rng = ChaCha8Rng::seed_from_u64(seed);
     let eps = 1e-6;
-    // Central differences of `f` along each coordinate of `xi`.
-    let grad = |f: &dyn Fn(&Vec8) -> f64, xi: &Vec8| {
-        Vec8::from_fn(|k, _| {
-            let (mut a, mut b) = (*xi, *xi);
-            a[k] += eps;
-            b[k] -= eps;
-            (f(&a) - f(&b)) / (2.0 * eps)
-        })
-    };
     for _ in 0..n {
         let (xi, xi_dot) = random_state(&mut rng);
         let h = plant.dynamics(&xi, &xi_dot).h;
@@ -176,14 +172,14 @@ fn assert_coriolis_is_mdot_xidot_minus_dt_dxi(p: &BodyParams, seed: u64, n: usiz
         let mp = plant.dynamics(&(xi + xi_dot * eps), &xi_dot).m;
         let mm = plant.dynamics(&(xi - xi_dot * eps), &xi_dot).m;
         let mdot_v = (mp - mm) * xi_dot / (2.0 * eps);
-        let dt_dxi = grad(&|x| kinetic_energy_by_poses(p, x, &xi_dot), &xi);
+        let dt_dxi = central_gradient(|x| kinetic_energy_by_poses(p, x, &xi_dot), &xi, eps);
         let expected = mdot_v - dt_dxi;
         // dT/dxi through two nested central differences: truncation ~1e-5 of the scale.
         assert!(
             (h - expected).norm() < 2e-4 * (1.0 + expected.norm()),
             "h {h} vs {expected}"
         );
-        let dt2 = grad(&|x| plant.kinetic_energy(x, &xi_dot), &xi);
+        let dt2 = central_gradient(|x| plant.kinetic_energy(x, &xi_dot), &xi, eps);
         let expected2 = mdot_v - dt2;
         assert!((h - expected2).norm() < 1e-7 * (1.0 + expected2.norm()));
     }
@@ -286,13 +282,8 @@ fn gravity_with_unequal_links_is_the_gradient_of_an_independent_potential() {
         let g = plant.dynamics(&xi, &xi_dot).g;
         let v = potential_by_poses(&p, &xi);
         assert!((plant.potential_energy(&xi) - v).abs() < 1e-12 * (1.0 + v.abs()));
-        for k in 0..8 {
-            let eps = 1e-6;
-            let mut a = xi;
-            let mut b = xi;
-            a[k] += eps;
-            b[k] -= eps;
-            let fd = (potential_by_poses(&p, &a) - potential_by_poses(&p, &b)) / (2.0 * eps);
+        let grad = central_gradient(|x| potential_by_poses(&p, x), &xi, 1e-6);
+        for (k, &fd) in grad.iter().enumerate() {
             assert!(
                 (g[k] - fd).abs() < 1e-8 * (1.0 + g.norm()),
                 "G[{k}] {} vs dV/dxi {fd}",

@@ -182,11 +182,8 @@ fn vectored_command_keeps_the_attitude_and_joint_accelerations_of_e16() {
 /// The paper scenario from the reference, as a quadrotor without motor lag and with generous
 /// limits, the oracle estimator.
 fn lag_free_quadrotor(duration: f64) -> Scenario {
-    let mut sc = Scenario::paper();
+    let mut sc = Scenario::paper().started_on_reference();
     sc.sim.duration = duration;
-    let r = sc.reference.eval(0.0);
-    sc.initial.xi = r.xi.into();
-    sc.initial.xi_dot = r.xi_dot.into();
     sc.estimator.kind = EstimatorKind::Oracle;
     sc.actuation = ActuationConfig {
         motor_time_constant_s: 0.0,
@@ -312,9 +309,7 @@ fn report_kfri_on_the_default_quadrotor() {
     for on_reference in [false, true] {
         let mut sc = Scenario::paper();
         if on_reference {
-            let r = sc.reference.eval(0.0);
-            sc.initial.xi = r.xi.into();
-            sc.initial.xi_dot = r.xi_dot.into();
+            sc = sc.started_on_reference();
         }
         sc.actuation = ActuationConfig::quadrotor();
         let mut sim = Sim::new(&sc).unwrap();

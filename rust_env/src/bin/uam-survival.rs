@@ -209,9 +209,7 @@ impl Grid {
         sc.actuation.motor_time_constant_s = c.motor_tau;
         sc.actuation.servo_time_constant_s = c.servo_tau;
         if self.start == Start::Reference {
-            let r = sc.reference.eval(0.0);
-            sc.initial.xi = r.xi.into();
-            sc.initial.xi_dot = r.xi_dot.into();
+            sc = sc.started_on_reference();
         }
         sc
     }
