@@ -13,7 +13,9 @@ import shlex
 import sys
 from collections.abc import Sequence
 
-SCENARIOS = ("paper", "randomized")
+#: The core's presets (``uam_gym._core.PRESETS``; kept literal so that ``--help`` imports
+#: nothing, a test checks they agree): the paper, its randomised family, the graded suite.
+SCENARIOS = ("paper", "randomized", "actuated", "realistic", "underactuated", "hard")
 RL_EXTRA = "pip install 'uam-gym[rl]'"
 
 
@@ -292,7 +294,8 @@ def build_parser() -> argparse.ArgumentParser:
                    help="episode seeds (2000-2029 are the benchmark's test seeds: never "
                    "used in training, tuning or model selection)")
     e.add_argument("--scenarios", type=_scenarios, default="paper,randomized",
-                   help="comma-separated: paper (one deterministic run), randomized")
+                   help="comma-separated: paper (one deterministic run), randomized, or a level "
+                   "of the suite (actuated, realistic, underactuated, hard; README, The suite)")
     e.add_argument("--reference", default=None, help="label of the reference (default: first)")
     e.add_argument("--bootstrap-seed", type=_non_negative, default=0,
                    help="seed of the paired bootstrap")

@@ -3,8 +3,8 @@
 //!
 //! # Presets and partial settings
 //! A scenario is read as a *partial* document over a named preset: its `name` selects the
-//! preset ([`PRESETS`]: `paper`, the default, or `randomized`; any other name is a label over
-//! `paper`), and every given field replaces the preset's, tables merging key by key (a `null`
+//! preset ([`PRESETS`]: `paper`, the default, `randomized`, or a level of the suite, `actuated`,
+//! `realistic`, `underactuated`, `hard`; any other name is a label over `paper`), and every given field replaces the preset's, tables merging key by key (a `null`
 //! / `None` replaces, e.g. switches a disturbance family off). So
 //! `{"name": "randomized", "sim": {"duration": 5}}` is the randomised family cut to 5 s.
 //!
@@ -25,7 +25,7 @@ use serde::{Deserialize, Deserializer, Serialize};
 
 use crate::actuation::ActuationConfig;
 use crate::controller::ControllerConfig;
-use crate::disturbance::DisturbanceConfig;
+use crate::disturbance::{DisturbanceConfig, GustConfig, SensorNoiseConfig};
 use crate::error::{check, ConfigError};
 use crate::estimator::{EstimatorConfig, EstimatorKind};
 use crate::metrics::DEFAULT_CONVERGENCE_TOL;
@@ -181,8 +181,61 @@ pub struct Scenario {
     pub sensing: SensingConfig,
 }
 
-/// Names of the preset scenarios, in the order [`Scenario::preset`] knows them.
-pub const PRESETS: [&str; 2] = ["paper", "randomized"];
+/// Names of the preset scenarios, in the order [`Scenario::preset`] knows them: the paper's
+/// idealisation, its randomised family, then the graded suite (see [`Scenario::realistic`]).
+pub const PRESETS: [&str; 6] = [
+    "paper",
+    "randomized",
+    "actuated",
+    "realistic",
+    "underactuated",
+    "hard",
+];
+
+/// The suite's measurement latency, s ([`Scenario::realistic`]).
+pub const SUITE_LATENCY_S: f64 = 0.01;
+
+/// The suite's fast motors ([`Scenario::actuated`]), s: light 5-inch class propellers on
+/// high-kV motors respond several times faster than the 30-ms 10-inch units of
+/// [`ActuationConfig::hexarotor`]; 10 ms is the lag at which docs/survival.md and the issue's
+/// measurement first see the paper's controller survive with a reduced Gamma.
+pub const SUITE_FAST_MOTOR_S: f64 = 0.01;
+
+/// The suite's noise std on the measured `xi` (m for x, y, z; rad for the others):
+///
+/// - position 0.5 mm: Vicon / OptiTrack class motion capture is sub-millimetre (Merriaux et
+///   al., "A study of Vicon system positioning performance", Sensors 17(7):1591, 2017: static
+///   errors of 0.1-0.2 mm, under 2 mm in motion);
+/// - attitude 1e-3 rad (0.06 deg): the attitude of a mocap rigid body fused with the IMU, of
+///   the order of the position noise over a marker baseline of ~0.3-0.5 m;
+/// - joints 4.4e-4 rad: the quantisation of a 4096-count/rev servo encoder (Dynamixel XM430,
+///   `2 pi / 4096 / sqrt 12`).
+pub const SUITE_XI_STD: [f64; 8] = [5e-4, 5e-4, 5e-4, 1e-3, 1e-3, 1e-3, 4.4e-4, 4.4e-4];
+
+/// The suite's noise std on the measured `xi_dot` (m/s, rad/s):
+///
+/// - linear velocity 1e-2 m/s: the velocity of a mocap/IMU estimator (a raw difference of
+///   0.5-mm positions at 100 Hz would be 7e-2 m/s; filtering brings it to about 1e-2);
+/// - Euler rates 2e-3 rad/s: a MEMS gyro of the MPU-6000 class (rate noise density
+///   0.005 deg/s/sqrt(Hz) in its datasheet) sampled at the 1-kHz control rate,
+///   `0.005 deg/s * sqrt(500 Hz) = 0.11 deg/s`;
+/// - joint rates 7e-3 rad/s: the quantisation of the servo's velocity register (Dynamixel
+///   XM430: 0.229 rev/min per count, `0.024 rad/s / sqrt 12`).
+pub const SUITE_XI_DOT_STD: [f64; 8] = [1e-2, 1e-2, 1e-2, 2e-3, 2e-3, 2e-3, 7e-3, 7e-3];
+
+/// The `hard` level's gusts: [`GustConfig::default`] three times as frequent (0.3/s, about
+/// 12 per 40-s episode) and three times as strong (`U[0.6, 3]` N on x, y, z, `U[0.12, 0.6]`
+/// N m on the rest). 3 N is the drag `0.5 rho C_d A v^2` of a 7-m/s gust on `C_d A = 0.1 m^2`
+/// (a 2-kg multirotor with its arm), 1 N, the default's top, that of a 4-m/s one: a moderate
+/// breeze (Beaufort 4) against a light one (Beaufort 3) outdoors.
+pub fn suite_hard_gusts() -> GustConfig {
+    let base = GustConfig::default();
+    GustConfig {
+        rate_hz: 3.0 * base.rate_hz,
+        magnitude: base.magnitude.map(|[lo, hi]| [3.0 * lo, 3.0 * hi]),
+        ..base
+    }
+}
 
 /// Reads a seed from any integer (or integral float) and names the allowed range otherwise,
 /// rather than leaving a negative number to an overflow deep in the reader.
@@ -246,11 +299,77 @@ impl Scenario {
         s
     }
 
+    /// The suite's hardware-typical level: the [`Scenario::randomized`] families on a
+    /// ~2-kg class fully actuated hexarotor with realistic lags, latency and sensor noise.
+    ///
+    /// - Actuation: [`ActuationConfig::hexarotor`] (thrust-to-weight 2.09, 30-ms motors,
+    ///   4.1-N m / 20-ms joint servos; sources in [`crate::actuation`]).
+    /// - Sensing: `latency_s = 0.01` (one 10-ms delay between the true state and what the
+    ///   controller and the estimator see: motion capture itself adds a few ms of camera
+    ///   exposure and processing, the radio link and the onboard estimator the rest, the
+    ///   order usually budgeted for mocap-based flight stacks), and the white noise of
+    ///   [`SUITE_XI_STD`], [`SUITE_XI_DOT_STD`] (mocap / IMU / servo-encoder levels, sources
+    ///   there).
+    /// - Start: on the reference (`xi(0) = xi_d(0)`, `xi_dot(0) = xi_d_dot(0)`) plus the
+    ///   randomised offsets of `randomized`. The episode models the hand-over from a hover
+    ///   (take-off) controller to the benchmark's controller at the path's start; the paper's
+    ///   start at rest at the origin, 1 rad away from `q_d(0)`, asks the prescribed-time
+    ///   transient for tens of newtons of lateral force within its first 10 ms, which no
+    ///   2-kg class vehicle delivers (docs/survival.md: every hexarotor cell is lost within
+    ///   0.8-2.7 s from it, 46-100 % of the updates saturated), so it would grade the rotors'
+    ///   size, not the controller.
+    /// - Disturbance: the randomised families ([`DisturbanceConfig::randomized`]).
+    ///
+    /// The levels model hardware: none is tuned to let the paper's controller survive.
+    pub fn realistic() -> Self {
+        let mut s = Scenario::randomized().started_on_reference();
+        s.name = "realistic".into();
+        s.actuation = ActuationConfig::hexarotor();
+        s.sensing.latency_s = SUITE_LATENCY_S;
+        s.disturbance.sensor_noise = Some(SensorNoiseConfig {
+            xi_std: SUITE_XI_STD,
+            xi_dot_std: SUITE_XI_DOT_STD,
+        });
+        s
+    }
+
+    /// The suite's fast-actuator level: [`Scenario::realistic`] with 10-ms motors
+    /// ([`SUITE_FAST_MOTOR_S`]) and no latency (the servos, noise and disturbances as
+    /// there).
+    pub fn actuated() -> Self {
+        let mut s = Scenario::realistic();
+        s.name = "actuated".into();
+        s.actuation.motor_time_constant_s = SUITE_FAST_MOTOR_S;
+        s.sensing.latency_s = 0.0;
+        s
+    }
+
+    /// [`Scenario::realistic`] on the quadrotor ([`ActuationConfig::quadrotor`]: the paper's
+    /// E1, four 12-N rotors along body z, thrust vectoring; thrust-to-weight 2.2).
+    pub fn underactuated() -> Self {
+        let mut s = Scenario::realistic();
+        s.name = "underactuated".into();
+        s.actuation = ActuationConfig::quadrotor();
+        s
+    }
+
+    /// [`Scenario::realistic`] with stronger gusts ([`suite_hard_gusts`]).
+    pub fn hard() -> Self {
+        let mut s = Scenario::realistic();
+        s.name = "hard".into();
+        s.disturbance.gusts = Some(suite_hard_gusts());
+        s
+    }
+
     /// The preset called `name` (one of [`PRESETS`]).
     pub fn preset(name: &str) -> Option<Self> {
         match name {
             "paper" => Some(Scenario::paper()),
             "randomized" => Some(Scenario::randomized()),
+            "actuated" => Some(Scenario::actuated()),
+            "realistic" => Some(Scenario::realistic()),
+            "underactuated" => Some(Scenario::underactuated()),
+            "hard" => Some(Scenario::hard()),
             _ => None,
         }
     }
