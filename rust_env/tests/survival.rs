@@ -20,8 +20,8 @@ fn same(a: f64, b: f64) -> bool {
 }
 
 /// Runs the bin with `args` and `--csv`, and checks every CSV row against the direct run
-/// of `expected[i] = (scenario, seed, gamma_scale)`, bit for bit.
-fn check_against_direct_runs(tag: &str, args: &[&str], expected: &[(Scenario, u64, f64)]) {
+/// of `expected[i] = (scenario, seed, gamma_scale, rho_scale)`, bit for bit.
+fn check_against_direct_runs(tag: &str, args: &[&str], expected: &[(Scenario, u64, f64, f64)]) {
     let dir = std::env::temp_dir().join(format!("uam-survival-{tag}-{}", std::process::id()));
     std::fs::create_dir_all(&dir).unwrap();
     let csv = dir.join("cells.csv");
@@ -39,11 +39,14 @@ fn check_against_direct_runs(tag: &str, args: &[&str], expected: &[(Scenario, u6
     let rows: Vec<Vec<&str>> = lines.map(|l| l.split(',').collect()).collect();
     assert_eq!(rows.len(), expected.len());
     let mut lasted = 0;
-    for (k, (r, (sc, seed, gamma_scale))) in rows.iter().zip(expected).enumerate() {
+    for (k, (r, (sc, seed, gamma_scale, rho_scale))) in rows.iter().zip(expected).enumerate() {
         assert_eq!(num(r[col("gamma_scale")]), *gamma_scale, "row {k}");
+        assert_eq!(num(r[col("rho_scale")]), *rho_scale, "row {k}");
         assert_eq!(r[col("seed")], seed.to_string(), "row {k}");
         let mut ov = Overrides::nominal(&sc.controller);
         ov.gamma_scale = *gamma_scale;
+        ov.rho_1 *= rho_scale;
+        ov.rho_2 *= rho_scale;
         let m = Sim::with_seed(sc, *seed).unwrap().run(&ov, |_| {}).unwrap();
         assert!(same(num(r[col("t_end")]), m.t_end), "row {k}: t_end");
         assert_eq!(
@@ -104,7 +107,7 @@ fn hexarotor_cells_equal_direct_runs() {
                 sc.initial.xi[i] = r0.xi[i];
                 sc.initial.xi_dot[i] = r0.xi_dot[i];
             }
-            expected.push((sc, 0, gamma_scale));
+            expected.push((sc, 0, gamma_scale, 1.0));
         }
     }
     check_against_direct_runs("hexa", &args, &expected);
@@ -136,10 +139,50 @@ fn seeded_cells_equal_direct_runs() {
             sc.sim.duration = 4.0;
             sc.controller.s_hold = 0.5;
             sc.sensing.latency_s = 0.002;
-            expected.push((sc, seed, 0.1));
+            expected.push((sc, seed, 0.1, 1.0));
         }
     }
     check_against_direct_runs("seeds", &args, &expected);
+}
+
+#[test]
+fn level_cells_equal_direct_runs() {
+    // The level's own lags and latency, except the actuation axis given on the command line
+    // (the ideal cell lasts, so the steady-state columns are compared).
+    let args = [
+        "--level",
+        "actuated",
+        "--actuation",
+        "ideal,hexarotor",
+        "--rho-scale",
+        "0.5",
+        "--s-hold",
+        "1",
+        "--gamma-scale",
+        "0.1",
+        "--estimators",
+        "kfri",
+        "--seeds",
+        "2",
+        "--duration",
+        "4",
+    ];
+    let mut expected = Vec::new();
+    for model in [ActuationModel::Ideal, ActuationModel::Hexarotor] {
+        let mut sc = Scenario::preset("actuated")
+            .unwrap()
+            .with_estimator(EstimatorKind::Kfri);
+        sc.sim.duration = 4.0;
+        sc.controller.s_hold = 1.0;
+        if model == ActuationModel::Ideal {
+            // The ideal plant has one lag row (zero), as without a level.
+            sc.actuation.motor_time_constant_s = 0.0;
+            sc.actuation.servo_time_constant_s = 0.0;
+        }
+        sc.actuation.model = model;
+        expected.push((sc, 2, 0.1, 0.5));
+    }
+    check_against_direct_runs("level", &args, &expected);
 }
 
 #[test]
@@ -149,6 +192,8 @@ fn bad_grids_are_refused_naming_the_flag() {
         (&["--gamma-scale", "1,x"][..], "--gamma-scale"),
         (&["--actuation", "tricopter"][..], "--actuation"),
         (&["--start", "middle"][..], "--start"),
+        (&["--level", "windy"][..], "--level"),
+        (&["--rho-scale", "a"][..], "--rho-scale"),
         (&["--estimators", "pid"][..], "pid"),
         (&["--latency"][..], "needs a value"),
         // Validation of the scenario (latency not a multiple of the 1-ms control period).

@@ -8,8 +8,14 @@
 //!     [--motor-tau 0,0.005,0.01,0.02,0.03,0.05] [--servo-tau 0.02]
 //!     [--gamma-scale 1,0.3,0.1,0.03,0.01] [--s-hold 0.05,0.2,0.5] [--latency 0,0.005]
 //!     [--estimators kfri,tsk,oracle] [--start paper|reference] [--seeds 0-7]
-//!     [--duration 40] [--csv FILE]
+//!     [--duration 40] [--csv FILE] [--level actuated|realistic|underactuated|hard]
+//!     [--rho-scale 1,0.5]
 //! ```
+//!
+//! `--level NAME` runs a preset of the suite (seeded, `--seeds 0-7` unless given) with its
+//! own actuation, lags and latency; `--actuation`, `--motor-tau`, `--servo-tau` and
+//! `--latency` then override the level's value only when given. `--rho-scale` multiplies
+//! both `rho_1` and `rho_2` (the first two actions of `UAMGains-v0`).
 //!
 //! The Gamma scale is [`Overrides::gamma_scale`], the third action component of
 //! `UAMGains-v0`: it multiplies every adaptive gain `Gamma_i` at every update. Motor and servo
@@ -51,6 +57,7 @@ struct Cell {
     motor_tau: f64,
     servo_tau: f64,
     latency: f64,
+    rho_scale: f64,
     s_hold: f64,
     gamma_scale: f64,
     kind: EstimatorKind,
@@ -62,14 +69,27 @@ struct Grid {
     motor_tau: Vec<f64>,
     servo_tau: Vec<f64>,
     latency: Vec<f64>,
+    rho_scale: Vec<f64>,
     s_hold: Vec<f64>,
     gamma_scale: Vec<f64>,
     kinds: Vec<EstimatorKind>,
+    /// A preset of the suite as the base scenario, and which of its axes the command line set.
+    level: Option<String>,
+    given: Given,
     start: Start,
     /// `None`: the paper scenario once per cell.
     seeds: Option<Vec<u64>>,
     duration: f64,
     csv: Option<String>,
+}
+
+/// Which level-owned axes the command line gave explicitly.
+#[derive(Default)]
+struct Given {
+    actuation: bool,
+    motor_tau: bool,
+    servo_tau: bool,
+    latency: bool,
 }
 
 fn list(flag: &str, v: &str) -> Result<Vec<f64>, String> {
@@ -100,6 +120,7 @@ fn parse(args: impl Iterator<Item = String>) -> Result<Grid, String> {
         motor_tau: vec![0.0, 0.005, 0.01, 0.02, 0.03, 0.05],
         servo_tau: vec![ActuationConfig::hexarotor().servo_time_constant_s],
         latency: vec![0.0],
+        rho_scale: vec![1.0],
         s_hold: vec![0.05, 0.2, 0.5],
         gamma_scale: vec![1.0, 0.3, 0.1, 0.03, 0.01],
         kinds: vec![
@@ -107,6 +128,8 @@ fn parse(args: impl Iterator<Item = String>) -> Result<Grid, String> {
             EstimatorKind::Tsk,
             EstimatorKind::Oracle,
         ],
+        level: None,
+        given: Given::default(),
         start: Start::Paper,
         seeds: None,
         duration: 40.0,
@@ -117,6 +140,7 @@ fn parse(args: impl Iterator<Item = String>) -> Result<Grid, String> {
         let v = it.next().ok_or(format!("{flag} needs a value"))?;
         match flag.as_str() {
             "--actuation" => {
+                g.given.actuation = true;
                 g.models = v
                     .split(',')
                     .map(|m| match m {
@@ -129,9 +153,38 @@ fn parse(args: impl Iterator<Item = String>) -> Result<Grid, String> {
                     })
                     .collect::<Result<_, _>>()?
             }
-            "--motor-tau" => g.motor_tau = list(&flag, &v)?,
-            "--servo-tau" => g.servo_tau = list(&flag, &v)?,
-            "--latency" => g.latency = list(&flag, &v)?,
+            "--motor-tau" => {
+                g.given.motor_tau = true;
+                g.motor_tau = list(&flag, &v)?
+            }
+            "--servo-tau" => {
+                g.given.servo_tau = true;
+                g.servo_tau = list(&flag, &v)?
+            }
+            "--latency" => {
+                g.given.latency = true;
+                g.latency = list(&flag, &v)?
+            }
+            "--rho-scale" => g.rho_scale = list(&flag, &v)?,
+            "--level" => {
+                let base = Scenario::preset(&v).ok_or(format!(
+                    "--level {v}: allowed {}",
+                    uam_env::scenario::PRESETS.join(", ")
+                ))?;
+                g.level = Some(v);
+                if !g.given.actuation {
+                    g.models = vec![base.actuation.model];
+                }
+                if !g.given.motor_tau {
+                    g.motor_tau = vec![base.actuation.motor_time_constant_s];
+                }
+                if !g.given.servo_tau {
+                    g.servo_tau = vec![base.actuation.servo_time_constant_s];
+                }
+                if !g.given.latency {
+                    g.latency = vec![base.sensing.latency_s];
+                }
+            }
             "--s-hold" => g.s_hold = list(&flag, &v)?,
             "--gamma-scale" => g.gamma_scale = list(&flag, &v)?,
             "--estimators" => {
@@ -154,6 +207,9 @@ fn parse(args: impl Iterator<Item = String>) -> Result<Grid, String> {
             other => return Err(format!("unknown argument {other}")),
         }
     }
+    if g.level.is_some() && g.seeds.is_none() {
+        g.seeds = Some((0..8).collect());
+    }
     Ok(g)
 }
 
@@ -173,17 +229,20 @@ impl Grid {
                 for &latency in &self.latency {
                     for &servo_tau in servo {
                         for &motor_tau in motor {
-                            for &s_hold in &self.s_hold {
-                                for &gamma_scale in &self.gamma_scale {
-                                    out.push(Cell {
-                                        model,
-                                        motor_tau,
-                                        servo_tau,
-                                        latency,
-                                        s_hold,
-                                        gamma_scale,
-                                        kind,
-                                    });
+                            for &rho_scale in &self.rho_scale {
+                                for &s_hold in &self.s_hold {
+                                    for &gamma_scale in &self.gamma_scale {
+                                        out.push(Cell {
+                                            model,
+                                            motor_tau,
+                                            servo_tau,
+                                            latency,
+                                            rho_scale,
+                                            s_hold,
+                                            gamma_scale,
+                                            kind,
+                                        });
+                                    }
                                 }
                             }
                         }
@@ -197,9 +256,10 @@ impl Grid {
     /// The scenario of a cell: the paper's (or the randomized family's) with the cell's
     /// settings. Validation happens in `Sim::with_seed`.
     fn scenario(&self, c: &Cell) -> Scenario {
-        let mut sc = match self.seeds {
-            None => Scenario::paper(),
-            Some(_) => Scenario::randomized(),
+        let mut sc = match (&self.level, &self.seeds) {
+            (Some(level), _) => Scenario::preset(level).unwrap_or_else(Scenario::paper),
+            (None, None) => Scenario::paper(),
+            (None, Some(_)) => Scenario::randomized(),
         }
         .with_estimator(c.kind);
         sc.sim.duration = self.duration;
@@ -215,12 +275,16 @@ impl Grid {
     }
 }
 
-/// One run of a cell: the paper's controller with `gamma_scale` as the only override.
-fn run(sc: &Scenario, seed: u64, gamma_scale: f64) -> Result<Metrics, String> {
+/// One run of a cell: the paper's controller with the cell's `rho` and `Gamma` scales as
+/// the only overrides.
+fn run(sc: &Scenario, seed: u64, c: &Cell) -> Result<Metrics, String> {
     let mut sim = Sim::with_seed(sc, seed).map_err(|e| e.to_string())?;
+    let nominal = Overrides::nominal(&sc.controller);
     let ov = Overrides {
-        gamma_scale,
-        ..Overrides::nominal(&sc.controller)
+        rho_1: c.rho_scale * nominal.rho_1,
+        rho_2: c.rho_scale * nominal.rho_2,
+        gamma_scale: c.gamma_scale,
+        ..nominal
     };
     sim.run(&ov, |_| {}).map_err(|e| e.to_string())
 }
@@ -289,7 +353,7 @@ fn model_name(m: ActuationModel) -> &'static str {
 
 fn csv_header() -> String {
     let mut h = String::from(
-        "actuation,estimator,latency_s,servo_tau_s,motor_tau_s,s_hold,gamma_scale,seed,t_end,terminated",
+        "level,actuation,estimator,latency_s,servo_tau_s,motor_tau_s,rho_scale,s_hold,gamma_scale,seed,t_end,terminated",
     );
     for k in STATE_NAMES {
         let _ = write!(h, ",ss_rmse_{k}");
@@ -298,14 +362,15 @@ fn csv_header() -> String {
     h
 }
 
-fn csv_row(c: &Cell, seed: u64, m: &Metrics) -> String {
+fn csv_row(level: &str, c: &Cell, seed: u64, m: &Metrics) -> String {
     let mut r = format!(
-        "{},{},{},{},{},{},{},{},{},{}",
+        "{level},{},{},{},{},{},{},{},{},{},{},{}",
         model_name(c.model),
         c.kind.as_str(),
         c.latency,
         c.servo_tau,
         c.motor_tau,
+        c.rho_scale,
         c.s_hold,
         c.gamma_scale,
         seed,
@@ -338,13 +403,18 @@ fn main_inner() -> Result<(), String> {
         .collect();
     let results: Vec<Metrics> = jobs
         .par_iter()
-        .map(|&(i, seed)| run(&g.scenario(&cells[i]), seed, cells[i].gamma_scale))
+        .map(|&(i, seed)| run(&g.scenario(&cells[i]), seed, &cells[i]))
         .collect::<Result<_, _>>()?;
     let per_cell: Vec<&[Metrics]> = results.chunks(seed_list.len()).collect();
 
     let mut md = String::new();
     let ncol = g.gamma_scale.len();
-    let rows_per_table = g.s_hold.len();
+    let rows_per_table = g.s_hold.len() * g.rho_scale.len();
+    let level = g.level.as_deref().unwrap_or(if g.seeds.is_some() {
+        "randomized"
+    } else {
+        "paper"
+    });
     let mut i = 0;
     while i < cells.len() {
         let c = cells[i];
@@ -352,7 +422,7 @@ fn main_inner() -> Result<(), String> {
         let n_rows = rows_per_table * if hexa { g.motor_tau.len() } else { 1 };
         let _ = write!(
             md,
-            "### {}, {}, latency {} ms",
+            "### {level}: {}, {}, latency {} ms",
             c.kind.as_str(),
             model_name(c.model),
             1e3 * c.latency
@@ -360,11 +430,11 @@ fn main_inner() -> Result<(), String> {
         if hexa {
             let _ = write!(md, ", servo tau {} ms", 1e3 * c.servo_tau);
         }
-        md.push_str("\n\n| motor tau | s_hold |");
+        md.push_str("\n\n| motor tau | rho x | s_hold |");
         for gs in &g.gamma_scale {
             let _ = write!(md, " Gamma x{gs} |");
         }
-        md.push_str("\n|---|---|");
+        md.push_str("\n|---|---|---|");
         md.push_str(&"---|".repeat(ncol));
         md.push('\n');
         for r in 0..n_rows {
@@ -374,7 +444,7 @@ fn main_inner() -> Result<(), String> {
             } else {
                 "–".into()
             };
-            let _ = write!(md, "| {motor} | {} |", row.s_hold);
+            let _ = write!(md, "| {motor} | {} | {} |", row.rho_scale, row.s_hold);
             for k in 0..ncol {
                 let ms = per_cell[i + r * ncol + k];
                 let text = if g.seeds.is_some() {
@@ -393,7 +463,7 @@ fn main_inner() -> Result<(), String> {
     if let Some(path) = &g.csv {
         let mut text = csv_header();
         for (&(ci, seed), m) in jobs.iter().zip(&results) {
-            text.push_str(&csv_row(&cells[ci], seed, m));
+            text.push_str(&csv_row(level, &cells[ci], seed, m));
         }
         std::fs::write(path, text).map_err(|e| format!("{path}: {e}"))?;
     }
