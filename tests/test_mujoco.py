@@ -124,8 +124,12 @@ def jacobian_dot_times(xi: np.ndarray, xi_dot: np.ndarray) -> np.ndarray:
 # --- the MuJoCo model ----------------------------------------------------------------------
 
 
-def mjcf(p: dict) -> str:
-    """MJCF of the bodies of docs/model.md §2 with parameters ``p`` (complete)."""
+def mjcf(p: dict, *, option: str = "", base: str = "", actuators: str = "") -> str:
+    """MJCF of the bodies of docs/model.md §2 with parameters ``p`` (complete).
+
+    ``option`` (attributes of ``<option>``), ``base`` (elements inside the base body, e.g.
+    sites) and ``actuators`` (the ``<actuator>`` block's contents) extend it for the rotor
+    cross-check (tests/test_mujoco_rotors.py)."""
     j1 = p["m_1"] * p["l_1"] ** 2 / 12
     j2 = p["m_2"] * p["l_2"] ** 2 / 12
     ib, r0 = p["i_b"], p["r_0"]
@@ -137,13 +141,14 @@ def mjcf(p: dict) -> str:
 <mujoco model="uam">
   <compiler angle="radian" inertiafromgeom="false" balanceinertia="false"
             boundmass="0" boundinertia="0" alignfree="false"/>
-  <option gravity="{v(0, 0, -p["g"])}">
+  <option gravity="{v(0, 0, -p["g"])}" {option}>
     <flag contact="disable" energy="enable"/>
   </option>
   <worldbody>
     <body name="base">
       <freejoint name="base"/>
       <inertial pos="0 0 0" mass="{v(p["m_u"])}" diaginertia="{v(*ib)}"/>
+      {base}
       <body name="link1" pos="{v(*r0)}">
         <joint name="q1" type="hinge" axis="0 1 0" armature="0" damping="0"/>
         <inertial pos="{v(0, 0, -p["l_1"] / 2)}" mass="{v(p["m_1"])}"
@@ -156,6 +161,7 @@ def mjcf(p: dict) -> str:
       </body>
     </body>
   </worldbody>
+  <actuator>{actuators}</actuator>
 </mujoco>
 """
 

@@ -48,6 +48,7 @@ __all__ = [
     "gravity",
     "mass_matrix",
     "reproduce",
+    "rotor_open_loop",
     "run_scenario",
 ]
 
@@ -105,7 +106,12 @@ def default_scenario(name: str) -> str: ...
 def run_scenario(
     scenario: Scenario | str | dict[str, Any], seed: int | None = None
 ) -> dict[str, Any]: ...
-
+def rotor_open_loop(
+    scenario: Scenario | str | dict[str, Any],
+    rotor_commands: npt.ArrayLike,
+    servo_commands: npt.ArrayLike,
+    seed: int | None = None,
+) -> dict[str, Any]: ...
 def reproduce(
     out: str | os.PathLike[str] | None = None,
     *,

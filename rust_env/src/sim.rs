@@ -7,7 +7,7 @@ use rand_chacha::ChaCha8Rng;
 use crate::actuation::{vectoring, Actuator, AttitudeCommand, Vectoring};
 use crate::controller::{control, law_terms, LawTerms, Overrides};
 use crate::disturbance::{ExternalDisturbance, SensorNoise};
-use crate::error::{ConfigError, Termination};
+use crate::error::{ConfigError, Loc, Termination};
 use crate::estimator::{AnyEstimator, Estimator, EstimatorInput, EstimatorKind};
 use crate::metrics::{Metrics, MetricsAccumulator, Sample};
 use crate::plant::{MassFactor, Plant, State};
@@ -527,6 +527,44 @@ impl Sim {
             }
             _ => self.terminated = Some(Termination::NonFinite),
         }
+    }
+
+    /// Open loop, for checking the rotor model against an independent engine: one control
+    /// period with the rotor thrust and servo torque commands given directly
+    /// ([`Actuator::command_rotors`]: clamped to their limits before the lag) instead of
+    /// the controller's allocated ones, then the same physics steps as a closed-loop run
+    /// (motors and servos advanced exactly, their generalised force at the true state held
+    /// over each RK4 step, the external disturbance at the stage times). `on_step` runs
+    /// after every physics step that produced a state. No controller, estimator, sensor or metrics are involved
+    /// and the error bound is not checked; the episode still ends at its duration or on a
+    /// non-finite state or `|theta| > max_abs_theta`. Returns whether a command was
+    /// clamped; an error for the ideal actuation or a bad command (nothing is stepped then).
+    pub fn step_open_loop(
+        &mut self,
+        rotor_commands: &[f64],
+        servo_commands: [f64; 2],
+        mut on_step: impl FnMut(&Sim),
+    ) -> Result<bool, ConfigError> {
+        let Some(act) = self.actuator.as_mut() else {
+            return Err(ConfigError::invalid(
+                Loc::root().key("actuation").key("model"),
+                "is 'ideal': open-loop rotor commands need a rotor model ('hexarotor' or 'quadrotor')",
+            ));
+        };
+        let saturated = act.command_rotors(rotor_commands, servo_commands)?;
+        self.actuator_advanced = false;
+        self.k1 = None;
+        for _ in 0..self.scenario.sim.control_divisor {
+            if self.done() {
+                break;
+            }
+            self.physics_step();
+            // A failed step keeps the last finite state: nothing new to report.
+            if self.terminated != Some(Termination::NonFinite) {
+                on_step(self);
+            }
+        }
+        Ok(saturated)
     }
 
     /// Runs to the end of the episode with fixed overrides, calling `on_control` at every

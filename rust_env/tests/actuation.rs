@@ -462,3 +462,116 @@ fn a_lag_free_hexarotor_with_realistic_limits_flies_the_paper_reference() {
     let hover = w / (6.0 * sc.actuation.tilt_deg.to_radians().cos());
     assert!(m.rotor_power_proxy.unwrap() >= 6.0 * hover.powf(1.5) * 0.9);
 }
+
+/// The paper's bodies on `cfg`'s rotors, no disturbance, at rest with the arm hanging down.
+fn open_loop_scenario(cfg: ActuationConfig, duration: f64) -> Scenario {
+    let mut sc = Scenario::paper();
+    sc.actuation = cfg;
+    sc.disturbance.paper = false;
+    sc.sim.duration = duration;
+    sc
+}
+
+#[test]
+fn open_loop_step_command_gives_the_exact_first_order_thrust_at_every_step() {
+    let t_m = 0.03;
+    let cfg = ActuationConfig {
+        motor_time_constant_s: t_m,
+        ..ActuationConfig::hexarotor()
+    };
+    let mut sim = Sim::new(&open_loop_scenario(cfg, 1.0)).unwrap();
+    // One control period at zero thrust: the motors start at rest.
+    assert!(!sim.step_open_loop(&[0.0; 6], [0.0; 2], |_| {}).unwrap());
+    assert!(sim.rotor_thrusts().iter().all(|&f| f == 0.0));
+    // A step to 1..6 N, rotor 5 commanded beyond the limit (clamped to 8 N before the lag).
+    let cmd = [1.0, 2.0, 3.0, 4.0, 5.0, 20.0];
+    let u = [1.0, 2.0, 3.0, 4.0, 5.0, cfg.thrust_max_n];
+    let mut checked = 0;
+    for k in 1..=300 {
+        let mut rows = Vec::new();
+        let sat = sim
+            .step_open_loop(&cmd, [0.0; 2], |s| {
+                let act = s.actuator().unwrap();
+                rows.push((act.thrust_states().to_vec(), act.applied_thrusts().to_vec()))
+            })
+            .unwrap();
+        assert!(sat, "rotor 5 was clamped");
+        assert_eq!(sim.rotor_commands(), &u[..]);
+        let [(states, applied)] = rows.as_slice() else {
+            panic!("one physics step per control period");
+        };
+        let t = k as f64 * DT;
+        for i in 0..6 {
+            let exact = u[i] * (1.0 - (-t / t_m).exp());
+            assert!(
+                (states[i] - exact).abs() < 1e-12,
+                "t = {t}: {} vs {exact}",
+                states[i]
+            );
+            let t0 = t - DT;
+            let mean = u[i] * (1.0 - t_m / DT * ((-t0 / t_m).exp() - (-t / t_m).exp()));
+            assert!(
+                (applied[i] - mean).abs() < 1e-12,
+                "t = {t}: {} vs {mean}",
+                applied[i]
+            );
+            assert!((0.0..=cfg.thrust_max_n).contains(&applied[i]));
+            checked += 1;
+        }
+    }
+    assert_eq!(checked, 1800);
+}
+
+#[test]
+fn open_loop_hover_thrust_keeps_the_quadrotor_at_rest() {
+    let cfg = ActuationConfig::quadrotor();
+    let mut sim = Sim::new(&open_loop_scenario(cfg, 1.0)).unwrap();
+    // Four untilted rotors through the base origin, the arm hanging straight below it: equal
+    // thrusts m_tot g / 4 balance gravity with no torque, the drag torques cancel in pairs.
+    let hover = [m_tot_g() / 4.0; 4];
+    let mut steps = 0;
+    while !sim.done() {
+        let sat = sim
+            .step_open_loop(&hover, [0.0; 2], |_| steps += 1)
+            .unwrap();
+        assert!(!sat);
+    }
+    assert_eq!(steps, 1000);
+    let s = sim.state();
+    assert!(s.xi.amax() < 1e-12, "xi {}", s.xi);
+    assert!(s.xi_dot.amax() < 1e-12, "xi_dot {}", s.xi_dot);
+    // A 1 % weaker hover accelerates down at about 1 % of g, as it must.
+    let mut sim = Sim::new(&open_loop_scenario(cfg, 1.0)).unwrap();
+    let weak = hover.map(|f| 0.99 * f);
+    while !sim.done() {
+        sim.step_open_loop(&weak, [0.0; 2], |_| {}).unwrap();
+    }
+    let v_z = sim.state().xi_dot[2];
+    assert!((v_z + 0.01 * BodyParams::default().g).abs() < 1e-9, "{v_z}");
+}
+
+#[test]
+fn open_loop_commands_are_checked() {
+    let mut ideal = Sim::new(&open_loop_scenario(ActuationConfig::default(), 0.1)).unwrap();
+    let err = ideal.step_open_loop(&[], [0.0; 2], |_| {}).unwrap_err();
+    assert_eq!(err.field(), "actuation.model", "{err}");
+    let mut sim = Sim::new(&open_loop_scenario(ActuationConfig::quadrotor(), 0.1)).unwrap();
+    let err = sim.step_open_loop(&[1.0; 6], [0.0; 2], |_| {}).unwrap_err();
+    assert_eq!(err.field(), "rotor_commands", "{err}");
+    assert!(err.to_string().contains("exactly 4"), "{err}");
+    let err = sim
+        .step_open_loop(&[1.0, 1.0, f64::NAN, 1.0], [0.0; 2], |_| {})
+        .unwrap_err();
+    assert_eq!(err.field(), "rotor_commands[2]", "{err}");
+    let err = sim
+        .step_open_loop(&[1.0; 4], [0.0, f64::INFINITY], |_| {})
+        .unwrap_err();
+    assert_eq!(err.field(), "servo_commands[1]", "{err}");
+    assert_eq!(sim.steps_taken(), 0, "nothing was stepped");
+    // A servo torque beyond the limit is clamped before the lag and reported.
+    let lim = ActuationConfig::quadrotor().servo_torque_max_nm;
+    assert!(sim
+        .step_open_loop(&[5.0; 4], [2.0 * lim, 0.0], |_| {})
+        .unwrap());
+    assert_eq!(sim.actuator().unwrap().servo().commands(), [lim, 0.0]);
+}

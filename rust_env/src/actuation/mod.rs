@@ -47,7 +47,7 @@ pub mod vectoring;
 
 use serde::{Deserialize, Serialize};
 
-use crate::error::{check, ConfigError};
+use crate::error::{check, ConfigError, Loc};
 use crate::plant::BodyParams;
 use crate::types::{Vec3, Vec8};
 
@@ -334,6 +334,53 @@ impl Actuator {
         let (f_b, tau_b) = rotors::body_wrench_from_generalized(tau, xi);
         let a = self.alloc.allocate(&f_b, &tau_b, self.thrust_max);
         self.finish_command(a, tau)
+    }
+
+    /// Open loop, bypassing allocation: sets the rotor thrust commands `thrust` (N, one per
+    /// rotor) and the joint servo torque commands `servo` (N m) directly, once per control
+    /// update. As for an allocated command, the limits act on the *command*, before the lag:
+    /// each thrust is clamped to `[0, thrust_max_n]` and each servo torque to
+    /// `±servo_torque_max_nm`; returns whether any was clamped. A wrong length or a
+    /// non-finite value is an error naming `rotor_commands[i]` / `servo_commands[j]`.
+    pub fn command_rotors(&mut self, thrust: &[f64], servo: [f64; 2]) -> Result<bool, ConfigError> {
+        let n = self.rotors.len();
+        if thrust.len() != n {
+            return Err(ConfigError::invalid(
+                "rotor_commands",
+                format!(
+                    "has {} values: allowed exactly {n} (one per rotor)",
+                    thrust.len()
+                ),
+            ));
+        }
+        let bad = |name: &str, i: usize, x: f64| {
+            Err(ConfigError::not_finite(Loc::root().key(name).index(i), x))
+        };
+        if let Some((i, &x)) = thrust.iter().enumerate().find(|(_, x)| !x.is_finite()) {
+            return bad("rotor_commands", i, x);
+        }
+        if let Some((j, &x)) = servo.iter().enumerate().find(|(_, x)| !x.is_finite()) {
+            return bad("servo_commands", j, x);
+        }
+        let mut a = Allocation {
+            thrust: [0.0; MAX_ROTORS],
+            saturated: false,
+            torque_scale: 1.0,
+            force_scale: 1.0,
+            lateral_scale: 1.0,
+        };
+        for (c, &f) in a.thrust.iter_mut().zip(thrust) {
+            *c = f.clamp(0.0, self.thrust_max);
+            a.saturated |= *c != f;
+        }
+        Ok(self.finish_command(
+            a,
+            &Vec8::from_fn(|k, _| match k {
+                6 => servo[0],
+                7 => servo[1],
+                _ => 0.0,
+            }),
+        ))
     }
 
     fn finish_command(&mut self, a: Allocation, tau: &Vec8) -> bool {

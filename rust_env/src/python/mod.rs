@@ -9,12 +9,14 @@
 //! - [`scenario`]: `Scenario` (validated once, at construction), `run_scenario`;
 //! - [`env`]: `AgentConfig`, `AgentEnv`; [`batch`]: `AgentBatch`;
 //! - [`reproduce`]: the paper's reproduction (`uam-gym reproduce`);
+//! - [`actuation`]: the rotor model driven open loop (`rotor_open_loop`, for cross-checks);
 //! - the constants below: every name and number the Python layer uses comes from here.
 //!
 //! Robustness: every entry point runs inside [`errors::guard`], which turns a Rust panic into
 //! a `RuntimeError`, so no `PanicException` reaches Python; user input is checked before it
 //! is used, so a panic would be a bug.
 
+pub mod actuation;
 pub mod batch;
 pub mod conversions;
 pub mod env;
@@ -113,6 +115,7 @@ fn core_module(m: &Bound<'_, PyModule>) -> PyResult<()> {
     scenario::register(m)?;
     env::register(m)?;
     batch::register(m)?;
+    actuation::register(m)?;
     reproduce::register(m)?;
     constants(m)?;
     m.add("__version__", env!("CARGO_PKG_VERSION"))?;
