@@ -575,3 +575,95 @@ fn open_loop_commands_are_checked() {
         .unwrap());
     assert_eq!(sim.actuator().unwrap().servo().commands(), [lim, 0.0]);
 }
+
+#[test]
+fn quadrotor_allocation_reproduces_in_limit_collective_wrenches() {
+    let cfg = ActuationConfig::quadrotor();
+    let rotors = RotorSet::from_config(&cfg);
+    let alloc = Allocator::new(&rotors).expect("rank 4");
+    let mut rng = ChaCha8Rng::seed_from_u64(2);
+    let mut checked = 0;
+    for _ in 0..500 {
+        // Collective thrust around hover, roll and pitch torques of a few tenths of N m, yaw
+        // a few hundredths (it comes from the drag torque, kappa = 0.016 m per N).
+        let fb = Vec3::new(0.0, 0.0, m_tot_g() + rng.gen_range(-8.0..8.0));
+        let tb = Vec3::new(
+            rng.gen_range(-0.4..0.4),
+            rng.gen_range(-0.4..0.4),
+            rng.gen_range(-0.05..0.05),
+        );
+        let a = alloc.allocate(&fb, &tb, cfg.thrust_max_n);
+        if a.saturated {
+            continue;
+        }
+        checked += 1;
+        assert!(a.thrust[..4]
+            .iter()
+            .all(|&f| (0.0..=cfg.thrust_max_n).contains(&f)));
+        let (f2, t2) = rotors.wrench(&a.thrust[..4]);
+        assert!((f2 - fb).amax() < 1e-12, "force {f2} vs {fb}");
+        assert!((t2 - tb).amax() < 1e-12, "torque {t2} vs {tb}");
+    }
+    assert!(checked > 400, "most such commands are feasible ({checked})");
+}
+
+/// The rotor models a level runs: its own, or both presets for an ideal level.
+fn rotor_levels() -> Vec<(String, Scenario)> {
+    let mut out = Vec::new();
+    for name in uam_env::PRESETS {
+        let sc = Scenario::preset(name).unwrap();
+        if sc.actuation.model != ActuationModel::Ideal {
+            out.push((name.to_string(), sc));
+            continue;
+        }
+        for cfg in [ActuationConfig::hexarotor(), ActuationConfig::quadrotor()] {
+            let mut s = sc.clone();
+            s.actuation = cfg;
+            out.push((format!("{name} + {:?}", cfg.model), s));
+        }
+    }
+    out
+}
+
+#[test]
+fn closed_loop_thrusts_stay_in_limits_over_random_actions_seeds_and_levels() {
+    let levels = rotor_levels();
+    assert!(levels.len() >= 4);
+    let mut updates_at_limit = 0;
+    for (name, mut sc) in levels {
+        sc.sim.duration = 1.0;
+        let (t_max, s_max) = (sc.actuation.thrust_max_n, sc.actuation.servo_torque_max_nm);
+        for seed in 0..4u64 {
+            let mut sim = Sim::with_seed(&sc, seed).unwrap();
+            let mut rng = ChaCha8Rng::seed_from_u64(1000 + seed);
+            let nominal = Overrides::nominal(&sc.controller);
+            while !sim.done() {
+                // A random agent: residual up to 4x the default authority (2 N, 0.4 N m) and
+                // gain factors in [0.5, 2], held for 10 physics steps.
+                let mut ov = nominal;
+                ov.rho_1 *= rng.gen_range(0.5..2.0);
+                ov.rho_2 *= rng.gen_range(0.5..2.0);
+                ov.gamma_scale = rng.gen_range(0.5..2.0);
+                ov.residual = Vec8::from_fn(|k, _| {
+                    let a = if k < 3 { 8.0 } else { 1.6 };
+                    rng.gen_range(-a..a)
+                });
+                for _ in 0..10 {
+                    if sim.step(1, &ov).unwrap() == 0 {
+                        break;
+                    }
+                    updates_at_limit += usize::from(sim.saturated());
+                    let ok = |f: &f64| (0.0..=t_max).contains(f);
+                    assert!(sim.rotor_thrusts().iter().all(ok), "{name} seed {seed}");
+                    assert!(sim.rotor_commands().iter().all(ok), "{name} seed {seed}");
+                    let servo = sim.actuator().unwrap().servo();
+                    assert!(servo.torques().iter().all(|t| t.abs() <= s_max));
+                }
+            }
+        }
+    }
+    assert!(
+        updates_at_limit > 100,
+        "the property saw saturation ({updates_at_limit})"
+    );
+}

@@ -14,7 +14,11 @@
 //! and once per physics step the motors and servos advance by their exact first-order
 //! response ([`FirstOrderLag`]), and the applied rotor thrusts are mapped back into the eight
 //! generalised forces at the *true* state (`R f_b` for `p`, `W' tau_b` for the Euler angles),
-//! held over the RK4 step like the ideal `tau`.
+//! held over the RK4 step like the ideal `tau`. Holding it at the step's initial attitude
+//! makes the rotor plant first order in `dt` once the base rotates (the body-fixed thrust
+//! lags the body by `dt / 2`): against MuJoCo, which applies it at every RK4 stage, 3 mm and
+//! 4 mrad after 1 s of open-loop tumbling at `dt = 1 ms`, halving with `dt`
+//! (`tests/test_mujoco_rotors.py`).
 //!
 //! Default numbers ([`ActuationConfig::hexarotor`]) describe a ~2-kg class hexacopter
 //! carrying the paper's bodies (`m_tot = 2.2 kg`, [`crate::plant::BodyParams`]):
