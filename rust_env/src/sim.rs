@@ -535,10 +535,11 @@ impl Sim {
     /// the controller's allocated ones, then the same physics steps as a closed-loop run
     /// (motors and servos advanced exactly, their generalised force at the true state held
     /// over each RK4 step, the external disturbance at the stage times). `on_step` runs
-    /// after every physics step that produced a state. No controller, estimator, sensor or metrics are involved
-    /// and the error bound is not checked; the episode still ends at its duration or on a
-    /// non-finite state or `|theta| > max_abs_theta`. Returns whether a command was
-    /// clamped; an error for the ideal actuation or a bad command (nothing is stepped then).
+    /// after every physics step that produced a state. No controller, estimator, sensor or
+    /// metrics are involved and the error bound is not checked; the episode still ends at
+    /// its duration or on a non-finite state or `|theta| > max_abs_theta`. Returns whether a
+    /// command was clamped; an error for the ideal actuation or a bad command (nothing is
+    /// stepped then).
     pub fn step_open_loop(
         &mut self,
         rotor_commands: &[f64],

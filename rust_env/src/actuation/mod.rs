@@ -377,14 +377,10 @@ impl Actuator {
             *c = f.clamp(0.0, self.thrust_max);
             a.saturated |= *c != f;
         }
-        Ok(self.finish_command(
-            a,
-            &Vec8::from_fn(|k, _| match k {
-                6 => servo[0],
-                7 => servo[1],
-                _ => 0.0,
-            }),
-        ))
+        // The servos read the joint channels of a generalised force.
+        let mut tau = Vec8::zeros();
+        (tau[6], tau[7]) = (servo[0], servo[1]);
+        Ok(self.finish_command(a, &tau))
     }
 
     fn finish_command(&mut self, a: Allocation, tau: &Vec8) -> bool {
