@@ -14,7 +14,11 @@
 //! and once per physics step the motors and servos advance by their exact first-order
 //! response ([`FirstOrderLag`]), and the applied rotor thrusts are mapped back into the eight
 //! generalised forces at the *true* state (`R f_b` for `p`, `W' tau_b` for the Euler angles),
-//! held over the RK4 step like the ideal `tau`.
+//! held over the RK4 step like the ideal `tau`. Holding it at the step's initial attitude
+//! makes the rotor plant first order in `dt` once the base rotates (the body-fixed thrust
+//! lags the body by `dt / 2`): against MuJoCo, which applies it at every RK4 stage, 3 mm and
+//! 4 mrad after 1 s of open-loop tumbling at `dt = 1 ms`, halving with `dt`
+//! (`tests/test_mujoco_rotors.py`).
 //!
 //! Default numbers ([`ActuationConfig::hexarotor`]) describe a ~2-kg class hexacopter
 //! carrying the paper's bodies (`m_tot = 2.2 kg`, [`crate::plant::BodyParams`]):
@@ -47,7 +51,7 @@ pub mod vectoring;
 
 use serde::{Deserialize, Serialize};
 
-use crate::error::{check, ConfigError};
+use crate::error::{check, ConfigError, Loc};
 use crate::plant::BodyParams;
 use crate::types::{Vec3, Vec8};
 
@@ -334,6 +338,49 @@ impl Actuator {
         let (f_b, tau_b) = rotors::body_wrench_from_generalized(tau, xi);
         let a = self.alloc.allocate(&f_b, &tau_b, self.thrust_max);
         self.finish_command(a, tau)
+    }
+
+    /// Open loop, bypassing allocation: sets the rotor thrust commands `thrust` (N, one per
+    /// rotor) and the joint servo torque commands `servo` (N m) directly, once per control
+    /// update. As for an allocated command, the limits act on the *command*, before the lag:
+    /// each thrust is clamped to `[0, thrust_max_n]` and each servo torque to
+    /// `±servo_torque_max_nm`; returns whether any was clamped. A wrong length or a
+    /// non-finite value is an error naming `rotor_commands[i]` / `servo_commands[j]`.
+    pub fn command_rotors(&mut self, thrust: &[f64], servo: [f64; 2]) -> Result<bool, ConfigError> {
+        let n = self.rotors.len();
+        if thrust.len() != n {
+            return Err(ConfigError::invalid(
+                "rotor_commands",
+                format!(
+                    "has {} values: allowed exactly {n} (one per rotor)",
+                    thrust.len()
+                ),
+            ));
+        }
+        let bad = |name: &str, i: usize, x: f64| {
+            Err(ConfigError::not_finite(Loc::root().key(name).index(i), x))
+        };
+        if let Some((i, &x)) = thrust.iter().enumerate().find(|(_, x)| !x.is_finite()) {
+            return bad("rotor_commands", i, x);
+        }
+        if let Some((j, &x)) = servo.iter().enumerate().find(|(_, x)| !x.is_finite()) {
+            return bad("servo_commands", j, x);
+        }
+        let mut a = Allocation {
+            thrust: [0.0; MAX_ROTORS],
+            saturated: false,
+            torque_scale: 1.0,
+            force_scale: 1.0,
+            lateral_scale: 1.0,
+        };
+        for (c, &f) in a.thrust.iter_mut().zip(thrust) {
+            *c = f.clamp(0.0, self.thrust_max);
+            a.saturated |= *c != f;
+        }
+        // The servos read the joint channels of a generalised force.
+        let mut tau = Vec8::zeros();
+        (tau[6], tau[7]) = (servo[0], servo[1]);
+        Ok(self.finish_command(a, &tau))
     }
 
     fn finish_command(&mut self, a: Allocation, tau: &Vec8) -> bool {
