@@ -4,13 +4,15 @@ in ``baselines/README.md`` of the source tree).
 
 >>> from uam_gym import baselines
 >>> sorted(baselines.shipped())
-['gains-ppo', 'ppo-config', 'residual-ppo', 'sac-config', 'td3-config', 'tuned']
+['gains-ppo', 'ppo-config', 'residual-ppo', 'rllib-ppo-config', 'sac-config', 'td3-config',
+ 'tuned']
 >>> baselines.path("residual-ppo").name
 'residual_ppo.zip'
 
 The names ``tuned``, ``residual-ppo`` and ``gains-ppo`` are also controller specs of
 ``uam-gym evaluate``; ``ALGO-config`` is the default ``--config`` of ``uam-gym train --algo
-ALGO`` and an rl-zoo3 ``--conf-file``.
+ALGO`` and an rl-zoo3 ``--conf-file``; ``rllib-ppo-config`` is RLlib's PPO config
+(:func:`uam_gym.rllib.ppo_config`).
 """
 
 from __future__ import annotations
@@ -27,6 +29,7 @@ FILES = {
     "ppo-config": "configs/ppo.yml",
     "sac-config": "configs/sac.yml",
     "td3-config": "configs/td3.yml",
+    "rllib-ppo-config": "configs/rllib_ppo.yml",
 }
 """Name → file under ``uam_gym/data/``."""
 

@@ -15,6 +15,7 @@ from collections.abc import Sequence
 
 SCENARIOS = ("paper", "randomized")
 RL_EXTRA = "pip install 'uam-gym[rl]'"
+RAY_EXTRA = "pip install 'uam-gym[ray]'"
 
 
 class UsageError(Exception):
@@ -188,8 +189,13 @@ def _cmd_evaluate(args: argparse.Namespace) -> int:
     reference = args.reference or names[0]
     if reference not in names:
         raise UsageError(f"--reference {reference!r} is not among the controllers {names}")
+    if args.ray is not None:
+        from uam_gym import distributed
+
+        distributed.import_ray()  # the missing extra, before any work
     rows = evaluation.evaluate(controllers, args.seeds, args.scenarios,
-                               progress=not args.no_progress)
+                               progress=not args.no_progress, ray=args.ray,
+                               chunk_size=args.chunk_size)
     summary = evaluation.summarize(rows, reference, seed=args.bootstrap_seed)
     command = "uam-gym " + shlex.join(args.argv)
     for p in evaluation.write(args.out, rows, summary, command, figure=not args.no_figure):
@@ -216,12 +222,24 @@ def _cmd_tune(args: argparse.Namespace) -> int:
     _require(["optuna"])
     from uam_gym import tune
 
+    if args.ray is not None:
+        from uam_gym import distributed
+
+        distributed.import_ray()  # the missing extra, before any work
     res = tune.tune(args.trials, args.seeds, args.out, sampler_seed=args.sampler_seed,
                     scenario=args.scenario, estimator=args.estimator,
-                    progress=not args.no_progress, command="uam-gym " + shlex.join(args.argv))
+                    progress=not args.no_progress, command="uam-gym " + shlex.join(args.argv),
+                    ray=args.ray, parallel=args.parallel, chunk_size=args.chunk_size)
     print(f"best objective {res['best_value']:.4f} (paper = 1) with {res['best_params']}")
     print(f"wrote {args.out}/best.json, {args.out}/trials.csv")
     return 0
+
+
+def _ray_options(p: argparse.ArgumentParser, what: str) -> None:
+    p.add_argument("--ray", nargs="?", const="", default=None, metavar="ADDRESS",
+                   help=f"run the {what} as Ray tasks, on the cluster at ADDRESS (auto, "
+                   "HOST:PORT, ray://HOST:PORT; none: RAY_ADDRESS or a local Ray); same "
+                   f"results as without. Needs the ray extra ({RAY_EXTRA})")
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -299,6 +317,9 @@ def build_parser() -> argparse.ArgumentParser:
     e.add_argument("--out", default="out/evaluate", help="output directory")
     e.add_argument("--no-progress", action="store_true", help="no progress bar")
     e.add_argument("--no-figure", action="store_true", help="skip rmse.png")
+    _ray_options(e, "episodes")
+    e.add_argument("--chunk-size", type=_positive, default=None,
+                   help="episodes per Ray task (default: about two tasks per CPU)")
     e.set_defaults(func=_cmd_evaluate)
 
     u = sub.add_parser(
@@ -320,6 +341,12 @@ def build_parser() -> argparse.ArgumentParser:
                    help="disturbance estimator")
     u.add_argument("--out", default="out/tune", help="output directory")
     u.add_argument("--no-progress", action="store_true", help="no progress bar")
+    _ray_options(u, "trials")
+    u.add_argument("--parallel", type=_positive, default=8,
+                   help="with --ray: trials sampled at a time (the study depends on it, not "
+                   "on the cluster; 1 gives the local run's trials)")
+    u.add_argument("--chunk-size", type=_positive, default=None,
+                   help="with --ray: seeds per task (default: a trial's seeds in one task)")
     u.set_defaults(func=_cmd_tune)
 
     # Listed for --help; main() hands `bench ...` to uam_gym.bench before parsing.

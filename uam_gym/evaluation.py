@@ -124,6 +124,10 @@ def sb3_algorithm(path: str | Path) -> str:
 
 
 ALGOS = ("ppo", "sac", "td3")
+POLICY_BLOCK = 16
+"""Rows per call of an SB3 policy (zero-padded): each row's action is then the same whatever
+the batch (measured with torch 2.15 on x86-64: blocks of 8, 16 and 32 rows are invariant to a
+row's position and neighbours; whole batches of 1-7 or 30 rows are not, by ~2e-7)."""
 
 
 def check_policy_file(path: str | Path) -> Path:
@@ -163,8 +167,14 @@ def _policy_controller(label: str, spec: str, path: str | Path,
         raise ValueError(f"{path}: action dimension {dim} fits neither env (8 or 3)")
 
     def policy(obs: np.ndarray, _m=model) -> np.ndarray:
-        act, _ = _m.predict(obs, deterministic=True)
-        return np.asarray(act, dtype=np.float32)
+        # Fixed blocks of rows: a BLAS matmul's rounding depends on its row count, so an
+        # episode's actions would otherwise depend on the batch it shares (and on chunking).
+        n = len(obs)
+        pad = np.zeros(((-n) % POLICY_BLOCK, *obs.shape[1:]), obs.dtype)
+        rows = np.concatenate([obs, pad])
+        act = [_m.predict(rows[i:i + POLICY_BLOCK], deterministic=True)[0]
+               for i in range(0, len(rows), POLICY_BLOCK)]
+        return np.asarray(np.concatenate(act)[:n], dtype=np.float32)
 
     return Controller(label, spec, env_id=env_id, policy=policy)
 
@@ -377,9 +387,15 @@ def evaluate(
     seeds: Sequence[int],
     scenarios: Sequence[str] = SCENARIOS,
     progress: bool = True,
+    ray: str | None = None,
+    chunk_size: int | None = None,
 ) -> list[dict[str, Any]]:
     """Runs every controller on every scenario: ``randomized`` on every seed, ``paper`` once
-    (it has no randomness; its seed is the first). Returns one flat row per episode."""
+    (it has no randomness; its seed is the first). Returns one flat row per episode.
+
+    ``ray``: run the episodes as Ray tasks of ``chunk_size`` seeds on the cluster at this
+    address (``""``: a local Ray, or ``RAY_ADDRESS``; :mod:`uam_gym.distributed`), with the
+    same rows as the local run."""
     jobs = [(c, s, list(seeds) if s != "paper" else [int(seeds[0])])
             for s in scenarios for c in controllers]
     from uam_gym._core import EPISODE_STEPS
@@ -391,14 +407,25 @@ def evaluate(
 
         bar = tqdm(total=total, unit="step", desc="evaluate", dynamic_ncols=True)
     rows: list[dict[str, Any]] = []
-    try:
-        for c, sc, js in jobs:
-            t_a = _t_a(sc)
+
+    def local():
+        for c, sc, _js in jobs:
             if bar is not None:
                 bar.set_postfix_str(f"{c.name} on {sc}")
             t0 = time.perf_counter()
-            eps = run_episodes(c, sc, js, bar.update if bar is not None else None)
-            wall = time.perf_counter() - t0
+            eps = run_episodes(c, sc, _js, bar.update if bar is not None else None)
+            yield eps, time.perf_counter() - t0
+
+    try:
+        if ray is not None:
+            from uam_gym import distributed
+
+            results = distributed.run_jobs(jobs, ray, chunk_size,
+                                           bar.update if bar is not None else None)
+        else:
+            results = local()
+        for (c, sc, _), (eps, wall) in zip(jobs, results, strict=True):
+            t_a = _t_a(sc)
             for ep in eps:
                 row = {"controller": c.name, "spec": c.spec, "scenario": sc, "seed": ep["seed"],
                        "return": ep["return"]}

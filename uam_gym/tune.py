@@ -13,6 +13,15 @@ controller's episode of the same seed::
 so the paper's gains score 1.0; an episode that terminates scores ``TERMINATION_COST``.
 The sampler is Optuna's TPE seeded with ``--sampler-seed``, and every trial's episodes are
 seeded, so a tuning run is reproducible. Use seeds disjoint from the evaluation seeds.
+
+On Ray (``--ray``) the study stays in this process and asks Optuna for ``parallel`` trials at
+a time (ask-and-tell; TPE with the constant liar when ``parallel > 1``); their episodes run
+as Ray tasks of ``chunk_size`` seeds, and the results are told in trial order. The trials
+then depend on ``parallel`` but not on the cluster, the chunking or the order in which tasks
+finish: the same command gives the same study anywhere, and ``--parallel 1`` gives exactly
+the local run's. (Ray Tune's ``OptunaSearch`` and Optuna's shared storage both report trials
+in completion order, so a seeded parallel search there is not reproducible; and a trial here
+is a sub-second Rust batch, less than Tune's per-trial bookkeeping.)
 """
 
 from __future__ import annotations
@@ -62,6 +71,18 @@ def _episodes(gains: dict[str, float] | None, seeds: Sequence[int], scenario: st
             for e in ev.run_episodes(c, scenario, seeds)]
 
 
+def _ray_episodes(ray: Any, gains_list: Sequence[dict[str, float] | None],
+                  seeds: Sequence[int], scenario: str, estimator: str,
+                  chunk_size: int | None) -> list[list[dict[str, Any]]]:
+    """:func:`_episodes` of each gains, as Ray tasks of ``chunk_size`` seeds, in order."""
+    from uam_gym import distributed
+
+    task = ray.remote(num_cpus=1)(_episodes)
+    parts = distributed.chunks(seeds, chunk_size or len(seeds))
+    refs = [[task.remote(g, part, scenario, estimator) for part in parts] for g in gains_list]
+    return [[r for ref in trial for r in ray.get(ref)] for trial in refs]
+
+
 def tune(
     trials: int,
     seeds: Sequence[int],
@@ -71,24 +92,43 @@ def tune(
     estimator: str = "kfri",
     progress: bool = True,
     command: str | None = None,
+    ray: str | None = None,
+    parallel: int = 8,
+    chunk_size: int | None = None,
 ) -> dict[str, Any]:
     """Runs the study and writes ``DIR/best.json`` (``best_params`` is what
-    ``uam-gym evaluate --controllers tuned:DIR/best.json`` reads) and ``DIR/trials.csv``."""
+    ``uam-gym evaluate --controllers tuned:DIR/best.json`` reads) and ``DIR/trials.csv``.
+
+    ``ray``: the cluster's address (``""``: a local Ray or ``RAY_ADDRESS``); then ``parallel``
+    trials are sampled at a time and each trial's seeds run in tasks of ``chunk_size`` (default:
+    all of them in one task); see the module's docstring."""
     import optuna
 
+    if isinstance(parallel, bool) or not isinstance(parallel, int) or parallel < 1:
+        raise ValueError(f"parallel = {parallel!r} is out of range: allowed integer >= 1")
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
     seeds = [int(s) for s in seeds]
-    ref_rows = _episodes(None, seeds, scenario, estimator)
+    if ray is not None:
+        from uam_gym import distributed
+
+        ray_mod = distributed.init(ray)
+        ref_rows = _ray_episodes(ray_mod, [None], seeds, scenario, estimator, chunk_size)[0]
+    else:
+        ref_rows = _episodes(None, seeds, scenario, estimator)
     bad = [r["seed"] for r in ref_rows if r["terminated"]]
     if bad:
         raise ValueError(f"the paper controller terminates on seeds {bad}: choose other seeds")
     ref = {r["seed"]: (r["pos_rmse_cm"], r["joint_rmse_rad"]) for r in ref_rows}
     log: list[dict[str, Any]] = []
 
-    def objective(trial: optuna.Trial) -> float:
-        gains = {k: trial.suggest_float(k, lo, hi, log=True) for k, (lo, hi) in SPACE.items()}
-        rows = _episodes(gains, seeds, scenario, estimator)
+    def suggest(trial: optuna.Trial) -> dict[str, float]:
+        return {k: trial.suggest_float(k, lo, hi, log=True) for k, (lo, hi) in SPACE.items()}
+
+    def objective(trial: optuna.Trial, rows: list[dict[str, Any]] | None = None) -> float:
+        gains = suggest(trial)
+        if rows is None:
+            rows = _episodes(gains, seeds, scenario, estimator)
         s = _scores(rows, ref)
         value = float(s.mean())
         ok = [r for r in rows if not r["terminated"]]
@@ -105,12 +145,32 @@ def tune(
         return value
 
     optuna.logging.set_verbosity(optuna.logging.WARNING)
-    study = optuna.create_study(direction="minimize",
-                                sampler=optuna.samplers.TPESampler(seed=sampler_seed))
+    liar = ray is not None and parallel > 1
+    sampler = (optuna.samplers.TPESampler(seed=sampler_seed, constant_liar=True) if liar
+               else optuna.samplers.TPESampler(seed=sampler_seed))
+    study = optuna.create_study(direction="minimize", sampler=sampler)
     # The paper's gains are the first trial, so the best is never worse than the paper.
     study.enqueue_trial(PAPER)
     t0 = time.perf_counter()
-    study.optimize(objective, n_trials=trials, show_progress_bar=progress)
+    if ray is None:
+        study.optimize(objective, n_trials=trials, show_progress_bar=progress)
+    else:
+        bar = None
+        if progress:
+            from tqdm.auto import tqdm
+
+            bar = tqdm(total=trials, unit="trial", desc="tune", dynamic_ncols=True)
+        while len(study.trials) < trials:
+            batch = [study.ask() for _ in range(min(parallel, trials - len(study.trials)))]
+            # Sampled before any of them runs; objective() below reads the same values back.
+            gains = [suggest(t) for t in batch]
+            results = _ray_episodes(ray_mod, gains, seeds, scenario, estimator, chunk_size)
+            for t, rows in zip(batch, results, strict=True):
+                study.tell(t, objective(t, rows))
+            if bar is not None:
+                bar.update(len(batch))
+        if bar is not None:
+            bar.close()
     wall = time.perf_counter() - t0
     best = study.best_trial
     result = {
@@ -128,7 +188,9 @@ def tune(
         "seeds": seeds,
         "scenario": scenario,
         "estimator": estimator,
-        "sampler": f"optuna TPESampler(seed={sampler_seed})",
+        "sampler": f"optuna TPESampler(seed={sampler_seed}"
+                   f"{', constant_liar=True' if liar else ''})",
+        "parallel": parallel if ray is not None else 1,
         "wall_time_s": round(wall, 1),
         "command": command,
     }

@@ -1,0 +1,122 @@
+"""RLlib on the uam_gym environments (new API stack).
+
+>>> from uam_gym import rllib
+>>> rllib.register()                       # doctest: +SKIP
+>>> algo = rllib.ppo_config().build_algo()  # doctest: +SKIP
+>>> algo.train()                            # doctest: +SKIP
+
+:func:`register` registers both environment ids with ``ray.tune.registry.register_env``. The
+creator builds one environment for RLlib's ``sync`` vectorisation, or, when RLlib asks for
+``num_envs`` (``gym_env_vectorize_mode="vector_entry_point"``, as the shipped config does),
+the Rust batch itself (``gym.make_vec(..., vectorization_mode="vector_entry_point")``:
+Gymnasium 1.x next-step autoreset, which RLlib's env runner expects). The env config is the
+environments' keywords plus ``transient_weight`` (see :class:`SteadyStateReward`); RLlib's
+``worker_index`` and friends are dropped.
+
+:func:`ppo_config` reads the shipped ``rllib-ppo-config`` (``uam_gym/data/configs/
+rllib_ppo.yml``: each key a ``PPOConfig`` method, its value that method's keywords).
+
+Needs the ray extra (``pip install 'uam-gym[ray]'``: Ray with RLlib and torch); without it
+these functions raise :class:`uam_gym.distributed.MissingExtra`, one line naming it.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Mapping
+from pathlib import Path
+from typing import Any
+
+import gymnasium as gym
+import numpy as np
+
+from uam_gym import ENV_IDS, _core, baselines
+from uam_gym.distributed import RAY_EXTRA, MissingExtra
+
+TIME_TO_GO: int = _core.OBS_LAYOUT["time_to_go"][0]
+# EnvContext's own keys (not the environments').
+_RLLIB_KEYS = ("worker_index", "num_workers", "vector_index", "remote", "num_envs")
+
+
+def _import(module: str) -> Any:
+    import importlib
+
+    try:
+        return importlib.import_module(module)
+    except ImportError as e:
+        raise MissingExtra(f"RLlib needs the ray extra ({RAY_EXTRA}): {e}") from None
+
+
+class SteadyStateReward(gym.vector.VectorWrapper):
+    """:class:`uam_gym.train.SteadyStateReward` for a Gymnasium vector env: the reward is
+    weighted by ``transient_weight`` while the time to go to ``t_a`` is positive and the step
+    did not terminate (a termination keeps its full penalty)."""
+
+    def __init__(self, env: gym.vector.VectorEnv, transient_weight: float) -> None:
+        super().__init__(env)
+        self.transient_weight = float(transient_weight)
+
+    def step(self, actions):
+        obs, reward, term, trunc, info = self.env.step(actions)
+        # Next-step autoreset: a done step's obs is its last one, so obs is the step's own.
+        weight = np.where((obs[:, TIME_TO_GO] > 0.0) & ~term, self.transient_weight, 1.0)
+        return obs, reward * weight, term, trunc, info
+
+
+def make_env(env_id: str, config: Mapping[str, Any] | None = None) -> Any:
+    """What :func:`register`'s creator returns for an RLlib env config: the Rust batch of
+    ``config["num_envs"]`` envs, or one env (then ``transient_weight`` must be absent or 1:
+    the reweighting is a vector wrapper)."""
+    import uam_gym  # noqa: F401  (registers the ids in this worker)
+
+    kwargs = {k: v for k, v in dict(config or {}).items() if k not in _RLLIB_KEYS}
+    weight = float(kwargs.pop("transient_weight", 1.0))
+    num_envs = (config or {}).get("num_envs")
+    if num_envs is None:
+        if weight != 1.0:
+            raise ValueError(f"transient_weight = {weight} needs gym_env_vectorize_mode="
+                             "'vector_entry_point' (it reweights the Rust batch)")
+        return gym.make(env_id, **kwargs)
+    env = gym.make_vec(env_id, num_envs=int(num_envs), vectorization_mode="vector_entry_point",
+                       **kwargs)
+    return env if weight == 1.0 else SteadyStateReward(env, weight)
+
+
+def register() -> list[str]:
+    """Registers :data:`uam_gym.ENV_IDS` with RLlib (``register_env``); returns the ids."""
+    registry = _import("ray.tune.registry")
+    for env_id in ENV_IDS:
+        registry.register_env(env_id, lambda config, _id=env_id: make_env(_id, config))
+    return list(ENV_IDS)
+
+
+def load_config(path: str | Path | None = None) -> dict[str, Any]:
+    """The sections of an RLlib config file (default: the shipped ``rllib-ppo-config``)."""
+    import yaml
+
+    p = Path(path) if path is not None else baselines.path("rllib-ppo-config")
+    data = yaml.safe_load(p.read_text())
+    if not isinstance(data, dict) or "env" not in data:
+        raise ValueError(f"{p}: not an RLlib config (a mapping with 'env' and PPOConfig "
+                         "method sections)")
+    return data
+
+
+def ppo_config(path: str | Path | None = None,
+               overrides: Mapping[str, Mapping[str, Any]] | None = None) -> Any:
+    """A ``PPOConfig`` from a config file (default: the shipped one), each section applied as
+    ``config.<section>(**keywords)``; ``overrides`` (same shape) are merged over the file's.
+    Registers the environments first."""
+    ppo = _import("ray.rllib.algorithms.ppo")
+    register()
+    data = load_config(path)
+    for section, kw in (overrides or {}).items():
+        data[section] = {**data.get(section, {}), **kw}
+    env = data.pop("env")
+    env_section = dict(data.pop("environment", {}))
+    cfg = ppo.PPOConfig().environment(env=env, **env_section)
+    for section, kw in data.items():
+        method = getattr(cfg, section, None)
+        if not callable(method):
+            raise ValueError(f"unknown PPOConfig section {section!r} in the RLlib config")
+        cfg = method(**dict(kw or {}))
+    return cfg
