@@ -16,10 +16,18 @@ if [ -f pyproject.toml ]; then
   source .venv/bin/activate
   python -m pip install -q --upgrade pip
   # Builds the Rust extension uam_gym._core (maturin, release profile) into the package.
-  python -m pip install -q -e ".[test]"
+  python -m pip install -q -e ".[test,ray]"
+  # The newest gymnasium for the main run, also in a .venv that an earlier run left with
+  # RLlib's (pip then warns that ray[rllib] wants its pin; the RLlib step below restores it).
+  python -m pip install -q --upgrade gymnasium
   ruff check .
   # The installed package: the release wheel in a fresh venv without Rust, run from another
   # folder (scripts/check_wheel.sh; about 4 minutes here, 100 s of it the release build).
   bash scripts/check_wheel.sh
   python -m pytest -q tests
+  # RLlib pins gymnasium (Ray 2.61: ==1.2.2), so its extra comes after the run on the newest
+  # gymnasium: the RLlib tests, and the Gymnasium API tests again on RLlib's gymnasium.
+  python -m pip install -q -e ".[test,ray,rllib]"
+  python -m pytest -q tests/test_ray.py -k "rllib or steady_state"
+  python -m pytest -q tests/test_env_api.py tests/test_vector_api.py
 fi

@@ -16,7 +16,9 @@ environments' keywords plus ``transient_weight`` (see :class:`SteadyStateReward`
 :func:`ppo_config` reads the shipped ``rllib-ppo-config`` (``uam_gym/data/configs/
 rllib_ppo.yml``: each key a ``PPOConfig`` method, its value that method's keywords).
 
-Needs the ray extra (``pip install 'uam-gym[ray]'``: Ray with RLlib and torch); without it
+Needs the rllib extra (``pip install 'uam-gym[rllib]'``: Ray with RLlib, and torch). RLlib
+pins gymnasium exactly (Ray 2.61: ``gymnasium==1.2.2``), so that extra moves gymnasium to that
+version; the ``ray`` extra (evaluation and tuning on Ray) leaves it alone. Without the extra
 these functions raise :class:`uam_gym.distributed.MissingExtra`, one line naming it.
 """
 
@@ -30,7 +32,9 @@ import gymnasium as gym
 import numpy as np
 
 from uam_gym import ENV_IDS, _core, baselines
-from uam_gym.distributed import RAY_EXTRA, MissingExtra
+from uam_gym.distributed import MissingExtra
+
+RLLIB_EXTRA = "pip install 'uam-gym[rllib]'"
 
 TIME_TO_GO: int = _core.OBS_LAYOUT["time_to_go"][0]
 # EnvContext's own keys (not the environments').
@@ -43,7 +47,7 @@ def _import(module: str) -> Any:
     try:
         return importlib.import_module(module)
     except ImportError as e:
-        raise MissingExtra(f"RLlib needs the ray extra ({RAY_EXTRA}): {e}") from None
+        raise MissingExtra(f"RLlib needs the rllib extra ({RLLIB_EXTRA}): {e}") from None
 
 
 class SteadyStateReward(gym.vector.VectorWrapper):
