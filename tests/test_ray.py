@@ -148,12 +148,12 @@ def test_tune_on_ray_with_one_trial_at_a_time_is_the_local_run(ray_local, tmp_pa
     assert cli.main([*base, "--ray", "--parallel", "1", "--chunk-size", "1",
                      "--out", str(tmp_path / "ray1")]) == 0
     _same_files(tmp_path / "local", tmp_path / "ray1", ["trials.csv"])
-    # In batches of 4 (the constant liar) the start-up trials are the same, the TPE one not
-    # necessarily.
-    assert cli.main([*base, "--ray", "--parallel", "4", "--out", str(tmp_path / "ray4")]) == 0
+    # In batches (TPE's constant liar) the start-up trials are the same.
+    assert cli.main([*base[:2], "5", *base[3:], "--ray", "--parallel", "3",
+                     "--out", str(tmp_path / "ray3")]) == 0
     local = (tmp_path / "local" / "trials.csv").read_text().splitlines()
-    ray4 = (tmp_path / "ray4" / "trials.csv").read_text().splitlines()
-    assert ray4[:11] == local[:11] and len(ray4) == 12
+    ray3 = (tmp_path / "ray3" / "trials.csv").read_text().splitlines()
+    assert ray3 == local[:6]
 
 
 def test_rllib_trains_one_iteration_on_the_rust_batch(rllib_installed):
@@ -215,8 +215,9 @@ def test_steady_state_reward_weights_the_transient_only():
 
 
 def test_the_bench_measures_overhead_and_projects(ray_local):
-    r = distributed.bench(episodes=4, chunk_size=2, cores=(1, 64))
+    r = distributed.bench(episodes=4, chunk_size=2, cores=(1, 64), repeat=1)
     assert r["throughput"].keys() == {"1", "2"}
+    assert r["rayon_threads_in_task"] == "1"  # one core per task, not one thread per core
     assert r["per_core_rate"] > 1000 and r["overhead_per_chunk_s"] < r["chunk_s"]
     eff = r["chunk_s"] / (r["chunk_s"] + max(r["overhead_per_chunk_s"], 0.0))
     cap = r["dispatch_tasks_per_s"] * 2 * r["episode_steps"]

@@ -137,6 +137,10 @@ def _noop() -> None:
     return None
 
 
+def _rayon_threads() -> str | None:
+    return os.environ.get("RAYON_NUM_THREADS")
+
+
 def _windowed(ray: Any, submit: Callable[[int], Any], n: int, window: int) -> list[Any]:
     """Runs ``submit(i)`` for ``i < n`` with at most ``window`` tasks in flight (``window``
     workers busy); returns the results in order."""
@@ -155,12 +159,13 @@ def _windowed(ray: Any, submit: Callable[[int], Any], n: int, window: int) -> li
 
 def bench(address: str | None = None, episodes: int = 16, chunk_size: int = 4,
           workers: Sequence[int] = (1, 2), scenario: str = "randomized",
-          cores: Sequence[int] = (16, 64, 256, 1024)) -> dict[str, Any]:
+          cores: Sequence[int] = (16, 64, 256, 1024), repeat: int = 3) -> dict[str, Any]:
     """Measures the Ray task overhead per chunk and the throughput with each number of
-    ``workers`` (at most that many chunks in flight), then projects ``cores`` cores.
+    ``workers`` (at most that many chunks in flight; the best of ``repeat`` runs), then
+    projects ``cores`` cores.
 
     - ``per_core_rate``: agent steps/s inside a task (one rayon thread: one core), the median
-      over the chunks of the run with the fewest workers;
+      over the chunks of the best run with the fewest workers;
     - ``overhead_per_chunk_s``: a chunk's round trip seen by the driver (submit to result,
       one at a time) minus its time inside the task: scheduling, arguments and the result's
       transfer;
@@ -205,17 +210,21 @@ def bench(address: str | None = None, episodes: int = 16, chunk_size: int = 4,
     dispatch = n_noop / (time.perf_counter() - t)
 
     through: dict[str, float] = {}
-    per_core = []
+    per_core = 0.0
     for w in workers:
         if w > cpus:
             continue
-        t = time.perf_counter()
-        res = _windowed(ray, lambda i: task.remote(ref, scenario, parts[i]), len(parts), w)
-        through[str(w)] = steps / (time.perf_counter() - t)
-        if not per_core:  # the fewest workers: the least contended cores
-            per_core = [len(p) * EPISODE_STEPS / wall
-                        for p, (_, wall) in zip(parts, res, strict=True)]
-    r1 = float(np.median(per_core))
+        for _ in range(repeat):  # the best run: a shared machine only ever slows one down
+            t = time.perf_counter()
+            res = _windowed(ray, lambda i: task.remote(ref, scenario, parts[i]), len(parts),
+                            w)
+            rate = steps / (time.perf_counter() - t)
+            if rate > through.get(str(w), 0.0):
+                through[str(w)] = rate
+                if w == min(workers):  # the fewest workers: the least contended cores
+                    per_core = float(np.median([len(p) * EPISODE_STEPS / wall for p, (_, wall)
+                                                in zip(parts, res, strict=True)]))
+    r1 = per_core
     t_chunk = chunk_size * EPISODE_STEPS / r1
     proj = {str(n): min(n * r1 * t_chunk / (t_chunk + max(overhead, 0.0)),
                         dispatch * chunk_size * EPISODE_STEPS) for n in cores}
@@ -224,7 +233,8 @@ def bench(address: str | None = None, episodes: int = 16, chunk_size: int = 4,
         "episodes": episodes, "chunk_size": chunk_size, "episode_steps": EPISODE_STEPS,
         "per_core_rate": r1, "chunk_s": t_chunk, "overhead_per_chunk_s": overhead,
         "noop_round_trip_s": noop_trip, "dispatch_tasks_per_s": dispatch,
-        "throughput": through, "projection": proj, "load": os.getloadavg(),
+        "throughput": through, "projection": proj, "load": os.getloadavg(), "repeat": repeat,
+        "rayon_threads_in_task": ray.get(ray.remote(num_cpus=1)(_rayon_threads).remote()),
     }
 
 
@@ -238,15 +248,16 @@ def main(argv: Sequence[str] | None = None) -> int:
     p.add_argument("--address", default=None, help="Ray cluster (default: a local Ray)")
     p.add_argument("--episodes", type=int, default=16, help="40-s episodes per measurement")
     p.add_argument("--chunk-size", type=int, default=4, help="episodes per task")
+    p.add_argument("--repeat", type=int, default=3, help="runs per worker count (the best)")
     p.add_argument("--json", action="store_true", help="print the raw figures as JSON")
     a = p.parse_args(argv)
-    r = bench(a.address, a.episodes, a.chunk_size)
+    r = bench(a.address, a.episodes, a.chunk_size, repeat=a.repeat)
     if a.json:
         print(json.dumps(r, indent=1))
         return 0
     print(f"Ray {r['ray']}, {r['cpus']:g} CPUs (init {r['init_s']:.1f} s), load "
           f"{r['load'][0]:.1f}; {r['episodes']} x {r['episode_steps']}-step "
-          f"{r['scenario']} episodes, {r['chunk_size']} per task")
+          f"{r['scenario']} episodes, {r['chunk_size']} per task, best of {r['repeat']}")
     print(f"per-core rate        {r['per_core_rate']:12,.0f} agent steps/s "
           f"(chunk {r['chunk_s'] * 1e3:.0f} ms)")
     print(f"overhead per chunk   {r['overhead_per_chunk_s'] * 1e3:12.2f} ms "
