@@ -171,6 +171,7 @@ def bench(address: str | None = None, episodes: int = 16, chunk_size: int = 4,
       transfer;
     - ``dispatch_tasks_per_s``: empty tasks per second with every CPU busy (the one driver's
       ceiling);
+    - ``local_one_batch``: the same episodes without Ray, one Rust batch on every core;
     - projection: ``cores * per_core_rate * t_chunk / (t_chunk + overhead)``, capped at
       ``dispatch_tasks_per_s * chunk steps``.
     """
@@ -225,6 +226,12 @@ def bench(address: str | None = None, episodes: int = 16, chunk_size: int = 4,
                     per_core = float(np.median([len(p) * EPISODE_STEPS / wall for p, (_, wall)
                                                 in zip(parts, res, strict=True)]))
     r1 = per_core
+    # The same episodes without Ray: one Rust batch in this process, rayon on every core.
+    local = 0.0
+    for _ in range(repeat):
+        t = time.perf_counter()
+        evaluation.run_episodes(c, scenario, seeds)
+        local = max(local, steps / (time.perf_counter() - t))
     t_chunk = chunk_size * EPISODE_STEPS / r1
     proj = {str(n): min(n * r1 * t_chunk / (t_chunk + max(overhead, 0.0)),
                         dispatch * chunk_size * EPISODE_STEPS) for n in cores}
@@ -233,7 +240,8 @@ def bench(address: str | None = None, episodes: int = 16, chunk_size: int = 4,
         "episodes": episodes, "chunk_size": chunk_size, "episode_steps": EPISODE_STEPS,
         "per_core_rate": r1, "chunk_s": t_chunk, "overhead_per_chunk_s": overhead,
         "noop_round_trip_s": noop_trip, "dispatch_tasks_per_s": dispatch,
-        "throughput": through, "projection": proj, "load": os.getloadavg(), "repeat": repeat,
+        "throughput": through, "local_one_batch": local, "projection": proj,
+        "load": os.getloadavg(), "repeat": repeat,
         "rayon_threads_in_task": ray.get(ray.remote(num_cpus=1)(_rayon_threads).remote()),
     }
 
@@ -265,6 +273,8 @@ def main(argv: Sequence[str] | None = None) -> int:
           f"dispatch {r['dispatch_tasks_per_s']:,.0f} tasks/s)")
     for w, v in r["throughput"].items():
         print(f"{w} worker(s)          {v:12,.0f} agent steps/s")
+    print(f"without Ray          {r['local_one_batch']:12,.0f} agent steps/s (one Rust batch, "
+          "every core)")
     for n, v in r["projection"].items():
         print(f"projected {n:>5} cores {v:12,.0f} agent steps/s")
     return 0
