@@ -174,6 +174,9 @@ def test_rllib_trains_one_iteration_on_the_rust_batch(rllib_installed):
     try:
         runner = algo.env_runner
         assert isinstance(runner.env.unwrapped, UAMResidualVectorEnv)
+        # The shipped log_std_init reached the acting module (RLlib's default would be 0).
+        log_std = dict(runner.module.named_parameters())["pi.log_std"]
+        assert torch.equal(log_std, torch.full((8,), -1.5))
         before = [p.detach().clone() for p in algo.get_module().parameters()]
         res = algo.train()
         after = list(algo.get_module().parameters())

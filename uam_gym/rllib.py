@@ -14,7 +14,8 @@ environments' keywords plus ``transient_weight`` (see :class:`SteadyStateReward`
 ``worker_index`` and friends are dropped.
 
 :func:`ppo_config` reads the shipped ``rllib-ppo-config`` (``uam_gym/data/configs/
-rllib_ppo.yml``: each key a ``PPOConfig`` method, its value that method's keywords).
+rllib_ppo.yml``: ``env``, ``log_std_init`` (:func:`initial_log_std`) and otherwise each key a
+``PPOConfig`` method, its value that method's keywords).
 
 Needs the rllib extra (``pip install 'uam-gym[rllib]'``: Ray with RLlib, and torch). RLlib
 pins gymnasium exactly (Ray 2.61: ``gymnasium==1.2.2``), so that extra moves gymnasium to that
@@ -93,6 +94,31 @@ def register() -> list[str]:
     return list(ENV_IDS)
 
 
+def initial_log_std(value: float) -> Any:
+    """An ``on_algorithm_init`` callback that starts the policy's free log-std at ``value``
+    (SB3's ``log_std_init``; needs ``model_config.free_log_std``) on the learners and the env
+    runners. RLlib's default starts at 0: a standard deviation of 1, i.e. the whole residual
+    authority, at which randomised episodes end by divergence (rllib_ppo.yml: measured)."""
+    value = float(value)
+
+    def fill(learner: Any) -> None:
+        import torch
+
+        with torch.no_grad():
+            for mid in learner.module.keys():
+                for name, p in learner.module[mid].named_parameters():
+                    if name.endswith("log_std"):
+                        p.fill_(value)
+
+    def on_algorithm_init(algorithm: Any, **_: Any) -> None:
+        algorithm.learner_group.foreach_learner(fill)
+        algorithm.env_runner_group.sync_weights(
+            from_worker_or_learner_group=algorithm.learner_group, inference_only=True,
+            timeout_seconds=60.0)
+
+    return on_algorithm_init
+
+
 def load_config(path: str | Path | None = None) -> dict[str, Any]:
     """The sections of an RLlib config file (default: the shipped ``rllib-ppo-config``)."""
     import yaml
@@ -117,7 +143,10 @@ def ppo_config(path: str | Path | None = None,
         data[section] = {**data.get(section, {}), **kw}
     env = data.pop("env")
     env_section = dict(data.pop("environment", {}))
+    log_std = data.pop("log_std_init", None)
     cfg = ppo.PPOConfig().environment(env=env, **env_section)
+    if log_std is not None:
+        cfg = cfg.callbacks(on_algorithm_init=initial_log_std(log_std))
     for section, kw in data.items():
         method = getattr(cfg, section, None)
         if not callable(method):

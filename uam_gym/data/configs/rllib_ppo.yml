@@ -2,10 +2,15 @@
 # Each key below is a PPOConfig method and its keyword arguments:
 #   uam_gym.rllib.ppo_config()  ->  PPOConfig().environment(...).env_runners(...)...
 # Sizes follow ppo.yml (16 envs x 256 steps per iteration, minibatches of 1024, 5 epochs,
-# gamma 0.995, 128x128 tanh nets, the SteadyStateReward weight 0.05 before t_a); RLlib's
-# default model has no log_std_init and normalises no reward, so its learning curve is not
-# SB3's. Each env runner steps its 16 envs in one Rust batch (vector_entry_point).
+# gamma 0.995, 128x128 tanh nets, log_std_init -1.5, the SteadyStateReward weight 0.05
+# before t_a); RLlib normalises no reward, so its learning curve is not SB3's. Each env
+# runner steps its 8 envs in one Rust batch (vector_entry_point).
 env: uam_gym/UAMResidual-v0
+# A free log-std started at -1.5 (std 0.22 of the authority; uam_gym.rllib.initial_log_std).
+# RLlib's default std of 1 ends randomised episodes by divergence: measured on the first
+# iteration of this config, 17 episodes ended within the 4096 steps (134 steps on average)
+# with the default, 1 with -1.5.
+log_std_init: -1.5
 environment:
   env_config:
     scenario: randomized
@@ -34,5 +39,6 @@ rl_module:
     fcnet_hiddens: [128, 128]
     fcnet_activation: tanh
     vf_share_layers: false
+    free_log_std: true
 debugging:
   seed: 0
