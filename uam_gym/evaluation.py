@@ -127,7 +127,7 @@ ALGOS = ("ppo", "sac", "td3")
 POLICY_BLOCK = 16
 """Rows per call of an SB3 policy (zero-padded): each row's action is then the same whatever
 the batch (measured with torch 2.15 on x86-64: blocks of 8, 16 and 32 rows are invariant to a
-row's position and neighbours; whole batches of 1-7 or 30 rows are not, by ~2e-7)."""
+row's position and neighbours; a row alone and in a batch of 30 differ by ~2e-7)."""
 
 
 def check_policy_file(path: str | Path) -> Path:
