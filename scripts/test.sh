@@ -27,7 +27,17 @@ if [ -f pyproject.toml ]; then
   python -m pytest -q tests
   # RLlib pins gymnasium (Ray 2.61: ==1.2.2), so its extra comes after the run on the newest
   # gymnasium: the RLlib tests, and the Gymnasium API tests again on RLlib's gymnasium.
-  python -m pip install -q -e ".[test,ray,rllib]"
+  # Only the extra's own requirements, read from the installed metadata: reinstalling the
+  # package would rebuild the core after check_wheel.sh's (stripped) build of it.
+  python - <<'PY' | xargs python -m pip install -q
+import re
+from importlib.metadata import requires
+
+for r in requires("uam-gym") or []:
+    req, _, marker = r.partition(";")
+    if re.search(r"extra\s*==\s*['\"]rllib['\"]", marker) and not req.startswith("uam-gym"):
+        print(req.strip())
+PY
   python -m pytest -q tests/test_ray.py -k "rllib or steady_state"
   python -m pytest -q tests/test_env_api.py tests/test_vector_api.py
 fi
