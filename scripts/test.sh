@@ -28,7 +28,7 @@ if [ -f pyproject.toml ]; then
   # RLlib pins gymnasium (Ray 2.61: ==1.2.2), so its extra comes after the run on the newest
   # gymnasium: the RLlib tests, and the Gymnasium API tests again on RLlib's gymnasium.
   # Only the extra's own requirements, read from the installed metadata: reinstalling the
-  # package would rebuild the core after check_wheel.sh's (stripped) build of it.
+  # package can rebuild the core (once 3.7 minutes here).
   python - <<'PY' | xargs python -m pip install -q
 import re
 from importlib.metadata import requires
