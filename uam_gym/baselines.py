@@ -11,6 +11,21 @@ in ``baselines/README.md`` of the source tree).
 The names ``tuned``, ``residual-ppo`` and ``gains-ppo`` are also controller specs of
 ``uam-gym evaluate``; ``ALGO-config`` is the default ``--config`` of ``uam-gym train --algo
 ALGO`` and an rl-zoo3 ``--conf-file``.
+
+**Per level.** A controller name of ``uam-gym evaluate`` is a *method* (``tuned``,
+``residual-ppo``, ``gains-ppo``, ``sac-residual``, ...) resolved for the level (scenario
+preset) being evaluated: :func:`for_level` gives each method's files, one per training seed,
+so a method shipped with seeds 0, 1, 2 is one controller of three policies. The files are
+
+- ``data/levels/<level>/<method>/s<seed>.zip`` (an SB3 policy; ``s<seed>.json`` beside it is
+  its training record, not a member), or ``data/levels/<level>/tuned/<tag>.json`` (gains of
+  ``uam-gym tune``): found by listing the folder, so a level's baselines are added by adding
+  files, no code;
+- for ``paper`` and ``randomized``, also the original baselines of :data:`FILES` (trained and
+  tuned on ``randomized``; the ``paper`` level is its deterministic run on the same plant).
+
+>>> sorted(baselines.for_level("randomized"))
+['gains-ppo', 'residual-ppo', 'tuned']
 """
 
 from __future__ import annotations
@@ -33,6 +48,11 @@ FILES = {
 CONTROLLERS = ("tuned", "residual-ppo", "gains-ppo")
 """The names that are controllers of ``uam-gym evaluate``."""
 
+LEGACY_LEVELS = ("paper", "randomized")
+"""The levels the baselines of :data:`FILES` belong to: method -> (training-seed tag, name)."""
+_LEGACY = {"tuned": (("", "tuned"),), "residual-ppo": (("s0", "residual-ppo"),),
+           "gains-ppo": (("s0", "gains-ppo"),)}
+
 _files = contextlib.ExitStack()
 atexit.register(_files.close)
 
@@ -45,10 +65,36 @@ def path(name: str) -> Path:
     if name not in FILES:
         raise KeyError(f"no shipped baseline {name!r}: allowed {', '.join(FILES)}")
     res = importlib.resources.files("uam_gym").joinpath("data", *FILES[name].split("/"))
+    return _real(res)
+
+
+def _real(res) -> Path:
+    """A real path of a package resource (a zipped install: extracted once, for the life of
+    the process)."""
     if isinstance(res, Path):
         return res
-    # A zipped install: extract once, for the life of the process.
     return Path(_files.enter_context(importlib.resources.as_file(res)))
+
+
+def for_level(level: str) -> dict[str, list[tuple[str, Path]]]:
+    """The shipped baselines of ``level``: method -> ``[(tag, file), ...]``, one entry per
+    training seed (tag ``s<seed>``; ``""`` for a method with one file and no seed), sorted by
+    tag. Empty for a level without any."""
+    out: dict[str, list[tuple[str, Path]]] = {}
+    if level in LEGACY_LEVELS:
+        for method, members in _LEGACY.items():
+            out[method] = [(tag, path(name)) for tag, name in members]
+    folder = importlib.resources.files("uam_gym").joinpath("data", "levels", level)
+    if folder.is_dir():
+        for method_dir in sorted(folder.iterdir(), key=lambda p: p.name):
+            if not method_dir.is_dir():
+                continue
+            ext = ".json" if method_dir.name == "tuned" else ".zip"
+            files = sorted((f for f in method_dir.iterdir() if f.name.endswith(ext)),
+                           key=lambda f: f.name)
+            if files:
+                out[method_dir.name] = [(f.name[: -len(ext)], _real(f)) for f in files]
+    return out
 
 
 def config(algo: str) -> Path:

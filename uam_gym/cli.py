@@ -97,14 +97,24 @@ def _specs(text: str) -> list[str]:
     return names
 
 
+def _presets() -> tuple[str, ...]:
+    """The levels (scenario presets) the core knows."""
+    from uam_gym import _core
+
+    return tuple(getattr(_core, "PRESETS", SCENARIOS))
+
+
 def _scenarios(text: str) -> list[str]:
     names = _names(text)
-    bad = [n for n in names if n not in SCENARIOS]
+    allowed = _presets()
+    if names == ["all"]:
+        return list(allowed)
+    bad = [n for n in names if n not in allowed]
     if bad or not names:
         raise argparse.ArgumentTypeError(
             f"unknown scenario {', '.join(map(repr, bad)) or repr(text)}: allowed "
-            f"{', '.join(SCENARIOS)}")
-    return names
+            f"{', '.join(allowed)}")
+    return list(dict.fromkeys(names))
 
 
 def _require(modules: Sequence[str]) -> None:
@@ -174,22 +184,23 @@ def _cmd_reproduce(args: argparse.Namespace) -> int:
 def _cmd_evaluate(args: argparse.Namespace) -> int:
     from uam_gym import evaluation
 
-    # Check phase: every spec is resolved (files read, policies loaded) before any episode.
-    controllers = []
-    for c in args.controllers:
-        try:
-            controllers.append(evaluation.parse_controller(c))
-        except ImportError as e:
-            raise UsageError(f"controller {c!r} is an SB3 policy and needs the rl extra "
-                             f"({RL_EXTRA}): {e}") from None
-    names = [c.name for c in controllers]
-    if len(set(names)) != len(names):
-        raise UsageError(f"controller labels repeat: {names} (label them as LABEL=SPEC)")
-    reference = args.reference or names[0]
-    if reference not in names:
-        raise UsageError(f"--reference {reference!r} is not among the controllers {names}")
+    # Check phase: every spec is resolved on every level (files read, policies loaded) before
+    # any episode; `shipped` becomes each level's own baselines.
+    try:
+        controllers = evaluation.plan(args.controllers, args.scenarios)
+    except ImportError as e:
+        raise UsageError(f"an SB3 policy among {','.join(args.controllers)} needs the rl "
+                         f"extra ({RL_EXTRA}): {e}") from None
+    first = next(iter(controllers.values()))
+    reference = args.reference or first[0].name
+    for level, cs in controllers.items():
+        names = list(dict.fromkeys(c.name for c in cs))
+        if reference not in names:
+            raise UsageError(f"--reference {reference!r} is not among the controllers of "
+                             f"{level!r}: {names}")
     rows = evaluation.evaluate(controllers, args.seeds, args.scenarios,
-                               progress=not args.no_progress)
+                               progress=not args.no_progress,
+                               max_episode_steps=args.max_episode_steps)
     summary = evaluation.summarize(rows, reference, seed=args.bootstrap_seed)
     command = "uam-gym " + shlex.join(args.argv)
     for p in evaluation.write(args.out, rows, summary, command, figure=not args.no_figure):
@@ -279,26 +290,36 @@ def build_parser() -> argparse.ArgumentParser:
     e = sub.add_parser(
         "evaluate",
         help="paired seeded evaluation of controllers and policies",
-        description="Runs every controller on the same seeded episodes and writes "
-        "DIR/episodes.csv, DIR/episodes.json, DIR/summary.json, DIR/summary.md, DIR/rmse.png. "
-        "Controllers: paper[:EST[:POST]] (EST in kfri,tsk,none,oracle; POST in hold,literal), "
-        "tuned[:EST[:POST]] (the shipped tuned gains), tuned:FILE.json[:EST[:POST]] (a "
-        "uam-gym tune result), residual-ppo and gains-ppo (the shipped policies), "
-        "[ppo|sac|td3:]FILE.zip (an SB3 policy); label any as LABEL=SPEC.",
+        description="Runs every controller on the same seeded episodes of each level and "
+        "writes DIR/episodes.csv, DIR/episodes.json, DIR/summary.json, DIR/summary.md, the "
+        "table across levels x controllers (DIR/table.md, DIR/table.csv, DIR/table.json: "
+        "termination rate with Wilson interval, RMSE IQM with stratified bootstrap interval, "
+        "probability of improvement over the reference) and DIR/rmse.png, DIR/profiles.png "
+        "(performance profiles). Controllers: paper[:EST[:POST]] (EST in kfri,tsk,none,oracle; "
+        "POST in hold,literal), tuned[:EST[:POST]] (the level's shipped tuned gains), "
+        "tuned:FILE.json[:EST[:POST]] (a uam-gym tune result), residual-ppo, gains-ppo or any "
+        "method shipped for the level (every training seed of it), METHOD@LEVEL (another "
+        "level's), shipped (paper with each estimator and every baseline shipped for the "
+        "level), [ppo|sac|td3:]FILE.zip (an SB3 policy); label any as LABEL=SPEC.",
     )
     e.add_argument("--controllers", type=_specs, required=True,
-                   help="comma-separated controller specs, e.g. paper,tuned,residual-ppo")
+                   help="comma-separated controller specs, e.g. paper,shipped or "
+                   "paper,tuned,residual-ppo")
     e.add_argument("--seeds", type=_seeds, default="2000-2029",
                    help="episode seeds (2000-2029 are the benchmark's test seeds: never "
                    "used in training, tuning or model selection)")
     e.add_argument("--scenarios", type=_scenarios, default="paper,randomized",
-                   help="comma-separated: paper (one deterministic run), randomized")
+                   help="comma-separated levels (scenario presets): paper (one deterministic "
+                   "run), randomized, ... (uam_gym._core.PRESETS), or all of them: all")
     e.add_argument("--reference", default=None, help="label of the reference (default: first)")
+    e.add_argument("--max-episode-steps", type=_positive, default=None,
+                   help="agent steps per episode (default: the scenario's 40 s = 4000; "
+                   "shorter for a smoke run: the steady state is then [t_a, that])")
     e.add_argument("--bootstrap-seed", type=_non_negative, default=0,
                    help="seed of the paired bootstrap")
     e.add_argument("--out", default="out/evaluate", help="output directory")
     e.add_argument("--no-progress", action="store_true", help="no progress bar")
-    e.add_argument("--no-figure", action="store_true", help="skip rmse.png")
+    e.add_argument("--no-figure", action="store_true", help="skip rmse.png, profiles.png")
     e.set_defaults(func=_cmd_evaluate)
 
     u = sub.add_parser(

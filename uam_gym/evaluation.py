@@ -1,12 +1,26 @@
 """Paired, seeded evaluation of controllers: ``uam-gym evaluate``.
 
-Every controller runs on the *same* episodes: for the ``randomized`` scenario one episode per
-seed (an episode is fully determined by its seed, so controller A's episode 7 and controller
-B's episode 7 see the same disturbance, mismatch, sensor noise and initial offset), and the
-``paper`` scenario's single deterministic run. The per-episode figures are the core's docs/model.md
-§7 metrics (``info["metrics"]`` at the episode's end) plus a few derived here
-(:func:`episode_row`); the summary gives means with 95 % t-intervals and, against a reference
-controller, paired differences with their intervals (:mod:`uam_gym.stats`).
+Every controller runs on the *same* episodes of each level (scenario preset,
+``uam_gym._core.PRESETS``): one episode per seed (an episode is fully determined by its seed,
+so controller A's episode 7 and controller B's episode 7 see the same disturbance, mismatch,
+sensor noise and initial offset), except on ``paper``, the paper's single deterministic run.
+The per-episode figures are the core's docs/model.md §7 metrics (``info["metrics"]`` at the
+episode's end) plus a few derived here (:func:`episode_row`); the summary gives means with
+95 % t-intervals and, against a reference controller, paired differences with their
+intervals (:mod:`uam_gym.stats`), and the protocol of Agarwal et al. (2021): the interquartile
+mean (IQM) of the steady-state RMSEs with stratified bootstrap intervals over (training seed ×
+test episode), the probability of improvement over the reference, the termination rate with
+its Wilson interval, and performance profiles (:func:`table`, ``profiles.png``).
+
+**Terminated episodes.** The means and paired differences leave a terminated episode's RMSE
+out (it is counted in *terminated*, and ``(n=k)`` marks a survivors' mean), as before; the
+protocol instead scores it +inf, the worst possible: it ranks below every episode that ran to
+the end (IQM, probability of improvement: two terminated episodes tie), and it is below no
+threshold of a performance profile. Nothing is dropped.
+
+**The evaluation's chunks** are :func:`run_episodes` calls, ``(controller, scenario, seeds)``
+(:func:`jobs`): one Rust batch each, whose result :func:`chunk_rows` turns into rows; a
+controller of several training seeds is one chunk per seed (``Controller.member``).
 
 Controllers are named by a spec (:func:`parse_controller`):
 
@@ -20,8 +34,14 @@ Controllers are named by a spec (:func:`parse_controller`):
 ``[ALGO:]FILE.zip``                  a Stable-Baselines3 policy (PPO, SAC, TD3; detected from
                                     the zip when ``ALGO`` is omitted) acting on the residual or
                                     the gains environment, whichever its action space fits
-``tuned[:EST[:POST]]``               the shipped tuned gains (:mod:`uam_gym.baselines`)
-``residual-ppo``, ``gains-ppo``      the shipped PPO policies
+``tuned[:EST[:POST]]``               the level's shipped tuned gains (:mod:`uam_gym.baselines`)
+``residual-ppo``, ``gains-ppo``      the level's shipped policies; any method shipped for the
+                                    level (:func:`uam_gym.baselines.for_level`) is a name, and
+                                    one of several training seeds is every seed's policy
+``METHOD@LEVEL[:EST[:POST]]``        the baseline shipped for another level (transfer)
+``shipped``                          (:func:`plan`) the paper's controller with each estimator
+                                    (``paper``, ``paper:tsk``, ``paper:none``,
+                                    ``paper:oracle``) and every method shipped for the level
 =================================  ==========================================================
 
 Any spec may be given a label as ``LABEL=SPEC``; a shipped name is its own label.
@@ -67,6 +87,9 @@ class Controller:
     post_ta: str = "hold"
     gains: dict[str, float] | None = None
     policy: Policy | None = field(default=None, repr=False)
+    member: str = ""
+    """The training seed (``s0``, ``s1``, ...) of one policy of a method shipped with several;
+    the rows of every member carry the controller's ``name``."""
 
     def env_kwargs(self, scenario: str) -> dict[str, Any]:
         """The environment keywords of this controller on ``scenario``."""
@@ -154,9 +177,15 @@ def load_sb3(path: str | Path, algo: str | None = None):
     return classes[algo].load(str(path), device="cpu")
 
 
+_MODELS: dict[tuple[str, str | None], Any] = {}
+
+
 def _policy_controller(label: str, spec: str, path: str | Path,
-                       algo: str | None) -> Controller:
-    model = load_sb3(check_policy_file(path), algo)
+                       algo: str | None, member: str = "") -> Controller:
+    key = (str(Path(path).resolve()), algo)
+    if key not in _MODELS:  # the same file on several levels is loaded once
+        _MODELS[key] = load_sb3(check_policy_file(path), algo)
+    model = _MODELS[key]
     dim = int(model.action_space.shape[0])
     env_id = {8: RESIDUAL_ID, 3: GAINS_ID}.get(dim)
     if env_id is None:
@@ -166,18 +195,27 @@ def _policy_controller(label: str, spec: str, path: str | Path,
         act, _ = _m.predict(obs, deterministic=True)
         return np.asarray(act, dtype=np.float32)
 
-    return Controller(label, spec, env_id=env_id, policy=policy)
+    return Controller(label, spec, env_id=env_id, policy=policy, member=member)
 
 
-def parse_controller(text: str) -> Controller:
-    """A :class:`Controller` from its spec (see the module's docstring)."""
+REFERENCES = ("paper", "paper:tsk", "paper:none", "paper:oracle")
+"""The paper's controller with each estimator: the reference policies ``shipped`` includes."""
+SHIPPED = "shipped"
+
+
+def parse_controllers(text: str, level: str = "randomized") -> list[Controller]:
+    """The :class:`Controller` s of a spec (see the module's docstring) on ``level``: one per
+    training seed of a shipped method (``member`` ``s0``, ``s1``, ...), else one."""
     from uam_gym import baselines
 
     label, sep, spec = text.partition("=")
     if not sep:
         label, spec = text, text
     parts = spec.split(":")
-    head = parts[0]
+    head, at, source = parts[0].partition("@")
+    if at and not source:
+        raise ValueError(f"controller {spec!r}: no level after '@'")
+    home = source or level  # whose shipped baseline: the evaluated level's, or METHOD@LEVEL's
 
     def est_post(rest: Sequence[str]) -> tuple[str, str]:
         if len(rest) > 2:
@@ -192,30 +230,87 @@ def parse_controller(text: str) -> Controller:
             raise ValueError(f"controller {spec!r}: post_ta {post!r}: allowed {POST_TA}")
         return est, post
 
-    if head == "paper":
+    def shipped(method: str) -> list[tuple[str, Path]]:
+        have = baselines.for_level(home)
+        if method not in have:
+            where = [lv for lv in _levels() if method in baselines.for_level(lv)]
+            raise ValueError(
+                f"controller {spec!r}: no shipped {method!r} for level {home!r} (shipped "
+                f"there: {', '.join(have) or 'none'}; {method!r} is shipped for "
+                f"{', '.join(where) or 'no level'}: {method}@LEVEL takes another level's)")
+        return have[method]
+
+    if head == "paper" and not at:
         est, post = est_post(parts[1:])
-        return Controller(label, spec, estimator=est, post_ta=post)
+        return [Controller(label, spec, estimator=est, post_ta=post)]
     if head == "tuned":
         # `tuned` and `tuned:EST[:POST]` are the shipped gains; `tuned:FILE.json[...]` a file.
         if len(parts) == 1 or parts[1] in ESTIMATORS or parts[1] in POST_TA:
-            file, rest = baselines.path("tuned"), parts[1:]
+            files, rest = shipped("tuned"), parts[1:]
         else:
-            file, rest = Path(parts[1]), parts[2:]
+            files, rest = [("", Path(parts[1]))], parts[2:]
         est, post = est_post(rest)
-        return Controller(label, spec, estimator=est, post_ta=post, gains=load_gains(file))
-    if spec in baselines.CONTROLLERS:
-        return _policy_controller(label, spec, baselines.path(spec), None)
+        return [Controller(label, spec, estimator=est, post_ta=post, gains=load_gains(f),
+                           member=tag) for tag, f in files]
+    if len(parts) == 1 and (at or _is_method(head)):
+        return [_policy_controller(label, spec, f, None, tag) for tag, f in shipped(head)]
     if len(parts) > 1 and head.lower() in ALGOS:
-        return _policy_controller(label, spec, ":".join(parts[1:]), head.lower())
+        return [_policy_controller(label, spec, ":".join(parts[1:]), head.lower())]
     if len(parts) > 1 and parts[-1].endswith(".zip") and not Path(spec).exists():
         raise ValueError(f"controller {spec!r}: unknown algorithm {head!r}: allowed "
                          f"{', '.join(ALGOS)}")
     if spec.endswith(".zip") or Path(spec).is_file():
-        return _policy_controller(label, spec, spec, None)
+        return [_policy_controller(label, spec, spec, None)]
     raise ValueError(
         f"unknown controller {spec!r}: allowed paper[:EST[:POST]], tuned[:FILE.json][:EST], "
-        f"{', '.join(baselines.CONTROLLERS[1:])}, [ppo|sac|td3:]FILE.zip"
+        f"{', '.join(baselines.CONTROLLERS[1:])} (or any method shipped for the level, "
+        f"METHOD@LEVEL for another level's), shipped, [ppo|sac|td3:]FILE.zip"
     )
+
+
+def _levels() -> list[str]:
+    from uam_gym import _core
+
+    return list(_core.PRESETS)
+
+
+def _is_method(name: str) -> bool:
+    """A name that is a shipped method on some level (so not a file name)."""
+    from uam_gym import baselines
+
+    return not name.endswith(".zip") and any(name in baselines.for_level(lv)
+                                             for lv in _levels())
+
+
+def parse_controller(text: str, level: str = "randomized") -> Controller:
+    """The one :class:`Controller` of a spec; a method shipped with several training seeds on
+    ``level`` is a ``ValueError`` here (:func:`parse_controllers` gives all of them)."""
+    cs = parse_controllers(text, level)
+    if len(cs) != 1:
+        raise ValueError(f"controller {text!r} has {len(cs)} training seeds on {level!r}: "
+                         "use parse_controllers")
+    return cs[0]
+
+
+def plan(specs: Sequence[str], scenarios: Sequence[str]) -> dict[str, list[Controller]]:
+    """Every level's controllers, every spec resolved (files read, policies loaded) before any
+    episode runs. ``shipped`` is the paper's controller with each estimator
+    (:data:`REFERENCES`) and every baseline shipped for the level, by method name, less the
+    labels already given; a label must not repeat within a level."""
+    from uam_gym import baselines
+
+    given = [t.partition("=")[0] for t in specs if t != SHIPPED]
+    if len(set(given)) != len(given):
+        raise ValueError(f"controller labels repeat: {given} (label them as LABEL=SPEC)")
+    out: dict[str, list[Controller]] = {}
+    for level in scenarios:
+        chosen: list[str] = []
+        for text in specs:
+            more = [*REFERENCES, *baselines.for_level(level)] if text == SHIPPED else [text]
+            # given by name and again by `shipped`: once, where it was first named
+            chosen += [t for t in more if t == text or (t not in given and t not in chosen)]
+        out[level] = [c for t in chosen for c in parse_controllers(t, level)]
+    return out
 
 
 # ---------------------------------------------------------------------------------------
@@ -241,9 +336,12 @@ def run_episodes(
     scenario: str,
     seeds: Sequence[int],
     progress: Callable[[int], None] | None = None,
+    max_episode_steps: int | None = None,
 ) -> list[dict[str, Any]]:
     """One episode per seed, in one Rust batch; returns per episode ``seed``,
-    ``terminated_reason``, ``return`` and the core's ``metrics``."""
+    ``terminated_reason``, ``return`` and the core's ``metrics``. ``max_episode_steps``
+    shortens (or lengthens) every episode to that many agent steps (the core runs the
+    scenario for that long; default: the scenario's 40 s)."""
     import gymnasium as gym
 
     import uam_gym  # noqa: F401  (registers the ids)
@@ -254,6 +352,7 @@ def run_episodes(
         num_envs=n,
         vectorization_mode="vector_entry_point",
         **controller.env_kwargs(scenario),
+        **({} if max_episode_steps is None else {"max_episode_steps": max_episode_steps}),
     )
     try:
         obs, _ = env.reset(seed=[int(s) for s in seeds])
@@ -293,6 +392,10 @@ def _norm(values: Sequence[float | None]) -> float:
     return float(np.sqrt(np.sum(v * v)))
 
 
+def _opt(v: float | None) -> float:
+    return math.nan if v is None else float(v)
+
+
 def episode_row(metrics: Mapping[str, Any], t_a: float) -> dict[str, Any]:
     """The flat per-episode record of the summary tables, from the core's §7 ``metrics``.
 
@@ -330,6 +433,11 @@ def episode_row(metrics: Mapping[str, Any], t_a: float) -> dict[str, Any]:
         "estimation_rmse_force_N": math.nan if term
         else _norm([metrics["estimation_rmse"][k] for k in STATES[:3]]),
         "rules_added": int(metrics["rules_added"]),
+        # Actuation (None on the ideal plant -> NaN): the saturated share of the allocation's
+        # updates is kept for a terminated episode too (often why it ended); the power proxy
+        # (mean sum f_i^1.5) of a diverging run says nothing, like its effort.
+        "actuator_saturation_fraction": _opt(metrics.get("actuator_saturation_fraction")),
+        "rotor_power_proxy": math.nan if term else _opt(metrics.get("rotor_power_proxy")),
     }
     for k in STATES:
         v = ss[k]
@@ -372,70 +480,146 @@ def _t_a(scenario: str) -> float:
     return float(json.loads(_core.default_scenario(scenario))["controller"]["t_a"])
 
 
+def jobs(
+    controllers: Sequence[Controller] | Mapping[str, Sequence[Controller]],
+    seeds: Sequence[int],
+    scenarios: Sequence[str] = SCENARIOS,
+) -> list[tuple[Controller, str, list[int]]]:
+    """The evaluation's chunks ``(controller, scenario, seeds)``, each one
+    :func:`run_episodes` call: every controller (every training seed of a method is its own
+    controller) on every level, one episode per seed, and on ``paper`` (the paper's
+    deterministic run) one episode, its seed the first. ``controllers`` is one list for every
+    level or, as :func:`plan` gives, a list per level."""
+    out = []
+    for sc in scenarios:
+        per = controllers[sc] if isinstance(controllers, Mapping) else controllers
+        js = list(map(int, seeds)) if sc != "paper" else [int(seeds[0])]
+        out += [(c, sc, js) for c in per]
+    return out
+
+
 def evaluate(
-    controllers: Sequence[Controller],
+    controllers: Sequence[Controller] | Mapping[str, Sequence[Controller]],
     seeds: Sequence[int],
     scenarios: Sequence[str] = SCENARIOS,
     progress: bool = True,
+    max_episode_steps: int | None = None,
 ) -> list[dict[str, Any]]:
-    """Runs every controller on every scenario: ``randomized`` on every seed, ``paper`` once
-    (it has no randomness; its seed is the first). Returns one flat row per episode."""
-    jobs = [(c, s, list(seeds) if s != "paper" else [int(seeds[0])])
-            for s in scenarios for c in controllers]
+    """Runs the chunks of :func:`jobs` (:func:`run_episodes` each, ``max_episode_steps``
+    passed on); returns one flat row per episode (``controller``, ``member``, ``scenario``,
+    ``seed``, then :func:`episode_row`)."""
+    work = jobs(controllers, seeds, scenarios)
     from uam_gym._core import EPISODE_STEPS
 
-    total = sum(len(js) for _, _, js in jobs) * EPISODE_STEPS
+    total = sum(len(js) for _, _, js in work) * (max_episode_steps or EPISODE_STEPS)
     bar = None
     if progress:
         from tqdm.auto import tqdm
 
         bar = tqdm(total=total, unit="step", desc="evaluate", dynamic_ncols=True)
     rows: list[dict[str, Any]] = []
+    t_a = {sc: _t_a(sc) for sc in dict.fromkeys(sc for _, sc, _ in work)}
     try:
-        for c, sc, js in jobs:
-            t_a = _t_a(sc)
+        for c, sc, js in work:
             if bar is not None:
-                bar.set_postfix_str(f"{c.name} on {sc}")
+                bar.set_postfix_str(f"{c.name}{'/' + c.member if c.member else ''} on {sc}")
             t0 = time.perf_counter()
-            eps = run_episodes(c, sc, js, bar.update if bar is not None else None)
-            wall = time.perf_counter() - t0
-            for ep in eps:
-                row = {"controller": c.name, "spec": c.spec, "scenario": sc, "seed": ep["seed"],
-                       "return": ep["return"]}
-                row.update(episode_row(ep["metrics"], t_a))
-                row["_metrics"] = ep["metrics"]
-                row["_wall_s"] = wall / max(len(eps), 1)
-                rows.append(row)
+            eps = run_episodes(c, sc, js, bar.update if bar is not None else None,
+                               max_episode_steps)
+            rows += chunk_rows(c, sc, eps, t_a[sc], time.perf_counter() - t0)
     finally:
         if bar is not None:
             bar.close()
     return rows
 
 
-def _by(rows: Sequence[Mapping[str, Any]], controller: str, scenario: str, key: str,
-        seeds: Sequence[int]) -> np.ndarray:
-    idx = {r["seed"]: r[key] for r in rows
-           if r["controller"] == controller and r["scenario"] == scenario}
-    return np.array([idx.get(s, math.nan) for s in seeds], dtype=float)
+def chunk_rows(c: Controller, scenario: str, episodes: Sequence[Mapping[str, Any]], t_a: float,
+               wall_s: float) -> list[dict[str, Any]]:
+    """The flat rows of one chunk's :func:`run_episodes` result."""
+    rows = []
+    for ep in episodes:
+        row = {"controller": c.name, "member": c.member, "spec": c.spec, "scenario": scenario,
+               "seed": ep["seed"], "return": ep["return"]}
+        row.update(episode_row(ep["metrics"], t_a))
+        row["_metrics"] = ep["metrics"]
+        row["_wall_s"] = wall_s / max(len(episodes), 1)
+        rows.append(row)
+    return rows
+
+
+PROTOCOL_KEYS = (("pos_rmse_cm", "pos. RMSE (cm)", 3), ("joint_rmse_rad", "joint RMSE (rad)", 4))
+"""The scores of the protocol (IQM, probability of improvement, performance profiles)."""
+ACTUATION_KEYS = (("actuator_saturation_fraction", "saturated", 3),
+                  ("rotor_power_proxy", "rotor power proxy", 1))
+
+
+def _matrix(rows: Sequence[Mapping[str, Any]], controller: str, scenario: str, key: str,
+            seeds: Sequence[int]) -> tuple[list[str], np.ndarray]:
+    """``key`` of ``controller`` on ``scenario``: its members (training seeds) and a
+    ``(members, seeds)`` array, NaN where a seed has no row."""
+    mine = [r for r in rows if r["controller"] == controller and r["scenario"] == scenario]
+    members = list(dict.fromkeys(r.get("member", "") for r in mine))
+    col = {s: k for k, s in enumerate(seeds)}
+    out = np.full((len(members), len(seeds)), math.nan)
+    for r in mine:
+        out[members.index(r.get("member", "")), col[r["seed"]]] = r[key]
+    return members, out
+
+
+def _scores(rows: Sequence[Mapping[str, Any]], controller: str, scenario: str, key: str,
+            seeds: Sequence[int]) -> np.ndarray:
+    """The protocol's scores: ``key`` with a terminated episode as +inf (the worst)."""
+    _, v = _matrix(rows, controller, scenario, key, seeds)
+    _, term = _matrix(rows, controller, scenario, "terminated", seeds)
+    return np.where(term == 1, math.inf, v)
+
+
+def _per_seed(m: np.ndarray) -> np.ndarray:
+    """The mean over members (rows) of the finite values per seed; NaN where none is."""
+    ok = np.isfinite(m)
+    n = ok.sum(axis=0)
+    total = np.where(ok, m, 0.0).sum(axis=0)
+    return np.where(n > 0, total / np.maximum(n, 1), math.nan)
 
 
 def summarize(rows: Sequence[Mapping[str, Any]], reference: str, seed: int = 0) -> dict[str, Any]:
-    """Means with 95 % intervals per controller and scenario, and paired differences (absolute,
-    t-interval; relative, seeded bootstrap) against ``reference`` on the same seeds."""
+    """Per level and controller: means with 95 % t-intervals and paired differences (absolute,
+    t-interval; relative, seeded bootstrap) against ``reference`` on the same seeds, as
+    before the protocol; and the protocol (``"protocol"``): the termination rate with its
+    Wilson interval, the IQM of the position and joint steady-state RMSE with its stratified
+    bootstrap interval (and each training seed's own IQM), the probability of improvement
+    over ``reference`` with its interval, and the means of the actuation figures.
+
+    A controller of several training seeds (members) enters the means and paired differences
+    with every (member, seed) episode, each paired with the reference's episode of that seed
+    (its mean over members, if it has several); the protocol's statistics treat the members
+    as strata (:func:`uam_gym.stats.stratified_bootstrap`)."""
     out: dict[str, Any] = {"reference": reference, "confidence": stats.CONFIDENCE,
                            "scenarios": {}}
     names = list(dict.fromkeys(r["controller"] for r in rows))
     for sc in dict.fromkeys(r["scenario"] for r in rows):
         seeds = sorted({r["seed"] for r in rows if r["scenario"] == sc})
+        here = [n for n in names if any(r["controller"] == n and r["scenario"] == sc
+                                        for r in rows)]
+        if reference not in here:
+            raise ValueError(f"reference {reference!r} has no episode on {sc!r}")
         per: dict[str, Any] = {}
-        for name in names:
+        for name in here:
+            members, _ = _matrix(rows, name, sc, "terminated", seeds)
+            k_rows = len(members)
+
             def col(key: str, _name: str = name, _sc: str = sc, _seeds=seeds) -> np.ndarray:
-                return _by(rows, _name, _sc, key, _seeds)
+                return _matrix(rows, _name, _sc, key, _seeds)[1].ravel()
+
+            def ref(key: str, _sc: str = sc, _seeds=seeds, _k: int = k_rows) -> np.ndarray:
+                # the reference's per-seed value, once per member of the controller
+                return np.tile(_per_seed(_matrix(rows, reference, _sc, key, _seeds)[1]), _k)
 
             term = col("terminated")
             n = int(np.isfinite(term).sum())
             entry: dict[str, Any] = {
                 "n": n,
+                "members": members,
                 "terminated": stats.proportion_ci(int(np.nansum(term)), n).as_dict(),
                 "settled_by_ta": stats.proportion_ci(int(np.nansum(col("settled_by_ta"))),
                                                      n).as_dict(),
@@ -449,12 +633,24 @@ def summarize(rows: Sequence[Mapping[str, Any]], reference: str, seed: int = 0) 
                 entry["mean"][key] = stats.mean_ci(col(key)).as_dict()
             if name != reference:
                 for key in [*DIFF_COLUMNS, *(f"ss_rmse_{s}" for s in STATES)]:
-                    a, b = col(key), _by(rows, reference, sc, key, seeds)
+                    a, b = col(key), ref(key)
                     entry["diff_vs_reference"][key] = stats.paired_difference(a, b).as_dict()
                     entry["relative_vs_reference"][key] = stats.paired_relative_change(
                         a, b, seed=seed).as_dict()
                 entry["terminations_vs_reference"] = int(np.nansum(term)) - int(
-                    np.nansum(_by(rows, reference, sc, "terminated", seeds)))
+                    np.nansum(_matrix(rows, reference, sc, "terminated", seeds)[1])) * k_rows
+            proto: dict[str, Any] = {"iqm": {}, "iqm_per_member": {}, "poi_vs_reference": {}}
+            for key, _, _ in PROTOCOL_KEYS:
+                x = _scores(rows, name, sc, key, seeds)
+                proto["iqm"][key] = stats.iqm_ci(x, seed=seed).as_dict()
+                proto["iqm_per_member"][key] = dict(zip(members, (stats.iqm(r) for r in x),
+                                                        strict=True))
+                if name != reference:
+                    y = _scores(rows, reference, sc, key, seeds)
+                    proto["poi_vs_reference"][key] = stats.poi_ci(x, y, seed=seed).as_dict()
+            for key, _, _ in ACTUATION_KEYS:
+                proto[key] = stats.mean_ci(col(key)).as_dict()
+            entry["protocol"] = proto
             per[name] = entry
         out["scenarios"][sc] = {"seeds": seeds, "controllers": per}
     return out
@@ -551,6 +747,102 @@ def markdown(summary: Mapping[str, Any], rows: Sequence[Mapping[str, Any]],
     return "\n".join(lines) + "\n"
 
 
+TABLE_COLUMNS = ("level", "controller", "training seeds", "episodes", "terminated",
+                 "pos. RMSE IQM (cm)", "joint RMSE IQM (rad)", "P(better pos.)",
+                 "P(better joint)", "saturated", "rotor power proxy")
+
+
+def _cell(d: Mapping[str, Any] | None, digits: int, total: int | None = None) -> str:
+    """An interval cell of the table; "—" where the figure does not exist (no reference to
+    compare with, no actuation model); an infinite IQM or bound is "∞"."""
+    if d is None or d["n"] == 0 or d["estimate"] is None or (
+            isinstance(d["estimate"], float) and math.isnan(d["estimate"])):
+        return "—"
+    return _iv(d, digits, total=total)
+
+
+def table(summary: Mapping[str, Any]) -> list[dict[str, Any]]:
+    """The table across levels × controllers, one record per cell row: the protocol's figures
+    of :func:`summarize` (intervals as dicts) plus the markdown cell of each."""
+    ref = summary["reference"]
+    out = []
+    for sc, block in summary["scenarios"].items():
+        for name, e in block["controllers"].items():
+            p = e["protocol"]
+            t = e["terminated"]
+            k = round(t["estimate"] * t["n"]) if t["n"] else 0
+            rec: dict[str, Any] = {
+                "level": sc, "controller": name, "members": e["members"], "episodes": e["n"],
+                "terminated": t, "terminated_count": k,
+                "pos_rmse_iqm": p["iqm"]["pos_rmse_cm"],
+                "joint_rmse_iqm": p["iqm"]["joint_rmse_rad"],
+                "poi_pos": p["poi_vs_reference"].get("pos_rmse_cm"),
+                "poi_joint": p["poi_vs_reference"].get("joint_rmse_rad"),
+                "saturation": p["actuator_saturation_fraction"],
+                "rotor_power": p["rotor_power_proxy"],
+            }
+            rate = stats.Interval(t["estimate"], t["lo"], t["hi"], t["n"])
+            rec["cells"] = dict(zip(TABLE_COLUMNS, [
+                f"`{sc}`", name if name != ref else f"**{name}** (reference)",
+                ", ".join(m for m in e["members"] if m) or "—", str(e["n"]),
+                f"{k}/{t['n']} · {rate.format(percent=True)}" if t["n"] else "—",
+                _cell(rec["pos_rmse_iqm"], 3), _cell(rec["joint_rmse_iqm"], 4),
+                _cell(rec["poi_pos"], 2), _cell(rec["poi_joint"], 2),
+                _cell(rec["saturation"], 3, e["n"]), _cell(rec["rotor_power"], 1, e["n"]),
+            ], strict=True))
+            out.append(rec)
+    return out
+
+
+def table_markdown(summary: Mapping[str, Any], command: str | None = None) -> str:
+    """:func:`table` as markdown, with what each column means."""
+    ref = summary["reference"]
+    lines = [f"Generated by `{command}`.", ""] if command else []
+    lines += [
+        f"Per level, every controller on the same test episodes (paired by seed) against "
+        f"**{ref}**. *terminated*: count, rate and 95 % Wilson interval. *RMSE IQM*: "
+        "interquartile mean of the steady-state RMSE over `[t_a, T]` across every training "
+        "seed's test episodes, with a 95 % stratified bootstrap interval (percentile, 2000 "
+        "resamples of the test episodes, the training seeds as strata); a terminated episode "
+        "is the worst score (+inf), so it is never dropped and an IQM is ∞ once more than a "
+        "quarter of the episodes terminated. *P(better)*: probability that the controller's "
+        "RMSE is lower than the reference's on the same test episode (ties, e.g. both "
+        "terminated, count 1/2), with its bootstrap interval. *saturated*: mean share of the "
+        "allocation's updates that saturated (every episode); *rotor power proxy*: mean of "
+        "`Σ f_i^1.5` (N^1.5) over the episodes that ran to the end; — on the ideal plant, "
+        "which has no rotors. `paper` is one deterministic run: no interval.",
+        "",
+        "| " + " | ".join(TABLE_COLUMNS) + " |",
+        "|" + "---|" * len(TABLE_COLUMNS),
+    ]
+    for rec in table(summary):
+        lines.append("| " + " | ".join(rec["cells"][c] for c in TABLE_COLUMNS) + " |")
+    return "\n".join(lines) + "\n"
+
+
+def _table_csv(summary: Mapping[str, Any], path: Path) -> None:
+    cols = ["level", "controller", "members", "episodes", "terminated_count"]
+    ivs = ["terminated", "pos_rmse_iqm", "joint_rmse_iqm", "poi_pos", "poi_joint",
+           "saturation", "rotor_power"]
+    head = cols + [f"{k}_{p}" for k in ivs for p in ("estimate", "lo", "hi")]
+    with open(path, "w", newline="") as f:
+        w = csv.writer(f)
+        w.writerow(head)
+        for rec in table(summary):
+            vals = [rec["level"], rec["controller"], " ".join(rec["members"]), rec["episodes"],
+                    rec["terminated_count"]]
+            for k in ivs:
+                d = rec[k]
+                vals += ["" if d is None else _csv_num(d[p]) for p in ("estimate", "lo", "hi")]
+            w.writerow(vals)
+
+
+def _csv_num(v: Any) -> str:
+    if v is None or (isinstance(v, float) and math.isnan(v)):
+        return ""
+    return repr(float(v))
+
+
 def _seed_text(seeds: Sequence[int]) -> str:
     s = list(seeds)
     if s == list(range(s[0], s[0] + len(s))):
@@ -559,8 +851,9 @@ def _seed_text(seeds: Sequence[int]) -> str:
 
 
 def _plain(v: Any) -> Any:
+    """JSON-ready: NaN (no such figure) is null, an infinite IQM or bound the string "inf"."""
     if isinstance(v, float) and not math.isfinite(v):
-        return None
+        return None if math.isnan(v) else ("inf" if v > 0 else "-inf")
     if isinstance(v, Mapping):
         return {k: _plain(x) for k, x in v.items()}
     if isinstance(v, list | tuple):
@@ -571,7 +864,9 @@ def _plain(v: Any) -> Any:
 def write(out: str | Path, rows: Sequence[Mapping[str, Any]], summary: Mapping[str, Any],
           command: str | None = None, figure: bool = True) -> list[Path]:
     """``episodes.csv`` (one flat row per episode), ``episodes.json`` (the same with the
-    core's full metrics), ``summary.json``, ``summary.md`` and ``rmse.png`` into ``out``."""
+    core's full metrics), ``summary.json``, ``summary.md``, the table across levels ×
+    controllers (``table.md``, ``table.csv``, ``table.json``: :func:`table`), ``rmse.png`` and
+    the performance profiles ``profiles.png`` into ``out``."""
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
     flat = [{k: v for k, v in r.items() if not k.startswith("_")} for r in rows]
@@ -585,9 +880,16 @@ def write(out: str | Path, rows: Sequence[Mapping[str, Any]], summary: Mapping[s
     (out / "episodes.json").write_text(json.dumps(_plain(records), indent=1) + "\n")
     (out / "summary.json").write_text(json.dumps(_plain(summary), indent=1) + "\n")
     (out / "summary.md").write_text(markdown(summary, rows, command))
-    paths = [out / n for n in ("episodes.csv", "episodes.json", "summary.json", "summary.md")]
+    (out / "table.md").write_text(table_markdown(summary, command))
+    _table_csv(summary, out / "table.csv")
+    recs = [{k: v for k, v in r.items() if k != "cells"} for r in table(summary)]
+    doc = {"command": command, "reference": summary["reference"], "rows": recs}
+    (out / "table.json").write_text(json.dumps(_plain(doc), indent=1) + "\n")
+    paths = [out / n for n in ("episodes.csv", "episodes.json", "summary.json", "summary.md",
+                               "table.md", "table.csv", "table.json")]
     if figure:
         from uam_gym import figures
 
         paths.append(figures.fig_rmse_bars(summary, out / "rmse.png"))
+        paths.append(figures.fig_performance_profiles(rows, out / "profiles.png"))
     return paths

@@ -252,3 +252,52 @@ def fig_rmse_bars(summary: Mapping, path: str | Path) -> Path:
     fig.savefig(path, dpi=110)
     plt.close(fig)
     return Path(path)
+
+
+def fig_performance_profiles(rows, path: str | Path, n_thresholds: int = 400) -> Path:
+    """Performance profiles of an evaluation (``uam_gym.evaluation.evaluate`` rows): per level
+    (one row of panels) and score (position, joint steady-state RMSE), the fraction of a
+    controller's episodes — every training seed × test episode — whose RMSE is at most tau,
+    against tau on a log axis. A terminated episode is below no tau, so a controller's curve
+    ends at its survival rate; higher and further left is better."""
+    from uam_gym import stats
+
+    keys = (("pos_rmse_cm", "position RMSE τ (cm)"), ("joint_rmse_rad", "joint RMSE τ (rad)"))
+    levels = list(dict.fromkeys(r["scenario"] for r in rows))
+    fig, axes = plt.subplots(len(levels), len(keys), figsize=(5.2 * len(keys),
+                                                               0.8 + 3.0 * len(levels)),
+                             squeeze=False)
+    for i, level in enumerate(levels):
+        mine = [r for r in rows if r["scenario"] == level]
+        names = list(dict.fromkeys(r["controller"] for r in mine))
+        for j, (key, label) in enumerate(keys):
+            ax = axes[i, j]
+            score = {n: np.array([np.inf if r["terminated"] else r[key] for r in mine
+                                  if r["controller"] == n], dtype=float) for n in names}
+            finite = np.concatenate([v[np.isfinite(v) & (v > 0)] for v in score.values()])
+            if finite.size == 0:
+                ax.text(0.5, 0.5, "every episode terminated", ha="center",
+                        transform=ax.transAxes, fontsize=8)
+                continue
+            lo, hi = finite.min() / 1.5, finite.max() * 1.5
+            taus = np.geomspace(lo, hi, n_thresholds)
+            for k, n in enumerate(names):
+                prof = stats.performance_profile(score[n], taus)
+                ax.step(taus, prof, where="post", color=f"C{k % 10}",
+                        ls="-" if k < 10 else "--", lw=1.1, label=f"{n} (n={score[n].size})")
+            ax.set_xscale("log")
+            ax.set_ylim(-0.02, 1.02)
+            ax.set_xlabel(label, fontsize=9)
+            if j == 0:
+                ax.set_ylabel("fraction of episodes ≤ τ", fontsize=9)
+                ax.set_title(f"level {level}", fontsize=9, loc="left")
+            ax.grid(True, lw=0.3, alpha=0.6)
+            if j == len(keys) - 1:
+                ax.legend(fontsize=7, loc="lower right")
+    fig.suptitle("Performance profiles (terminated episodes never count as below τ)",
+                 fontsize=10)
+    fig.tight_layout()
+    Path(path).parent.mkdir(parents=True, exist_ok=True)
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+    return Path(path)

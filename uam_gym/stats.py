@@ -13,7 +13,7 @@ reported with every interval, so a table never hides how many episodes stand beh
 from __future__ import annotations
 
 import math
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from dataclasses import asdict, dataclass
 
 import numpy as np
@@ -45,20 +45,23 @@ class Interval:
         return bool(self.lo > 0.0 or self.hi < 0.0)
 
     def format(self, digits: int = 4, percent: bool = False) -> str:
-        """``"1.2345 [1.0000, 1.5000]"``, or ``"-31.2 % [-40.1, -22.0]"`` with ``percent``."""
+        """``"1.2345 [1.0000, 1.5000]"``, or ``"-31.2 % [-40.1, -22.0]"`` with ``percent``;
+        an infinite estimate or bound (an IQM with terminated episodes) is ``∞``."""
         if percent:
             scale, unit, digits = 100.0, " %", 1
         else:
             scale, unit = 1.0, ""
-        if not math.isfinite(self.estimate):
+        if math.isnan(self.estimate):
             return "n/a"
         est = _fmt(self.estimate * scale, digits)
-        if not (math.isfinite(self.lo) and math.isfinite(self.hi)):
+        if math.isnan(self.lo) or math.isnan(self.hi):
             return f"{est}{unit}"
         return f"{est}{unit} [{_fmt(self.lo * scale, digits)}, {_fmt(self.hi * scale, digits)}]"
 
 
 def _fmt(v: float, digits: int) -> str:
+    if math.isinf(v):
+        return "∞" if v > 0 else "-∞"
     if v != 0.0 and (abs(v) >= 10 ** (digits + 2) or abs(v) < 10 ** (-digits)):
         return f"{v:.{max(digits - 1, 1)}e}"
     return f"{v:.{digits}f}"
@@ -155,3 +158,148 @@ def proportion_ci(k: int, n: int, confidence: float = CONFIDENCE) -> Interval:
         return Interval(math.nan, math.nan, math.nan, 0, confidence)
     ci = _st.binomtest(k, n).proportion_ci(confidence_level=confidence, method="wilson")
     return Interval(k / n, float(ci.low), float(ci.high), n, confidence)
+
+
+# ---------------------------------------------------------------------------------------
+# The protocol of Agarwal et al. (2021, "Deep RL at the edge of the statistical precipice"):
+# interquartile mean, probability of improvement and performance profiles, with stratified
+# bootstrap intervals. rliable, the reference implementation, is archived and does not import
+# with today's pandas (its arch dependency fails), so this is the same statistics on
+# scipy.stats.bootstrap.
+#
+# Scores are "lower is better" errors (steady-state RMSEs) laid out as a 2-D array: one row per
+# training seed of a controller (its stratum; an analytic controller has one row), one column
+# per test episode, the columns of every row and of the reference being the same test seeds.
+# A terminated episode scores +inf, the worst possible: it is never dropped, it ranks below
+# every episode that ran to the end, it lowers a performance profile everywhere, and once more
+# than a quarter of the episodes terminated the IQM itself is +inf.
+
+WORST = 1e150
+"""Finite stand-in for a terminated episode's +inf inside a bootstrap: the percentile step
+interpolates between neighbouring bootstrap values as ``a + g (b - a)``, which is NaN for
+``g = 0`` and ``b = inf`` (and scipy's standard error of +inf values is NaN). A statistic
+above :data:`_INF_ABOVE` is mapped back to +inf (a mean over ``m <= 10^4`` values that includes
+one ``WORST`` is at least ``1e146``; its square still fits a float)."""
+_INF_ABOVE = 1e100
+
+
+def _scores(x: Sequence[float] | np.ndarray) -> np.ndarray:
+    """``x`` as a 2-D float array (a 1-D one is one stratum); NaN is refused: a missing score
+    must be decided (terminated: +inf) before it gets here."""
+    a = np.asarray(x, dtype=float)
+    if a.ndim == 1:
+        a = a[None, :]
+    if a.ndim != 2 or a.size == 0:
+        raise ValueError(f"scores must be a non-empty 1-D or 2-D array, got shape {a.shape}")
+    if np.isnan(a).any():
+        raise ValueError("scores contain NaN: give a terminated episode +inf (the worst score)")
+    if (a == -np.inf).any():
+        raise ValueError("scores contain -inf: allowed finite values and +inf (terminated)")
+    return a
+
+
+def iqm(x: Sequence[float] | np.ndarray, axis: int | None = None) -> float | np.ndarray:
+    """Interquartile mean: the mean of the middle 50 % of the values (``scipy.stats.trim_mean``
+    with 25 % cut from each end, ``int(0.25 n)`` values), over all values of ``x`` by default.
+    Robust to outliers like the median, but it uses half the data."""
+    a = np.asarray(x, dtype=float)
+    if axis is None:
+        return float(_st.trim_mean(a.ravel(), 0.25))
+    return _st.trim_mean(a, 0.25, axis=axis)
+
+
+def probability_of_improvement(x: Sequence[float] | np.ndarray,
+                               y: Sequence[float] | np.ndarray) -> float:
+    """``P(X < Y) + P(X = Y) / 2`` for the scores ``x`` of a controller and ``y`` of the
+    reference (lower is better), paired by test episode: the column ``j`` of ``x`` is compared
+    with the column ``j`` of ``y``, every row (training seed) of ``x`` with every row of ``y``.
+    0.5 is "no better, no worse"; two terminated episodes (+inf, +inf) are a tie."""
+    a, b = _scores(x), _scores(y)
+    if a.shape[1] != b.shape[1]:
+        raise ValueError(f"paired scores differ in episodes: {a.shape[1]} and {b.shape[1]}")
+    return float(_poi(list(a), list(b)))
+
+
+def _poi(xs: Sequence[np.ndarray], ys: Sequence[np.ndarray]) -> np.ndarray:
+    """Over the last axis (episodes; scipy's bootstrap puts its resamples before it)."""
+    x = np.stack(xs)[:, None]  # (rows_x, 1, ..., episodes)
+    y = np.stack(ys)[None, :]  # (1, rows_y, ..., episodes)
+    win = (x < y) + 0.5 * (x == y)
+    return win.mean(axis=(0, 1, -1))
+
+
+def stratified_bootstrap(
+    strata: Sequence[np.ndarray],
+    statistic: Callable[..., np.ndarray],
+    seed: int = 0,
+    n_resamples: int = 2000,
+    confidence: float = CONFIDENCE,
+) -> tuple[float, float]:
+    """The percentile interval of ``statistic(*strata, axis=-1)`` from ``scipy.stats.bootstrap``.
+
+    Each stratum (a training seed of a controller, or the reference) keeps its size, and its
+    test episodes are resampled with the *same* indices in every stratum (``paired=True``):
+    one bootstrap draw is a resample of the test seeds, under which every policy and the
+    reference are replayed, so the interval is that of the episode distribution for these
+    policies. With several training seeds the spread across them is not resampled (three
+    seeds would give a meaningless bootstrap over seeds); it is in the summary as each seed's
+    own figure.
+    """
+    data = [np.where(np.isinf(s), WORST, s) for s in strata]
+    res = _st.bootstrap(
+        data,
+        statistic,
+        paired=True,
+        vectorized=True,
+        n_resamples=n_resamples,
+        confidence_level=confidence,
+        method="percentile",
+        rng=np.random.default_rng(seed),
+    )
+    lo, hi = float(res.confidence_interval.low), float(res.confidence_interval.high)
+    return (math.inf if lo > _INF_ABOVE else lo), (math.inf if hi > _INF_ABOVE else hi)
+
+
+def _pooled_iqm(*strata: np.ndarray, axis: int = -1) -> np.ndarray:
+    return _st.trim_mean(np.concatenate(strata, axis=axis), 0.25, axis=axis)
+
+
+def iqm_ci(x: Sequence[float] | np.ndarray, seed: int = 0, n_resamples: int = 2000,
+           confidence: float = CONFIDENCE) -> Interval:
+    """IQM over every (training seed × test episode) score of ``x`` (rows: training seeds), with
+    its stratified bootstrap interval (:func:`stratified_bootstrap`). +inf (terminated) is the
+    worst score; an estimate or bound that is +inf means more than a quarter of the (resampled)
+    episodes terminated."""
+    a = _scores(x)
+    est = iqm(a)
+    n = a.size
+    if a.shape[1] < 2 or np.all(a == a.flat[0]):
+        return Interval(est, math.nan, math.nan, n, confidence)
+    lo, hi = stratified_bootstrap(list(a), _pooled_iqm, seed, n_resamples, confidence)
+    return Interval(est, lo, hi, n, confidence)
+
+
+def poi_ci(x: Sequence[float] | np.ndarray, y: Sequence[float] | np.ndarray, seed: int = 0,
+           n_resamples: int = 2000, confidence: float = CONFIDENCE) -> Interval:
+    """:func:`probability_of_improvement` of ``x`` over ``y`` with the stratified bootstrap
+    interval: the strata are the rows of both, resampled by the same test episodes."""
+    a, b = _scores(x), _scores(y)
+    est = probability_of_improvement(a, b)
+    n = a.size
+    if a.shape[1] < 2:
+        return Interval(est, math.nan, math.nan, n, confidence)
+    ra = a.shape[0]
+
+    def stat(*s: np.ndarray, axis: int = -1) -> np.ndarray:
+        return _poi(s[:ra], s[ra:])
+
+    lo, hi = stratified_bootstrap([*a, *b], stat, seed, n_resamples, confidence)
+    return Interval(est, lo, hi, n, confidence)
+
+
+def performance_profile(x: Sequence[float] | np.ndarray,
+                        thresholds: Sequence[float] | np.ndarray) -> np.ndarray:
+    """The fraction of the scores ``<= tau`` for each threshold ``tau`` (an empirical CDF of the
+    error; terminated episodes, +inf, are below no threshold)."""
+    a = np.sort(_scores(x).ravel())
+    return np.searchsorted(a, np.asarray(thresholds, dtype=float), side="right") / a.size
