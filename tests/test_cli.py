@@ -250,7 +250,7 @@ def test_a_user_error_is_one_line_and_exit_code_2(tmp_path, args, missing, messa
 
 
 def test_help_shows_the_defaults(tmp_path):
-    for cmd, want in (("evaluate", ["(default: 2000-2029)", "(default: paper,randomized)",
+    for cmd, want in (("evaluate", ["(default: 2000-2099)", "(default: paper,randomized)",
                                     "(default: out/evaluate)"]),
                       ("train", ["(default: ppo)", "(default: 100000)", "(default: runs/train)"]),
                       ("tune", ["(default: 60)", "(default: 100-119)", "(default: kfri)"])):

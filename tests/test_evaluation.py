@@ -326,3 +326,25 @@ def test_level_baselines_are_found_by_their_files(tmp_path, monkeypatch):
     with pytest.raises(ValueError, match="3 training seeds"):
         ev.parse_controller("residual-ppo", "windy")
     assert baselines.for_level("nowhere") == {}
+
+
+def test_the_table_command_on_every_level(tmp_path):
+    from uam_gym import _core, cli
+
+    out = tmp_path / "suite"
+    rc = cli.main(["evaluate", "--controllers", "paper,shipped", "--seeds", "2000-2001",
+                   "--scenarios", "all", "--max-episode-steps", "400", "--out", str(out),
+                   "--no-progress"])
+    assert rc == 0
+    doc = json.loads((out / "table.json").read_text())
+    assert doc["reference"] == "paper" and "--scenarios all" in doc["command"]
+    levels = list(dict.fromkeys(r["level"] for r in doc["rows"]))
+    assert levels == list(_core.PRESETS)
+    for level in levels:
+        names = [r["controller"] for r in doc["rows"] if r["level"] == level]
+        assert names[:4] == list(ev.REFERENCES)
+        want = 1 if level == "paper" else 2
+        assert {r["episodes"] for r in doc["rows"] if r["level"] == level} >= {want}
+    md = (out / "table.md").read_text().splitlines()
+    assert sum(ln.startswith("| `") for ln in md) == len(doc["rows"])
+    assert (out / "profiles.png").is_file()

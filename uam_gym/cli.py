@@ -305,8 +305,8 @@ def build_parser() -> argparse.ArgumentParser:
     e.add_argument("--controllers", type=_specs, required=True,
                    help="comma-separated controller specs, e.g. paper,shipped or "
                    "paper,tuned,residual-ppo")
-    e.add_argument("--seeds", type=_seeds, default="2000-2029",
-                   help="episode seeds (2000-2029 are the benchmark's test seeds: never "
+    e.add_argument("--seeds", type=_seeds, default="2000-2099",
+                   help="episode seeds (2000-2099 are the benchmark's test seeds: never "
                    "used in training, tuning or model selection)")
     e.add_argument("--scenarios", type=_scenarios, default="paper,randomized",
                    help="comma-separated levels (scenario presets): paper (one deterministic "
