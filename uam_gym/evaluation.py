@@ -701,14 +701,14 @@ def markdown(summary: Mapping[str, Any], rows: Sequence[Mapping[str, Any]],
             s = e["settled_by_ta"]
             cells = [name, f"{round(t['estimate'] * t['n'])}/{t['n']}",
                      f"{round(s['estimate'] * s['n'])}/{s['n']}"]
-            cells += [_iv(e["mean"][k], d, total=nseeds) for k, _, d in SUMMARY_COLUMNS]
+            cells += [_iv(e["mean"][k], d, total=e["n"]) for k, _, d in SUMMARY_COLUMNS]
             lines.append("| " + " | ".join(cells) + " |")
         lines += ["", "Steady-state RMSE per state (cm for x, y, z; rad otherwise):", ""]
         head = ["controller", *STATES]
         lines += ["| " + " | ".join(head) + " |", "|" + "---|" * len(head)]
         for name, e in ctrls.items():
             cells = [name] + [_iv(e["mean"][f"ss_rmse_{s}"], 3 if s in STATES[:3] else 4,
-                                  total=nseeds) for s in STATES]
+                                  total=e["n"]) for s in STATES]
             lines.append("| " + " | ".join(cells) + " |")
         lines += ["", "The other docs/model.md §7 figures (estimation RMSE: norm over x, y, z "
                   "of the whole run's per-channel RMSE; return: the environment's default "
@@ -716,7 +716,7 @@ def markdown(summary: Mapping[str, Any], rows: Sequence[Mapping[str, Any]],
         head = ["controller"] + [h for _, h, _ in MORE_COLUMNS]
         lines += ["| " + " | ".join(head) + " |", "|" + "---|" * len(head)]
         for name, e in ctrls.items():
-            cells = [name] + [_iv(e["mean"][k], d, total=nseeds) for k, _, d in MORE_COLUMNS]
+            cells = [name] + [_iv(e["mean"][k], d, total=e["n"]) for k, _, d in MORE_COLUMNS]
             lines.append("| " + " | ".join(cells) + " |")
         others = [n for n in ctrls if n != ref]
         if others and not single:
@@ -730,9 +730,9 @@ def markdown(summary: Mapping[str, Any], rows: Sequence[Mapping[str, Any]],
                 e = ctrls[name]
                 digits = dict((k, d) for k, _, d in SUMMARY_COLUMNS)
                 cells = [name, f"{e['terminations_vs_reference']:+d}"]
-                cells += [_iv(e["diff_vs_reference"][k], digits[k], total=nseeds)
+                cells += [_iv(e["diff_vs_reference"][k], digits[k], total=e["n"])
                           for k in DIFF_COLUMNS]
-                cells += [_iv(e["relative_vs_reference"][k], percent=True, total=nseeds)
+                cells += [_iv(e["relative_vs_reference"][k], percent=True, total=e["n"])
                           for k in ("pos_rmse_cm", "joint_rmse_rad")]
                 lines.append("| " + " | ".join(cells) + " |")
             lines += ["", "Relative change of the steady-state RMSE per state against "
@@ -742,7 +742,7 @@ def markdown(summary: Mapping[str, Any], rows: Sequence[Mapping[str, Any]],
             for name in others:
                 e = ctrls[name]
                 cells = [name] + [_iv(e["relative_vs_reference"][f"ss_rmse_{s}"], percent=True,
-                                      total=nseeds) for s in STATES]
+                                      total=e["n"]) for s in STATES]
                 lines.append("| " + " | ".join(cells) + " |")
     return "\n".join(lines) + "\n"
 

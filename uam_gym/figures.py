@@ -229,7 +229,8 @@ def fig_rmse_bars(summary: Mapping, path: str | Path) -> Path:
                 if np.isfinite(est[k]) and est[k] > 0:
                     ax.errorbar(est[k], k, xerr=err[:, k : k + 1], fmt="o", color=f"C{k}",
                                 capsize=3, ms=5)
-                    n_k, total = m[k]["n"], len(block["seeds"])
+                    # every (training seed, test seed) episode of the controller
+                    n_k, total = m[k]["n"], block["controllers"][names[k]]["n"]
                     if n_k < total:  # the others terminated: a survivors' mean
                         ax.annotate(f"{n_k}/{total} ran", (est[k], k), xytext=(6, 4),
                                     textcoords="offset points", fontsize=7)
