@@ -212,7 +212,9 @@ def parse_controllers(text: str, level: str = "randomized") -> list[Controller]:
     if not sep:
         label, spec = text, text
     parts = spec.split(":")
-    head, at, source = parts[0].partition("@")
+    head, at, source = parts[0], "", ""
+    if not (Path(spec).exists() or "/" in head or head.endswith(".zip")):  # not a file name
+        head, at, source = head.partition("@")
     if at and not source:
         raise ValueError(f"controller {spec!r}: no level after '@'")
     home = source or level  # whose shipped baseline: the evaluated level's, or METHOD@LEVEL's
