@@ -256,6 +256,11 @@ def test_the_table_of_a_tiny_run_by_hand(tmp_path):
     assert f"| {k}/2 · {50 * k:.1f} % [" in line and "| ∞ " in line
     assert line.endswith("| — | — |")
     assert "| `randomized` | **paper** (reference) | — | 2 | 0/2 · 0.0 % [" in md
+    # two training seeds: each one's IQM beside the pooled one (n = 2: the mean of 2)
+    per = [sorted(score("two", "pos_rmse_cm")[2 * k: 2 * k + 2]) for k in (0, 1)]
+    assert table["two"]["pos_rmse_iqm_per_member"] == pytest.approx(
+        {"s0": sum(per[0]) / 2, "s1": sum(per[1]) / 2})
+    assert "| pos. RMSE IQM per training seed |" in md.splitlines()[4]
     head, *body = (tmp_path / "table.csv").read_text().splitlines()
     assert head.startswith("level,controller,members,episodes,terminated_count")
     assert len(body) == 3 and body[2].startswith("randomized,two,s0 s1,4,0,")

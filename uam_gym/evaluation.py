@@ -754,6 +754,10 @@ TABLE_COLUMNS = ("level", "controller", "training seeds", "episodes", "terminate
                  "P(better joint)", "saturated", "rotor power proxy")
 
 
+SPREAD_COLUMN = "pos. RMSE IQM per training seed"
+"""Shown when a controller has several training seeds: the spread the bootstrap leaves out."""
+
+
 def _cell(d: Mapping[str, Any] | None, digits: int, total: int | None = None) -> str:
     """An interval cell of the table; "—" where the figure does not exist (no reference to
     compare with, no actuation model); an infinite IQM or bound is "∞"."""
@@ -782,6 +786,8 @@ def table(summary: Mapping[str, Any]) -> list[dict[str, Any]]:
                 "poi_joint": p["poi_vs_reference"].get("joint_rmse_rad"),
                 "saturation": p["actuator_saturation_fraction"],
                 "rotor_power": p["rotor_power_proxy"],
+                "pos_rmse_iqm_per_member": p["iqm_per_member"]["pos_rmse_cm"],
+                "joint_rmse_iqm_per_member": p["iqm_per_member"]["joint_rmse_rad"],
             }
             rate = stats.Interval(t["estimate"], t["lo"], t["hi"], t["n"])
             rec["cells"] = dict(zip(TABLE_COLUMNS, [
@@ -792,6 +798,10 @@ def table(summary: Mapping[str, Any]) -> list[dict[str, Any]]:
                 _cell(rec["poi_pos"], 2), _cell(rec["poi_joint"], 2),
                 _cell(rec["saturation"], 3, e["n"]), _cell(rec["rotor_power"], 1, e["n"]),
             ], strict=True))
+            per = rec["pos_rmse_iqm_per_member"]
+            rec["cells"][SPREAD_COLUMN] = " / ".join(
+                stats.Interval(v, math.nan, math.nan, 1).format(3) for v in per.values()
+            ) if len(per) > 1 else "—"
             out.append(rec)
     return out
 
@@ -813,12 +823,16 @@ def table_markdown(summary: Mapping[str, Any], command: str | None = None) -> st
         "allocation's updates that saturated (every episode); *rotor power proxy*: mean of "
         "`Σ f_i^1.5` (N^1.5) over the episodes that ran to the end; — on the ideal plant, "
         "which has no rotors. `paper` is one deterministic run: no interval.",
-        "",
-        "| " + " | ".join(TABLE_COLUMNS) + " |",
-        "|" + "---|" * len(TABLE_COLUMNS),
     ]
-    for rec in table(summary):
-        lines.append("| " + " | ".join(rec["cells"][c] for c in TABLE_COLUMNS) + " |")
+    recs = table(summary)
+    cols = list(TABLE_COLUMNS)
+    if any(len(r["members"]) > 1 for r in recs):
+        cols.insert(cols.index("pos. RMSE IQM (cm)") + 1, SPREAD_COLUMN)
+        lines[-1] += (" *per training seed*: each seed's own IQM (the interval resamples test "
+                      "episodes, not training seeds).")
+    lines += ["", "| " + " | ".join(cols) + " |", "|" + "---|" * len(cols)]
+    for rec in recs:
+        lines.append("| " + " | ".join(rec["cells"][c] for c in cols) + " |")
     return "\n".join(lines) + "\n"
 
 
