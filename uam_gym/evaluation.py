@@ -599,23 +599,26 @@ def summarize(rows: Sequence[Mapping[str, Any]], reference: str, seed: int = 0) 
     out: dict[str, Any] = {"reference": reference, "confidence": stats.CONFIDENCE,
                            "scenarios": {}}
     names = list(dict.fromkeys(r["controller"] for r in rows))
+    groups: dict[tuple[str, str], list[Mapping[str, Any]]] = {}
+    for r in rows:  # each (controller, level) once, not a scan of every row per figure
+        groups.setdefault((r["controller"], r["scenario"]), []).append(r)
     for sc in dict.fromkeys(r["scenario"] for r in rows):
         seeds = sorted({r["seed"] for r in rows if r["scenario"] == sc})
-        here = [n for n in names if any(r["controller"] == n and r["scenario"] == sc
-                                        for r in rows)]
+        here = [n for n in names if (n, sc) in groups]
         if reference not in here:
             raise ValueError(f"reference {reference!r} has no episode on {sc!r}")
         per: dict[str, Any] = {}
         for name in here:
-            members, _ = _matrix(rows, name, sc, "terminated", seeds)
+            members, _ = _matrix(groups[name, sc], name, sc, "terminated", seeds)
             k_rows = len(members)
 
             def col(key: str, _name: str = name, _sc: str = sc, _seeds=seeds) -> np.ndarray:
-                return _matrix(rows, _name, _sc, key, _seeds)[1].ravel()
+                return _matrix(groups[_name, _sc], _name, _sc, key, _seeds)[1].ravel()
 
             def ref(key: str, _sc: str = sc, _seeds=seeds, _k: int = k_rows) -> np.ndarray:
                 # the reference's per-seed value, once per member of the controller
-                return np.tile(_per_seed(_matrix(rows, reference, _sc, key, _seeds)[1]), _k)
+                m = _matrix(groups[reference, _sc], reference, _sc, key, _seeds)[1]
+                return np.tile(_per_seed(m), _k)
 
             term = col("terminated")
             n = int(np.isfinite(term).sum())
@@ -639,16 +642,17 @@ def summarize(rows: Sequence[Mapping[str, Any]], reference: str, seed: int = 0) 
                     entry["diff_vs_reference"][key] = stats.paired_difference(a, b).as_dict()
                     entry["relative_vs_reference"][key] = stats.paired_relative_change(
                         a, b, seed=seed).as_dict()
+                ref_term = _matrix(groups[reference, sc], reference, sc, "terminated", seeds)[1]
                 entry["terminations_vs_reference"] = int(np.nansum(term)) - int(
-                    np.nansum(_matrix(rows, reference, sc, "terminated", seeds)[1])) * k_rows
+                    np.nansum(ref_term)) * k_rows
             proto: dict[str, Any] = {"iqm": {}, "iqm_per_member": {}, "poi_vs_reference": {}}
             for key, _, _ in PROTOCOL_KEYS:
-                x = _scores(rows, name, sc, key, seeds)
+                x = _scores(groups[name, sc], name, sc, key, seeds)
                 proto["iqm"][key] = stats.iqm_ci(x, seed=seed).as_dict()
                 proto["iqm_per_member"][key] = dict(zip(members, (stats.iqm(r) for r in x),
                                                         strict=True))
                 if name != reference:
-                    y = _scores(rows, reference, sc, key, seeds)
+                    y = _scores(groups[reference, sc], reference, sc, key, seeds)
                     proto["poi_vs_reference"][key] = stats.poi_ci(x, y, seed=seed).as_dict()
             for key, _, _ in ACTUATION_KEYS:
                 proto[key] = stats.mean_ci(col(key)).as_dict()
