@@ -198,14 +198,11 @@ def _scores(x: Sequence[float] | np.ndarray) -> np.ndarray:
     return a
 
 
-def iqm(x: Sequence[float] | np.ndarray, axis: int | None = None) -> float | np.ndarray:
-    """Interquartile mean: the mean of the middle 50 % of the values (``scipy.stats.trim_mean``
-    with 25 % cut from each end, ``int(0.25 n)`` values), over all values of ``x`` by default.
-    Robust to outliers like the median, but it uses half the data."""
-    a = np.asarray(x, dtype=float)
-    if axis is None:
-        return float(_st.trim_mean(a.ravel(), 0.25))
-    return _st.trim_mean(a, 0.25, axis=axis)
+def iqm(x: Sequence[float] | np.ndarray) -> float:
+    """Interquartile mean: the mean of the middle 50 % of all values of ``x``
+    (``scipy.stats.trim_mean`` with 25 % cut from each end, ``int(0.25 n)`` values). Robust to
+    outliers like the median, but it uses half the data."""
+    return float(_st.trim_mean(np.asarray(x, dtype=float).ravel(), 0.25))
 
 
 def probability_of_improvement(x: Sequence[float] | np.ndarray,
