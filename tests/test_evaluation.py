@@ -353,3 +353,32 @@ def test_the_table_command_on_every_level(tmp_path):
     md = (out / "table.md").read_text().splitlines()
     assert sum(ln.startswith("| `") for ln in md) == len(doc["rows"])
     assert (out / "profiles.png").is_file()
+
+
+def test_actuation_figures_reach_the_rows():
+    import copy
+
+    from uam_gym import _core
+
+    sc = json.loads(_core.default_scenario("paper"))
+    assert _core.run_scenario(sc | {"sim": dict(sc["sim"], duration=0.2)})[
+        "rotor_power_proxy"] is None  # the ideal plant has no rotors
+    hexa = copy.deepcopy(sc)
+    hexa["actuation"]["model"] = "hexarotor"
+    hexa["sim"]["duration"] = 0.2
+    m = _core.run_scenario(hexa)
+    # the allocation keeps every rotor in [0, thrust_max_n]; the RMS is below the peak
+    assert 0.0 <= m["actuator_saturation_fraction"] <= 1.0
+    assert 0.0 < m["rotor_thrust_rms"] <= m["rotor_thrust_peak"] <= hexa["actuation"][
+        "thrust_max_n"] + 1e-9
+    # sum_i f_i^1.5 over 6 rotors lies between 0 and 6 f_max^1.5
+    assert 0.0 < m["rotor_power_proxy"] <= 6 * hexa["actuation"]["thrust_max_n"] ** 1.5 + 1e-9
+    row = ev.episode_row(_metrics([1.0] * 8, [1.0] * 8, [1.0] * 8, conv=1.0) | {
+        "actuator_saturation_fraction": 0.25, "rotor_power_proxy": 18.0}, t_a=3.0)
+    assert (row["actuator_saturation_fraction"], row["rotor_power_proxy"]) == (0.25, 18.0)
+    # a terminated episode keeps its saturated share (often why it ended), not its power
+    row = ev.episode_row(_metrics([1.0] * 8, [1.0] * 8, [1.0] * 8, term="error_bound") | {
+        "actuator_saturation_fraction": 0.9, "rotor_power_proxy": 18.0}, t_a=3.0)
+    assert row["actuator_saturation_fraction"] == 0.9 and math.isnan(row["rotor_power_proxy"])
+    assert math.isnan(ev.episode_row(_metrics([1.0] * 8, [1.0] * 8, [1.0] * 8), 3.0)[
+        "rotor_power_proxy"])

@@ -247,5 +247,17 @@ pub fn metrics_dict<'py>(py: Python<'py>, m: &Metrics) -> PyResult<Bound<'py, Py
     d.set_item("rule_count", m.rule_count)?;
     d.set_item("t_end", m.t_end)?;
     d.set_item("terminated", m.terminated.map(|t| t.as_str()))?;
+    // Actuation figures: `None` on the ideal plant (no rotors, no servo limits).
+    for (key, v) in [
+        (
+            "actuator_saturation_fraction",
+            m.actuator_saturation_fraction,
+        ),
+        ("rotor_thrust_rms", m.rotor_thrust_rms),
+        ("rotor_thrust_peak", m.rotor_thrust_peak),
+        ("rotor_power_proxy", m.rotor_power_proxy),
+    ] {
+        d.set_item(key, v.and_then(finite_or_none))?;
+    }
     Ok(d)
 }
