@@ -361,8 +361,8 @@ def test_actuation_figures_reach_the_rows():
     from uam_gym import _core
 
     sc = json.loads(_core.default_scenario("paper"))
-    assert _core.run_scenario(sc | {"sim": dict(sc["sim"], duration=0.2)})[
-        "rotor_power_proxy"] is None  # the ideal plant has no rotors
+    ideal = _core.run_scenario(sc | {"sim": dict(sc["sim"], duration=0.2)})
+    assert "rotor_power_proxy" not in ideal  # the ideal plant has no rotors
     hexa = copy.deepcopy(sc)
     hexa["actuation"]["model"] = "hexarotor"
     hexa["sim"]["duration"] = 0.2

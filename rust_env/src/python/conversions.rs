@@ -247,7 +247,8 @@ pub fn metrics_dict<'py>(py: Python<'py>, m: &Metrics) -> PyResult<Bound<'py, Py
     d.set_item("rule_count", m.rule_count)?;
     d.set_item("t_end", m.t_end)?;
     d.set_item("terminated", m.terminated.map(|t| t.as_str()))?;
-    // Actuation figures: `None` on the ideal plant (no rotors, no servo limits).
+    // Actuation figures, present only with an actuation model (the ideal plant's dict stays
+    // as it was, like the serde form of `reproduce`'s summary, which skips them).
     for (key, v) in [
         (
             "actuator_saturation_fraction",
@@ -257,7 +258,9 @@ pub fn metrics_dict<'py>(py: Python<'py>, m: &Metrics) -> PyResult<Bound<'py, Py
         ("rotor_thrust_peak", m.rotor_thrust_peak),
         ("rotor_power_proxy", m.rotor_power_proxy),
     ] {
-        d.set_item(key, v.and_then(finite_or_none))?;
+        if let Some(v) = v {
+            d.set_item(key, finite_or_none(v))?;
+        }
     }
     Ok(d)
 }
