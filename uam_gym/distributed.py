@@ -78,13 +78,13 @@ def default_chunk_size(jobs: Sequence[Job], cpus: float) -> int:
     return max(1, min(64, math.ceil(total / max(1.0, 2.0 * cpus))))
 
 
-def run_chunk(controller: Controller, scenario: str,
-              seeds: Sequence[int]) -> tuple[list[dict[str, Any]], float]:
+def run_chunk(controller: Controller, scenario: str, seeds: Sequence[int],
+              max_episode_steps: int | None = None) -> tuple[list[dict[str, Any]], float]:
     """One Ray task: the episodes of ``seeds`` in one Rust batch, and its wall time (s)."""
     from uam_gym import evaluation
 
     t0 = time.perf_counter()
-    eps = evaluation.run_episodes(controller, scenario, seeds)
+    eps = evaluation.run_episodes(controller, scenario, seeds, None, max_episode_steps)
     return eps, time.perf_counter() - t0
 
 
@@ -93,6 +93,7 @@ def run_jobs(
     address: str | None = None,
     chunk_size: int | None = None,
     progress: Callable[[int], None] | None = None,
+    max_episode_steps: int | None = None,
 ) -> list[tuple[list[dict[str, Any]], float]]:
     """Every job's episodes as Ray tasks of ``chunk_size`` seeds (default:
     :func:`default_chunk_size`). Returns per job its episodes in seed order and the summed
@@ -111,7 +112,7 @@ def run_jobs(
         if id(c) not in refs:
             refs[id(c)] = ray.put(c)
         for k, part in enumerate(chunks(js, size)):
-            pending[task.remote(refs[id(c)], sc, part)] = (j, k, len(part))
+            pending[task.remote(refs[id(c)], sc, part, max_episode_steps)] = (j, k, len(part))
     parts: dict[tuple[int, int], tuple[list[dict[str, Any]], float]] = {}
     waiting = list(pending)
     while waiting:
@@ -120,7 +121,7 @@ def run_jobs(
             j, k, n = pending[ref]
             parts[j, k] = ray.get(ref)
             if progress is not None:
-                progress(n * EPISODE_STEPS)
+                progress(n * (max_episode_steps or EPISODE_STEPS))
     out = []
     for j in range(len(jobs)):
         keys = sorted(k for jj, k in parts if jj == j)
