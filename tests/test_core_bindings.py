@@ -43,9 +43,12 @@ def test_default_scenarios_and_a_bare_run():
     paper = json.loads(_core.default_scenario("paper"))
     randomized = json.loads(_core.default_scenario("randomized"))
     assert paper["disturbance"] == {"paper": True}
-    assert set(randomized["disturbance"]) == {
-        "paper", "multisine", "gusts", "noise", "mismatch", "sensor_noise",
+    assert set(randomized["disturbance"]) == set(_core.DISTURBANCE_FAMILIES) == {
+        "paper", "multisine", "gusts", "noise", "mismatch",
     }  # fmt: skip
+    # The sensor noise acts on what the controller sees, not on the plant: sensing.noise.
+    assert randomized["sensing"]["noise"] == {"xi_std": [1e-3] * 8, "xi_dot_std": [5e-3] * 8}
+    assert "noise" not in paper["sensing"]
     paper["sim"]["duration"] = 0.5
     m = _core.run_scenario(paper)
     assert m["t_end"] == pytest.approx(0.5)

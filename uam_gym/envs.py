@@ -60,9 +60,11 @@ _COMMON_DOC = """
     an episode. The ``"randomized"`` scenario starts at ``xi(0) = U[-w, w]`` with
     ``w = [0.05, 0.05, 0.05, 0.02, 0.02, 0.02, 0.05, 0.05]`` (m, rad), ``xi_dot(0) = 0``; the
     ``"paper"`` scenario starts at rest at the origin with the paper's disturbance and nothing
-    random. ``reset(options={"scenario": "paper"})`` runs one episode of another scenario (a
-    name or a scenario dict) with this environment's ``estimator``, ``post_ta`` and
-    ``disturbance`` keywords; with the defaults that is exactly the paper's run.
+    random. The suite's levels start on the reference (``xi_d(0)``, ``xi_d_dot(0)``) plus the
+    same offsets: a hover hand-over at the path's start (README, "The suite").
+    ``reset(options={"scenario": "paper"})`` runs one episode of another scenario (a name or a
+    scenario dict) with this environment's ``estimator``, ``post_ta`` and ``disturbance``
+    keywords; with the defaults that is exactly the paper's run.
 
     ## Episode End
 
@@ -91,16 +93,21 @@ _COMMON_DOC = """
     ```
 
     - ``scenario``: ``"randomized"`` (default: the seeded training family), ``"paper"`` (the
-      paper's section IV-A) or a scenario dict in the core's schema (``uam_gym._core.
-      default_scenario("paper")`` shows it; a partial dict is completed with the paper's values).
+      paper's section IV-A), a level of the graded suite (``"actuated"``, ``"realistic"``,
+      ``"underactuated"``, ``"hard"``: rotors, servos, latency; README, "The suite") or a
+      scenario dict in the core's schema (``uam_gym._core.default_scenario("paper")`` shows
+      it; a partial dict is merged onto the preset its ``"name"`` selects, the paper's by
+      default).
     - ``estimator``: ``"kfri"`` (TSK with K-FRI, the paper's method; default), ``"tsk"``
       (without K-FRI), ``"none"`` (``d_hat = 0``) or ``"oracle"`` (``d_hat = d``).
     - ``post_ta``: ``"hold"`` (default: the law keeps its gains after ``t_a``) or
       ``"literal"`` (the paper as printed; oscillates and diverges, room for a learned fix).
     - ``disturbance``: a dict deep-merged into the scenario's disturbance section, e.g.
-      ``{"gusts": {"rate_hz": 0.5}, "sensor_noise": None}`` (``None`` switches a family off;
-      families: ``paper`` (bool), ``multisine``, ``gusts``, ``noise``, ``mismatch``,
-      ``sensor_noise``).
+      ``{"gusts": {"rate_hz": 0.5}, "mismatch": None}`` (``None`` switches a family off;
+      families, all acting on the plant: ``paper`` (bool), ``multisine``, ``gusts``,
+      ``noise``, ``mismatch``). The measurement's noise, latency and bias are
+      ``scenario["sensing"]``, e.g. ``scenario={"name": "randomized", "sensing": {"noise":
+      None}}`` (noise off; ``{"xi_std": [...8], "xi_dot_std": [...8]}`` sets it).
     - ``reward_weights``: a dict with any of ``eps1``, ``eps2``, ``action``, ``termination``.
     - ``agent_period``: seconds per agent step, an integer multiple of the physics step
       (1 ms); default 0.01 s = 10 physics steps, during which the action is held.

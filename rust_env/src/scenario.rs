@@ -25,13 +25,13 @@ use serde::{Deserialize, Deserializer, Serialize};
 
 use crate::actuation::ActuationConfig;
 use crate::controller::ControllerConfig;
-use crate::disturbance::{DisturbanceConfig, GustConfig, SensorNoiseConfig};
+use crate::disturbance::{DisturbanceConfig, GustConfig};
 use crate::error::{check, ConfigError};
 use crate::estimator::{EstimatorConfig, EstimatorKind};
 use crate::metrics::DEFAULT_CONVERGENCE_TOL;
 use crate::plant::BodyParams;
 use crate::reference::ReferenceConfig;
-use crate::sensing::SensingConfig;
+use crate::sensing::{SensingConfig, SensorNoiseConfig};
 
 /// Integration and episode settings.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
@@ -169,7 +169,7 @@ pub struct Scenario {
     pub initial: InitialConfig,
     /// Desired trajectory.
     pub reference: ReferenceConfig,
-    /// External disturbance, parameter mismatch and sensor noise.
+    /// What acts on the plant: external disturbance and parameter mismatch.
     pub disturbance: DisturbanceConfig,
     /// Arbitrary-time controller.
     pub controller: ControllerConfig,
@@ -177,7 +177,7 @@ pub struct Scenario {
     pub estimator: EstimatorConfig,
     /// Actuation between the controller and the plant (`Default`: ideal, the paper's).
     pub actuation: ActuationConfig,
-    /// Measurement latency and bias (`Default`: none).
+    /// Measurement noise, latency and bias (`Default`: none).
     pub sensing: SensingConfig,
 }
 
@@ -289,12 +289,13 @@ impl Scenario {
     }
 
     /// The seeded training/evaluation family: the paper's trajectory and controller with the
-    /// randomised disturbance families of [`DisturbanceConfig::randomized`] and small random
-    /// initial offsets.
+    /// randomised disturbance families of [`DisturbanceConfig::randomized`], the sensor noise
+    /// of [`SensorNoiseConfig::default`] (`sensing.noise`) and small random initial offsets.
     pub fn randomized() -> Self {
         let mut s = Scenario::paper();
         s.name = "randomized".into();
         s.disturbance = DisturbanceConfig::randomized();
+        s.sensing.noise = Some(SensorNoiseConfig::default());
         s.initial.xi_offset = [0.05, 0.05, 0.05, 0.02, 0.02, 0.02, 0.05, 0.05];
         s
     }
@@ -326,7 +327,7 @@ impl Scenario {
         s.name = "realistic".into();
         s.actuation = ActuationConfig::hexarotor();
         s.sensing.latency_s = SUITE_LATENCY_S;
-        s.disturbance.sensor_noise = Some(SensorNoiseConfig {
+        s.sensing.noise = Some(SensorNoiseConfig {
             xi_std: SUITE_XI_STD,
             xi_dot_std: SUITE_XI_DOT_STD,
         });

@@ -6,14 +6,14 @@ use rand_chacha::ChaCha8Rng;
 
 use crate::actuation::{vectoring, Actuator, AttitudeCommand, Vectoring};
 use crate::controller::{control, law_terms, LawTerms, Overrides};
-use crate::disturbance::{ExternalDisturbance, SensorNoise};
+use crate::disturbance::ExternalDisturbance;
 use crate::error::{ConfigError, Termination};
 use crate::estimator::{AnyEstimator, Estimator, EstimatorInput, EstimatorKind};
 use crate::metrics::{Metrics, MetricsAccumulator, Sample};
 use crate::plant::{MassFactor, Plant, State};
 use crate::reference::RefSample;
 use crate::scenario::{Scenario, ValidScenario};
-use crate::sensing::Sensor;
+use crate::sensing::{Sensor, SensorNoise};
 use crate::types::{Vec3, Vec8};
 
 /// RNG stream of the initial-state offsets (the disturbance families use their own streams).
@@ -132,7 +132,7 @@ impl Sim {
         let sc = &self.scenario;
         self.seed = seed;
         self.dist = sc.disturbance.sample(seed, sc.sim.duration);
-        self.sensor = sc.disturbance.sensor_noise(seed);
+        self.sensor = sc.sensing.noise_generator(seed);
         let true_params = match &sc.disturbance.mismatch {
             Some(m) => m.perturb(&sc.model, seed),
             None => sc.model,

@@ -5,10 +5,11 @@ use std::f64::consts::{FRAC_1_SQRT_2, TAU};
 
 use uam_env::disturbance::{
     paper_d_ext, BandNoiseConfig, DisturbanceConfig, ExternalDisturbance, GustConfig,
-    MismatchConfig, MultiSineConfig, SensorNoiseConfig,
+    MismatchConfig, MultiSineConfig,
 };
 use uam_env::error::ConfigError;
 use uam_env::plant::BodyParams;
+use uam_env::sensing::{SensingConfig, SensorNoise, SensorNoiseConfig};
 use uam_env::Vec8;
 
 const EPISODE_S: f64 = 40.0;
@@ -65,7 +66,7 @@ fn paper_config_is_exactly_the_paper_term_and_default_is_nothing() {
         let t = 0.1 * i as f64;
         assert_eq!(bits(&paper.eval(t)), bits(&paper_d_ext(t)));
     }
-    assert_eq!(DisturbanceConfig::paper().sensor_noise(1).map(|_| ()), None);
+    assert_eq!(uam_env::Scenario::paper().sensing.noise, None);
     assert_eq!(
         DisturbanceConfig::paper().perturb_plant(&BodyParams::default(), 9),
         BodyParams::default()
@@ -121,13 +122,11 @@ fn enabling_other_families_does_not_change_a_familys_draw() {
             assert!((sum - e_all.eval(t)).amax() < 1e-12, "seed {seed}, t {t}");
         }
     }
-    // Mismatch and sensor noise do not depend on the other families either.
+    // Mismatch does not depend on the other families either (the sensor noise, in
+    // `sensing`, takes only its own config and the seed).
     let p = BodyParams::default();
     let m = only(|c| c.mismatch = Some(MismatchConfig::default()));
     assert_eq!(m.perturb_plant(&p, 5), all.perturb_plant(&p, 5));
-    let s = only(|c| c.sensor_noise = Some(SensorNoiseConfig::default()));
-    let (mut s1, mut s2) = (s.sensor_noise(5).unwrap(), all.sensor_noise(5).unwrap());
-    assert_eq!(s1.sample(), s2.sample());
 }
 
 #[test]
@@ -530,10 +529,9 @@ fn sensor_noise_has_the_requested_std_and_replays_from_its_seed() {
         xi_std: [0.01, 0.02, 0.03, 0.001, 0.002, 0.003, 0.0, 0.05],
         xi_dot_std: [0.1, 0.0, 0.3, 0.01, 0.02, 0.03, 0.04, 0.5],
     };
-    let dc = only(|c| c.sensor_noise = Some(cfg));
-    let mut a = dc.sensor_noise(77).unwrap();
-    let mut b = dc.sensor_noise(77).unwrap();
-    let mut c = dc.sensor_noise(78).unwrap();
+    let mut a = SensorNoise::new(&cfg, 77);
+    let mut b = SensorNoise::new(&cfg, 77);
+    let mut c = SensorNoise::new(&cfg, 78);
     let n = 20_000;
     let mut xs: Vec<Vec<f64>> = (0..16).map(|_| Vec::with_capacity(n)).collect();
     for _ in 0..n {
@@ -566,13 +564,39 @@ fn sensor_noise_has_the_requested_std_and_replays_from_its_seed() {
     assert_eq!(fork.sample(), a.sample());
     // Changing one std does not change the other channels' draws.
     cfg.xi_std[0] = 0.5;
-    let mut e = only(|c| c.sensor_noise = Some(cfg))
-        .sensor_noise(77)
-        .unwrap();
-    let mut f = dc.sensor_noise(77).unwrap();
+    let mut e = SensorNoise::new(&cfg, 77);
+    cfg.xi_std[0] = 0.01;
+    let mut f = SensorNoise::new(&cfg, 77);
     let ((ex, ev), (fx, fv)) = (e.sample(), f.sample());
     assert_eq!((ex[1], ev), (fx[1], fv));
     assert!((ex[0] / fx[0] - 50.0).abs() < 1e-12);
+}
+
+#[test]
+fn sensor_noise_lives_in_sensing_and_its_errors_name_sensing_noise() {
+    let mut n = SensorNoiseConfig::default();
+    n.xi_dot_std[0] = -1e-3;
+    let cfg = SensingConfig {
+        noise: Some(n),
+        ..SensingConfig::default()
+    };
+    let e = cfg.validate("sensing", 1e-3).unwrap_err();
+    assert_eq!(e.field(), "sensing.noise.xi_dot_std[0]");
+    assert!(e.to_string().contains("[0, inf)"), "{e}");
+    // The randomised scenario carries the documented default there; the paper none.
+    let r = uam_env::Scenario::randomized();
+    assert_eq!(r.sensing.noise, Some(SensorNoiseConfig::default()));
+    // The old key is gone (an unknown field), the new one merges over the preset.
+    let old = r#"{"name": "randomized", "disturbance": {"sensor_noise": null}}"#;
+    assert!(uam_env::Scenario::from_json_str(old).is_err());
+    let new = r#"{"name": "randomized", "sensing": {"noise": {"xi_std": [0,0,0,0,0,0,0,1]}}}"#;
+    let sc = uam_env::Scenario::from_json_str(new).unwrap();
+    let got = sc.sensing.noise.unwrap();
+    assert_eq!(got.xi_std, [0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 1.0]);
+    assert_eq!(got.xi_dot_std, SensorNoiseConfig::default().xi_dot_std);
+    let off = r#"{"name": "randomized", "sensing": {"noise": null}}"#;
+    let sc = uam_env::Scenario::from_json_str(off).unwrap();
+    assert!(sc.sensing.noise.is_none() && sc.disturbance.gusts.is_some());
 }
 
 // ---------------------------------------------------------------- validation and serde
@@ -695,14 +719,6 @@ fn invalid_configs_are_rejected_naming_the_field() {
             gusts(|g| g.magnitude[7] = [0.0, f64::INFINITY]),
             "disturbance.gusts.magnitude[7, 1]",
         ),
-        (
-            only(|c| {
-                let mut s = SensorNoiseConfig::default();
-                s.xi_dot_std[0] = -1e-3;
-                c.sensor_noise = Some(s)
-            }),
-            "disturbance.sensor_noise.xi_dot_std[0]",
-        ),
     ];
     for (cfg, field) in &cases {
         assert_eq!(err_field(cfg), *field, "{cfg:?}");
@@ -742,10 +758,6 @@ fn invalid_configs_never_panic_when_sampled() {
             inertia_rel: 7.0,
             length_rel: -3.0,
         }),
-        sensor_noise: Some(SensorNoiseConfig {
-            xi_std: [f64::NAN; 8],
-            xi_dot_std: [-1.0; 8],
-        }),
     };
     assert!(bad.validate("disturbance").is_err());
     for duration in [f64::NAN, -1.0, 0.0, 1.0] {
@@ -756,7 +768,11 @@ fn invalid_configs_never_panic_when_sampled() {
     }
     let p = bad.perturb_plant(&BodyParams::default(), 1);
     assert_eq!(p.validate("plant"), Ok(()));
-    let _ = bad.sensor_noise(1).unwrap().sample();
+    let bad_sensor = SensorNoiseConfig {
+        xi_std: [f64::NAN; 8],
+        xi_dot_std: [-1.0; 8],
+    };
+    let _ = SensorNoise::new(&bad_sensor, 1).sample();
     // Extreme but valid: an infinite episode is capped, not looped forever.
     let long = only(|c| {
         c.gusts = Some(GustConfig {
@@ -787,7 +803,6 @@ fn configs_round_trip_through_toml_and_json() {
             inertia_rel: 0.0,
             length_rel: 0.9,
         }),
-        sensor_noise: None,
     };
     for cfg in [
         DisturbanceConfig::default(),
@@ -817,7 +832,6 @@ fn partial_configs_take_defaults_and_unknown_fields_are_errors() {
         paper = true
         [gusts]
         rate_hz = 0.3
-        [sensor_noise]
         "#,
     )
     .unwrap();
@@ -829,7 +843,6 @@ fn partial_configs_take_defaults_and_unknown_fields_are_errors() {
                 rate_hz: 0.3,
                 ..GustConfig::default()
             }),
-            sensor_noise: Some(SensorNoiseConfig::default()),
             ..DisturbanceConfig::default()
         }
     );
@@ -839,6 +852,8 @@ fn partial_configs_take_defaults_and_unknown_fields_are_errors() {
     );
     assert!(toml::from_str::<DisturbanceConfig>("[gusts]\nrate = 0.3").is_err());
     assert!(toml::from_str::<DisturbanceConfig>("wind = true").is_err());
+    // The sensor noise moved to `sensing.noise`: the old key is unknown here.
+    assert!(toml::from_str::<DisturbanceConfig>("[sensor_noise]").is_err());
     assert!(serde_json::from_str::<DisturbanceConfig>(r#"{"noise": {"sigma": 1}}"#).is_err());
     let j: DisturbanceConfig =
         serde_json::from_str(r#"{"noise": {"f_hi_hz": 4.0}, "multisine": null}"#).unwrap();

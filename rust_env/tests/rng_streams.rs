@@ -1,5 +1,6 @@
 //! Independence of the random draws by property (docs/model.md §4, `disturbance/rng.rs`): every
-//! family (multi-sine, gusts, band noise, mismatch, sensor noise) and the initial offsets draw
+//! family (multi-sine, gusts, band noise, mismatch, and the sensor noise of `sensing.noise`)
+//! and the initial offsets draw
 //! from their own stream of the episode seed, so
 //!
 //! 1. switching a family on or off, or changing its parameters, leaves every other family's
@@ -10,9 +11,10 @@
 
 use uam_env::disturbance::{
     paper_d_ext, BandNoiseConfig, DisturbanceConfig, ExternalDisturbance, GustConfig,
-    MismatchConfig, MultiSineConfig, SensorNoiseConfig,
+    MismatchConfig, MultiSineConfig,
 };
 use uam_env::plant::BodyParams;
+use uam_env::sensing::{SensorNoise, SensorNoiseConfig};
 use uam_env::{Overrides, Scenario, Sim, Vec8};
 
 const DURATION: f64 = 40.0;
@@ -48,10 +50,21 @@ struct Draws {
     initial: (Vec8, Vec8),
 }
 
-fn draws(cfg: &DisturbanceConfig, xi_offset: [f64; 8], seed: u64) -> Draws {
+/// The randomised families: what acts on the plant, and the sensor noise.
+type Cfg = (DisturbanceConfig, Option<SensorNoiseConfig>);
+
+fn randomized() -> Cfg {
+    (
+        DisturbanceConfig::randomized(),
+        Scenario::randomized().sensing.noise,
+    )
+}
+
+fn draws((cfg, sensor): &Cfg, xi_offset: [f64; 8], seed: u64) -> Draws {
     let e = cfg.sample(seed, DURATION);
     let mut sc = Scenario::paper();
     sc.disturbance = cfg.clone();
+    sc.sensing.noise = *sensor;
     sc.initial.xi_offset = xi_offset;
     sc.initial.xi_dot_offset = [0.01, 0.02, 0.03, 0.01, 0.02, 0.03, 0.04, 0.05];
     let sim = Sim::with_seed(&sc, seed).unwrap();
@@ -87,9 +100,10 @@ fn draws(cfg: &DisturbanceConfig, xi_offset: [f64; 8], seed: u64) -> Draws {
                 .collect()
         }),
         plant: sim.plant().params,
-        sensor: cfg
-            .sensor_noise(seed)
-            .map(|mut s| (0..5).map(|_| s.sample()).collect()),
+        sensor: sensor.map(|c| {
+            let mut s = SensorNoise::new(&c, seed);
+            (0..5).map(|_| s.sample()).collect()
+        }),
         initial: (sim.state().xi, sim.state().xi_dot),
     }
 }
@@ -120,13 +134,13 @@ enum Family {
 }
 
 /// Variants of the randomised config, each touching exactly one family.
-fn variants() -> Vec<(Family, &'static str, DisturbanceConfig)> {
-    let base = DisturbanceConfig::randomized;
+fn variants() -> Vec<(Family, &'static str, Cfg)> {
     let with = |f: &dyn Fn(&mut DisturbanceConfig)| {
-        let mut c = base();
-        f(&mut c);
+        let mut c = randomized();
+        f(&mut c.0);
         c
     };
+    let sensor = |s: Option<SensorNoiseConfig>| (DisturbanceConfig::randomized(), s);
     vec![
         (Family::Paper, "paper off", with(&|c| c.paper = false)),
         (
@@ -185,20 +199,14 @@ fn variants() -> Vec<(Family, &'static str, DisturbanceConfig)> {
                 })
             }),
         ),
-        (
-            Family::Sensor,
-            "sensor off",
-            with(&|c| c.sensor_noise = None),
-        ),
+        (Family::Sensor, "sensor off", sensor(None)),
         (
             Family::Sensor,
             "sensor std",
-            with(&|c| {
-                c.sensor_noise = Some(SensorNoiseConfig {
-                    xi_std: [3e-3; 8],
-                    xi_dot_std: [1e-2; 8],
-                })
-            }),
+            sensor(Some(SensorNoiseConfig {
+                xi_std: [3e-3; 8],
+                xi_dot_std: [1e-2; 8],
+            })),
         ),
     ]
 }
@@ -206,7 +214,7 @@ fn variants() -> Vec<(Family, &'static str, DisturbanceConfig)> {
 #[test]
 fn changing_one_family_leaves_every_other_draw_bit_identical() {
     for seed in SEEDS {
-        let base = draws(&DisturbanceConfig::randomized(), OFFSETS, seed);
+        let base = draws(&randomized(), OFFSETS, seed);
         for (family, name, cfg) in variants() {
             let v = draws(&cfg, OFFSETS, seed);
             let ctx = format!("seed {seed}, {name}");
@@ -240,7 +248,7 @@ fn changing_one_family_leaves_every_other_draw_bit_identical() {
         // Changing the initial offsets leaves every disturbance family as it was.
         let mut other = OFFSETS;
         other.iter_mut().for_each(|w| *w *= 1.7);
-        let v = draws(&DisturbanceConfig::randomized(), other, seed);
+        let v = draws(&randomized(), other, seed);
         assert_ne!(v.initial, base.initial);
         assert_eq!(
             (&v.sines, &v.gusts, &v.plant, &v.sensor),
@@ -257,7 +265,7 @@ fn a_closed_loop_run_is_unchanged_by_a_silent_extra_family() {
     // nothing) must leave a run with sensor noise, gusts and initial offsets bit-identical:
     // the closed loop sees no trace of which other families drew from their streams.
     let mut a = Scenario::paper();
-    a.disturbance.sensor_noise = Some(SensorNoiseConfig::default());
+    a.sensing.noise = Some(SensorNoiseConfig::default());
     a.disturbance.gusts = Some(GustConfig::default());
     a.sim.duration = 0.5;
     a.initial.xi_offset = OFFSETS;
@@ -280,7 +288,7 @@ fn a_closed_loop_run_is_unchanged_by_a_silent_extra_family() {
 
 #[test]
 fn different_seeds_give_different_draws_in_every_family() {
-    let cfg = DisturbanceConfig::randomized();
+    let cfg = randomized();
     let all: Vec<Draws> = SEEDS.iter().map(|&s| draws(&cfg, OFFSETS, s)).collect();
     for i in 0..all.len() {
         for j in 0..i {
@@ -329,7 +337,6 @@ fn first_uniforms(seed: u64) -> [(&'static str, f64); 5] {
         gusts: Some(gusts),
         noise: None,
         mismatch: Some(mismatch),
-        sensor_noise: Some(sensor),
     };
     let e = cfg.sample(seed, 1e3);
     let u_sine = e.multisine_components()[0].amplitude - 1.0;
@@ -338,7 +345,7 @@ fn first_uniforms(seed: u64) -> [(&'static str, f64); 5] {
     let f = cfg.perturb_plant(&nominal, seed).m_u / nominal.m_u;
     let u_mismatch = ((f - 1.0) / mismatch.mass_rel + 1.0) / 2.0;
     let (a, b) = {
-        let (n_xi, n_xi_dot) = cfg.sensor_noise(seed).unwrap().sample();
+        let (n_xi, n_xi_dot) = SensorNoise::new(&sensor, seed).sample();
         (n_xi[0], n_xi_dot[0])
     };
     let r2 = a * a + b * b;

@@ -14,7 +14,9 @@
 //! | step gusts | [`GustConfig`] | `d_ext(t)` |
 //! | band-limited noise | [`BandNoiseConfig`] | `d_ext(t)` |
 //! | parameter mismatch | [`MismatchConfig`] | the plant's [`BodyParams`] |
-//! | sensor noise | [`SensorNoiseConfig`] | the measured `xi`, `xi_dot` |
+//!
+//! (The sensor noise on the measured state, which acts on what the controller sees rather
+//! than on the plant, lives in [`crate::sensing`]; it draws from the same kind of stream.)
 //!
 //! Reproducibility: each family draws from its own ChaCha8 stream of the episode seed, so the
 //! same seed gives the same draw on every machine (up to the platform libm's last-ulp rounding
@@ -33,10 +35,8 @@
 //! let seed = 7;
 //! let d_ext = cfg.sample(seed, 40.0); // once per episode
 //! let plant = cfg.perturb_plant(&BodyParams::default(), seed); // the controller keeps the nominal
-//! let mut sensor = cfg.sensor_noise(seed).unwrap();
 //! let d = d_ext.eval(1.25); // at each RK4 stage time, N and N m
-//! let (n_xi, n_xi_dot) = sensor.sample(); // once per control step
-//! assert!(d.iter().chain(n_xi.iter()).chain(n_xi_dot.iter()).all(|x| x.is_finite()));
+//! assert!(d.iter().all(|x| x.is_finite()));
 //! assert!(plant.m_u != BodyParams::default().m_u);
 //! ```
 
@@ -44,8 +44,7 @@ mod gusts;
 mod mismatch;
 mod multisine;
 mod noise;
-mod rng;
-mod sensor;
+pub(crate) mod rng;
 
 use std::f64::consts::PI;
 
@@ -55,7 +54,6 @@ pub use gusts::{Gust, GustConfig, MAX_GUSTS, MAX_GUST_RATE_HZ};
 pub use mismatch::{MismatchConfig, MAX_MISMATCH_REL};
 pub use multisine::{MultiSineConfig, SineComponent, MAX_SINE_COMPONENTS};
 pub use noise::{BandNoiseConfig, MAX_NOISE_FREQ_HZ};
-pub use sensor::{SensorNoise, SensorNoiseConfig};
 
 use crate::error::ConfigError;
 use crate::plant::BodyParams;
@@ -95,9 +93,6 @@ pub struct DisturbanceConfig {
     /// Plant-parameter mismatch (plant only; the controller keeps the nominal model).
     #[serde(skip_serializing_if = "Option::is_none")]
     pub mismatch: Option<MismatchConfig>,
-    /// Gaussian noise on the measured state.
-    #[serde(skip_serializing_if = "Option::is_none")]
-    pub sensor_noise: Option<SensorNoiseConfig>,
 }
 
 impl DisturbanceConfig {
@@ -121,9 +116,9 @@ impl DisturbanceConfig {
     /// - band-limited noise ([`BandNoiseConfig::default`]): std 0.2 N on x, y, z and 0.04 N m
     ///   on the others, band `[0.1, 2]` Hz;
     /// - mismatch ([`MismatchConfig::default`]): +-10% on the masses, base inertias and link
-    ///   lengths;
-    /// - sensor noise ([`SensorNoiseConfig::default`]): std 1e-3 m or rad on `xi`, 5e-3 m/s
-    ///   or rad/s on `xi_dot`.
+    ///   lengths.
+    ///
+    /// (The randomised scenario's sensor noise is `sensing.noise`, [`crate::sensing`].)
     pub fn randomized() -> Self {
         DisturbanceConfig {
             paper: true,
@@ -131,7 +126,6 @@ impl DisturbanceConfig {
             gusts: Some(GustConfig::default()),
             noise: Some(BandNoiseConfig::default()),
             mismatch: Some(MismatchConfig::default()),
-            sensor_noise: Some(SensorNoiseConfig::default()),
         }
     }
 
@@ -149,9 +143,6 @@ impl DisturbanceConfig {
         }
         if let Some(c) = &self.mismatch {
             c.validate(&format!("{prefix}.mismatch"))?;
-        }
-        if let Some(c) = &self.sensor_noise {
-            c.validate(&format!("{prefix}.sensor_noise"))?;
         }
         Ok(())
     }
@@ -173,11 +164,6 @@ impl DisturbanceConfig {
                 .noise
                 .and_then(|c| BandNoise::generate(&c, seed, duration)),
         }
-    }
-
-    /// The episode's sensor-noise generator, or `None` when sensor noise is off.
-    pub fn sensor_noise(&self, seed: u64) -> Option<SensorNoise> {
-        self.sensor_noise.map(|c| SensorNoise::new(&c, seed))
     }
 
     /// The plant's body parameters for the episode: `nominal` perturbed by the mismatch

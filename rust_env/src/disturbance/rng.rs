@@ -26,7 +26,7 @@ pub(crate) mod stream {
     pub const BAND_NOISE: u64 = 3;
     /// Plant-parameter mismatch.
     pub const MISMATCH: u64 = 4;
-    /// Sensor noise.
+    /// Sensor noise ([`crate::sensing::SensorNoise`]).
     pub const SENSOR: u64 = 5;
 }
 

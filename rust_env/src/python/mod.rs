@@ -84,15 +84,7 @@ fn constants(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add("POST_TA", PostTa::ALL.map(|p| p.as_str()).to_vec())?;
     m.add(
         "DISTURBANCE_FAMILIES",
-        [
-            "paper",
-            "multisine",
-            "gusts",
-            "noise",
-            "mismatch",
-            "sensor_noise",
-        ]
-        .to_vec(),
+        ["paper", "multisine", "gusts", "noise", "mismatch"].to_vec(),
     )?;
     m.add(
         "PAPER_GAINS",
