@@ -43,9 +43,11 @@ def test_default_scenarios_and_a_bare_run():
     paper = json.loads(_core.default_scenario("paper"))
     randomized = json.loads(_core.default_scenario("randomized"))
     assert paper["disturbance"] == {"paper": True}
-    assert set(randomized["disturbance"]) == set(_core.DISTURBANCE_FAMILIES) == {
+    assert set(randomized["disturbance"]) == {
         "paper", "multisine", "gusts", "noise", "mismatch",
     }  # fmt: skip
+    hard = json.loads(_core.default_scenario("hard"))
+    assert set(hard["disturbance"]) == set(_core.DISTURBANCE_FAMILIES)
     # The sensor noise acts on what the controller sees, not on the plant: sensing.noise.
     assert randomized["sensing"]["noise"] == {"xi_std": [1e-3] * 8, "xi_dot_std": [5e-3] * 8}
     assert "noise" not in paper["sensing"]

@@ -28,6 +28,15 @@ pub struct BodyParams {
     pub r_0: [f64; 3],
     /// Gravitational acceleration, m/s^2 (acts along `-z`).
     pub g: f64,
+    /// A point mass at the tip of link 2 (the end effector's payload), kg, `>= 0`. It is
+    /// composed into link 2 exactly: mass `m_2 + m_tip`, CoM and transverse inertia of the
+    /// rod plus the point ([`Plant::new`]). Default 0 (not written out when 0).
+    #[serde(skip_serializing_if = "is_zero")]
+    pub m_tip: f64,
+}
+
+fn is_zero(v: &f64) -> bool {
+    *v == 0.0
 }
 
 impl Default for BodyParams {
@@ -41,6 +50,7 @@ impl Default for BodyParams {
             l_2: 0.2,
             r_0: [0.0, 0.0, -0.05],
             g: 9.8,
+            m_tip: 0.0,
         }
     }
 }
@@ -59,7 +69,8 @@ impl BodyParams {
         for (k, v) in self.r_0.iter().enumerate() {
             check::finite(&format!("{prefix}.r_0[{k}]"), *v)?;
         }
-        check::non_negative(&format!("{prefix}.g"), self.g)
+        check::non_negative(&format!("{prefix}.g"), self.g)?;
+        check::non_negative(&format!("{prefix}.m_tip"), self.m_tip)
     }
 }
 
@@ -141,7 +152,12 @@ pub struct Plant {
     /// The body parameters this plant was built from.
     pub params: BodyParams,
     m_tot: f64,
-    /// Thin-rod transverse inertias `m l^2 / 12`, kg m^2.
+    /// Link 2 with the tip mass: its mass, kg, and the distance of its CoM from joint 2, m
+    /// (`m_2`, `l_2 / 2` without a tip mass).
+    m_2: f64,
+    c_2: f64,
+    /// Transverse inertias about the links' CoMs, kg m^2: thin rods `m l^2 / 12`, link 2's
+    /// composed with the tip mass.
     j_1: f64,
     j_2: f64,
     i_b: Mat3,
@@ -171,12 +187,30 @@ fn skew_sq(c: &Vec3) -> Mat3 {
 
 impl Plant {
     /// A plant with the given (already validated) body parameters.
+    ///
+    /// A tip mass `m_t` on link 2 (mass `m_2`, length `l`) makes a body that still lies on the
+    /// rod's axis: mass `m = m_2 + m_t`, CoM at `c = (m_2 l/2 + m_t l) / m` from joint 2 and
+    /// transverse inertia about it `m_2 l^2/12 + m_2 (l/2 - c)^2 + m_t (l - c)^2` (parallel
+    /// axes), no inertia about the axis, so the thin-rod formulas hold with these numbers.
+    /// Without a tip mass they are exactly the rod's.
     pub fn new(params: BodyParams) -> Self {
+        let (m2, l2, mt) = (params.m_2, params.l_2, params.m_tip);
+        let rod_j2 = m2 * l2 * l2 / 12.0;
+        let (m_2, c_2, j_2) = if mt == 0.0 {
+            (m2, 0.5 * l2, rod_j2)
+        } else {
+            let m = m2 + mt;
+            let c = (m2 * 0.5 * l2 + mt * l2) / m;
+            let j = rod_j2 + m2 * (0.5 * l2 - c).powi(2) + mt * (l2 - c).powi(2);
+            (m, c, j)
+        };
         Plant {
             params,
-            m_tot: params.m_u + params.m_1 + params.m_2,
+            m_tot: params.m_u + params.m_1 + params.m_2 + mt,
+            m_2,
+            c_2,
             j_1: params.m_1 * params.l_1 * params.l_1 / 12.0,
-            j_2: params.m_2 * params.l_2 * params.l_2 / 12.0,
+            j_2,
             i_b: Mat3::from_diagonal(&Vec3::from(params.i_b)),
             r_0: Vec3::from(params.r_0),
         }
@@ -197,9 +231,9 @@ impl Plant {
         let de1 = Vec3::new(-c1, 0.0, s1);
         let de2 = Vec3::new(-c2, 0.0, s2);
         let com1 = self.r_0 + e1 * (0.5 * p.l_1);
-        let com2 = self.r_0 + e1 * p.l_1 + e2 * (0.5 * p.l_2);
+        let com2 = self.r_0 + e1 * p.l_1 + e2 * self.c_2;
         let dc1 = [de1 * (0.5 * p.l_1), Vec3::zeros()];
-        let dc2 = [de1 * p.l_1 + de2 * (0.5 * p.l_2), de2 * (0.5 * p.l_2)];
+        let dc2 = [de1 * p.l_1 + de2 * self.c_2, de2 * self.c_2];
         ArmKinematics {
             e: [e1, e2],
             c: [com1, com2],
@@ -235,7 +269,7 @@ impl Plant {
         let arm = self.arm(xi[6], xi[7]);
         let [c1, c2] = arm.c;
         let [dc1, dc2] = arm.dc;
-        let (m1, m2) = (p.m_1, p.m_2);
+        let (m1, m2) = (p.m_1, self.m_2);
         // Rod inertia about its CoM in body axes: J (I - e e').
         let i1 = (Mat3::identity() - arm.e[0] * arm.e[0].transpose()) * self.j_1;
         let i2 = (Mat3::identity() - arm.e[1] * arm.e[1].transpose()) * self.j_2;
@@ -303,7 +337,7 @@ impl Plant {
         let cdot2 = dc2[0] * xi_dot[6] + dc2[1] * xi_dot[7];
         // d/dt (de/ds) = -s_dot e
         let cdd1 = arm.e[0] * (-0.5 * p.l_1 * ds1 * ds1);
-        let cdd2 = arm.e[0] * (-p.l_1 * ds1 * ds1) + arm.e[1] * (-0.5 * p.l_2 * ds2 * ds2);
+        let cdd2 = arm.e[0] * (-p.l_1 * ds1 * ds1) + arm.e[1] * (-self.c_2 * ds2 * ds2);
         let acc = |c: &Vec3, cdot: &Vec3, cdd: &Vec3| {
             omega.cross(&omega.cross(c)) + omega.cross(cdot) * 2.0 + alpha.cross(c) + cdd
         };
@@ -348,7 +382,7 @@ impl Plant {
         let pdot_b = r.transpose() * Vec3::new(xi_dot[0], xi_dot[1], xi_dot[2]);
         let qd = [xi_dot[6], xi_dot[6] + xi_dot[7]];
         let mut t = 0.5 * p.m_u * pdot_b.norm_squared() + 0.5 * omega.dot(&(self.i_b * omega));
-        let masses = [p.m_1, p.m_2];
+        let masses = [p.m_1, self.m_2];
         let js = [self.j_1, self.j_2];
         for i in 0..2 {
             let cdot = arm.dc[i][0] * xi_dot[6] + arm.dc[i][1] * xi_dot[7];
@@ -367,7 +401,7 @@ impl Plant {
         let p = &self.params;
         let r = rotation(xi[3], xi[4], xi[5]);
         let arm = self.arm(xi[6], xi[7]);
-        let cm = arm.c[0] * p.m_1 + arm.c[1] * p.m_2;
+        let cm = arm.c[0] * p.m_1 + arm.c[1] * self.m_2;
         p.g * (self.m_tot * xi[2] + (r * cm).z)
     }
 

@@ -23,9 +23,9 @@ use std::ops::Deref;
 
 use serde::{Deserialize, Deserializer, Serialize};
 
-use crate::actuation::ActuationConfig;
+use crate::actuation::{ActuationConfig, RotorFaultConfig};
 use crate::controller::ControllerConfig;
-use crate::disturbance::{DisturbanceConfig, GustConfig};
+use crate::disturbance::{DisturbanceConfig, GustConfig, PayloadConfig};
 use crate::error::{check, ConfigError};
 use crate::estimator::{EstimatorConfig, EstimatorKind};
 use crate::metrics::DEFAULT_CONVERGENCE_TOL;
@@ -156,7 +156,8 @@ pub struct Scenario {
     /// A label for reports; when it is one of [`PRESETS`] it also selects the preset a
     /// partial document is read over.
     pub name: String,
-    /// Seed of every random draw (disturbance, mismatch, sensor noise, initial offsets), an
+    /// Seed of every random draw (disturbance, mismatch, payload, rotor fault, sensor noise,
+    /// initial offsets), an
     /// integer in `[0, 2^64 - 1]`.
     #[serde(deserialize_with = "seed_u64")]
     pub seed: u64,
@@ -354,11 +355,17 @@ impl Scenario {
         s
     }
 
-    /// [`Scenario::realistic`] with stronger gusts ([`suite_hard_gusts`]).
+    /// [`Scenario::realistic`] with stronger gusts ([`suite_hard_gusts`]), a payload of
+    /// `U[0.1, 0.3]` kg that attaches at the end effector at `U[5, 35]` s
+    /// ([`PayloadConfig::default`]) and one rotor, drawn per seed, degraded to `U[0.5, 0.8]`
+    /// of its thrust from `U[5, 35]` s on ([`RotorFaultConfig::default`]); the controller's
+    /// model and allocation know of neither.
     pub fn hard() -> Self {
         let mut s = Scenario::realistic();
         s.name = "hard".into();
         s.disturbance.gusts = Some(suite_hard_gusts());
+        s.disturbance.payload = Some(PayloadConfig::default());
+        s.actuation.rotor_fault = Some(RotorFaultConfig::default());
         s
     }
 

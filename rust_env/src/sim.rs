@@ -4,9 +4,9 @@
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 
-use crate::actuation::{vectoring, Actuator, AttitudeCommand, Vectoring};
+use crate::actuation::{vectoring, Actuator, AttitudeCommand, RotorFault, Vectoring};
 use crate::controller::{control, law_terms, LawTerms, Overrides};
-use crate::disturbance::ExternalDisturbance;
+use crate::disturbance::{ExternalDisturbance, PayloadStep};
 use crate::error::{ConfigError, Termination};
 use crate::estimator::{AnyEstimator, Estimator, EstimatorInput, EstimatorKind};
 use crate::metrics::{Metrics, MetricsAccumulator, Sample};
@@ -72,6 +72,12 @@ pub struct Sim {
     vectoring: Option<Vectoring>,
     /// The actuator already advanced over the coming physics step (at the control update).
     actuator_advanced: bool,
+    /// The episode's payload step and degraded rotor (drawn at reset), if configured.
+    payload: Option<PayloadStep>,
+    rotor_fault: Option<RotorFault>,
+    /// Physics-step indices at which they take effect (`u64::MAX`: never or done).
+    payload_step: u64,
+    fault_step: u64,
     estimator: AnyEstimator,
     state: State,
     step: u64,
@@ -113,6 +119,10 @@ impl Sim {
             actuator: Actuator::new(&scenario.actuation, scenario.sim.dt),
             vectoring: Vectoring::from_config(&scenario.actuation, scenario.sim.control_period()),
             actuator_advanced: false,
+            payload: None,
+            rotor_fault: None,
+            payload_step: u64::MAX,
+            fault_step: u64::MAX,
             estimator,
             state: State::default(),
             step: 0,
@@ -166,6 +176,46 @@ impl Sim {
             v.reset();
         }
         self.actuator_advanced = false;
+        // Events take effect at the first physics step at or after their time.
+        let at = |t: f64| (t / sc.sim.dt - 1e-9).ceil().max(0.0) as u64;
+        self.payload = sc.disturbance.payload_step(seed);
+        self.payload_step = self.payload.map_or(u64::MAX, |p| at(p.time_s));
+        let n_rotors = self.actuator.as_ref().map_or(0, |a| a.rotors().len());
+        self.rotor_fault = match sc.actuation.rotor_fault {
+            Some(c) if n_rotors > 0 => Some(c.draw(seed, n_rotors)),
+            _ => None,
+        };
+        self.fault_step = self.rotor_fault.map_or(u64::MAX, |f| at(f.time_s));
+    }
+
+    /// The episode's payload step (drawn at reset), if `disturbance.payload` is configured.
+    pub fn payload(&self) -> Option<PayloadStep> {
+        self.payload
+    }
+
+    /// The episode's degraded rotor (drawn at reset), if `actuation.rotor_fault` is
+    /// configured.
+    pub fn rotor_fault(&self) -> Option<RotorFault> {
+        self.rotor_fault
+    }
+
+    /// Applies the events due at this physics step: the payload attaches to the plant (the
+    /// controller's model stays nominal), the faulted rotor degrades.
+    fn apply_events(&mut self) {
+        if self.step >= self.payload_step {
+            self.payload_step = u64::MAX;
+            if let Some(p) = self.payload {
+                let params = p.attached(&self.plant.params);
+                self.plant = Plant::new(params);
+                self.mismatch = params != self.scenario.model;
+            }
+        }
+        if self.step >= self.fault_step {
+            self.fault_step = u64::MAX;
+            if let (Some(f), Some(a)) = (self.rotor_fault, self.actuator.as_mut()) {
+                a.degrade(f.rotor, f.efficiency);
+            }
+        }
     }
 
     /// The scenario this simulation runs.
@@ -320,6 +370,9 @@ impl Sim {
     ) -> u64 {
         let mut taken = 0;
         while taken < n && !self.done() {
+            if self.step >= self.payload_step.min(self.fault_step) {
+                self.apply_events();
+            }
             let divisor = self.scenario.sim.control_divisor as u64;
             if self.step.is_multiple_of(divisor) || self.last.is_none() {
                 match self.control_update(ov) {

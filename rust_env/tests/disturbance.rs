@@ -758,6 +758,10 @@ fn invalid_configs_never_panic_when_sampled() {
             inertia_rel: 7.0,
             length_rel: -3.0,
         }),
+        payload: Some(uam_env::disturbance::PayloadConfig {
+            mass_kg: [f64::NAN, -1.0],
+            time_s: [f64::INFINITY, -2.0],
+        }),
     };
     assert!(bad.validate("disturbance").is_err());
     for duration in [f64::NAN, -1.0, 0.0, 1.0] {
@@ -766,6 +770,7 @@ fn invalid_configs_never_panic_when_sampled() {
             let _ = e.eval(t);
         }
     }
+    let _ = bad.payload_step(1);
     let p = bad.perturb_plant(&BodyParams::default(), 1);
     assert_eq!(p.validate("plant"), Ok(()));
     let bad_sensor = SensorNoiseConfig {
@@ -802,6 +807,10 @@ fn configs_round_trip_through_toml_and_json() {
             mass_rel: 0.3,
             inertia_rel: 0.0,
             length_rel: 0.9,
+        }),
+        payload: Some(uam_env::disturbance::PayloadConfig {
+            mass_kg: [0.2, 0.4],
+            time_s: [1.0, 2.5],
         }),
     };
     for cfg in [

@@ -337,6 +337,7 @@ fn first_uniforms(seed: u64) -> [(&'static str, f64); 5] {
         gusts: Some(gusts),
         noise: None,
         mismatch: Some(mismatch),
+        payload: None,
     };
     let e = cfg.sample(seed, 1e3);
     let u_sine = e.multisine_components()[0].amplitude - 1.0;

@@ -39,6 +39,15 @@
 //!
 //! These are representative values of the platform class, not the identification of one
 //! vehicle; every one is configurable.
+//!
+//! # A degraded rotor
+//! `rotor_fault` ([`RotorFaultConfig`], off by default) degrades one rotor, its index drawn
+//! per episode, from a drawn time on: it then produces `efficiency` times the thrust its motor
+//! would (a chipped or cracked propeller, a weak ESC), at most `efficiency * thrust_max_n`.
+//! The thrust drops at once; the motor still follows its command. The allocation does *not*
+//! know: the controller keeps commanding the healthy rotor set, and the shortfall reaches the
+//! plant as part of the lumped disturbance the estimator has to absorb. The saturation record
+//! stays the allocation's (a command at a limit), which the fault does not change.
 
 pub mod allocation;
 pub mod rotors;
@@ -47,6 +56,8 @@ pub mod vectoring;
 
 use serde::{Deserialize, Serialize};
 
+use crate::disturbance::check_range;
+use crate::disturbance::rng::{family_rng, stream, uniform, uniform01};
 use crate::error::{check, ConfigError};
 use crate::plant::BodyParams;
 use crate::types::{Vec3, Vec8};
@@ -98,6 +109,69 @@ pub struct ActuationConfig {
     pub attitude_filter_omega_rad_s: f64,
     /// Quadrotor: largest commanded tilt of body z from the vertical, degrees.
     pub tilt_limit_deg: f64,
+    /// One degraded rotor (`None`: all healthy). Needs a rotor model.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub rotor_fault: Option<RotorFaultConfig>,
+}
+
+/// `actuation.rotor_fault`: one rotor, drawn uniformly per episode, keeps `efficiency ~
+/// U[efficiency]` of its thrust from the time `U[time_s]` on (module docs).
+///
+/// The `Default` (used by the `hard` level) is `efficiency = [0.5, 0.8]`, `time_s = [5, 35]`:
+/// a partial loss of 20–50 % of one rotor's thrust, the range of propeller damage studied in
+/// the multirotor fault-tolerance literature (e.g. Mueller and D'Andrea, "Stability and
+/// control of a quadrocopter despite the complete loss of one, two, or three propellers",
+/// ICRA 2014, treats the total loss; partial losses of this order are the usual test case of
+/// fault-tolerant control allocation), struck mid-flight after `t_a`.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct RotorFaultConfig {
+    /// Efficiency range `[lo, hi]`, `0 <= lo <= hi <= 1` (1: healthy, 0: the rotor is out).
+    pub efficiency: [f64; 2],
+    /// Onset-time range `[lo, hi]`, s, `0 <= lo <= hi` (finite).
+    pub time_s: [f64; 2],
+}
+
+impl Default for RotorFaultConfig {
+    fn default() -> Self {
+        RotorFaultConfig {
+            efficiency: [0.5, 0.8],
+            time_s: [5.0, 35.0],
+        }
+    }
+}
+
+/// The drawn fault of one episode.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct RotorFault {
+    /// Index of the degraded rotor (`0..n_rotors`).
+    pub rotor: usize,
+    /// Its thrust factor.
+    pub efficiency: f64,
+    /// Onset time, s.
+    pub time_s: f64,
+}
+
+impl RotorFaultConfig {
+    /// Checks ranges; `prefix` is the dotted path (`actuation.rotor_fault`).
+    pub fn validate(&self, prefix: &str) -> Result<(), ConfigError> {
+        check_range(&format!("{prefix}.efficiency"), self.efficiency, 0.0, 1.0)?;
+        check_range(&format!("{prefix}.time_s"), self.time_s, 0.0, f64::INFINITY)
+    }
+
+    /// The fault of the episode `seed` on a set of `n_rotors >= 1` (its own stream: rotor,
+    /// efficiency, time, one word each).
+    pub fn draw(&self, seed: u64, n_rotors: usize) -> RotorFault {
+        let mut rng = family_rng(seed, stream::ROTOR_FAULT);
+        let rotor = ((uniform01(&mut rng) * n_rotors as f64) as usize).min(n_rotors - 1);
+        let efficiency = uniform(&mut rng, self.efficiency[0], self.efficiency[1]);
+        let time_s = uniform(&mut rng, self.time_s[0], self.time_s[1]);
+        RotorFault {
+            rotor,
+            efficiency,
+            time_s,
+        }
+    }
 }
 
 impl Default for ActuationConfig {
@@ -134,6 +208,7 @@ impl ActuationConfig {
             servo_time_constant_s: 0.02,
             attitude_filter_omega_rad_s: DEFAULT_ATTITUDE_FILTER_OMEGA,
             tilt_limit_deg: 45.0,
+            rotor_fault: None,
         }
     }
 
@@ -186,6 +261,15 @@ impl ActuationConfig {
             1.0,
             MAX_TILT_LIMIT_DEG,
         )?;
+        if let Some(c) = &self.rotor_fault {
+            c.validate(&f("rotor_fault"))?;
+            if self.model == ActuationModel::Ideal {
+                return Err(ConfigError::invalid(
+                    f("rotor_fault"),
+                    "needs rotors: allowed with model = \"hexarotor\" or \"quadrotor\"",
+                ));
+            }
+        }
         if self.model == ActuationModel::Ideal {
             return Ok(());
         }
@@ -282,6 +366,8 @@ pub struct Actuator {
     thrust: [f64; MAX_ROTORS],
     /// Thrusts applied over the last physics step (its exact mean), N.
     applied: [f64; MAX_ROTORS],
+    /// Thrust factor of each rotor (1: healthy; [`Actuator::degrade`]).
+    efficiency: [f64; MAX_ROTORS],
     tau_applied: Vec8,
     saturated: bool,
     started: bool,
@@ -305,6 +391,7 @@ impl Actuator {
             cmd: [0.0; MAX_ROTORS],
             thrust: [0.0; MAX_ROTORS],
             applied: [0.0; MAX_ROTORS],
+            efficiency: [1.0; MAX_ROTORS],
             tau_applied: Vec8::zeros(),
             saturated: false,
             started: false,
@@ -318,9 +405,23 @@ impl Actuator {
         self.cmd = [0.0; MAX_ROTORS];
         self.thrust = [0.0; MAX_ROTORS];
         self.applied = [0.0; MAX_ROTORS];
+        self.efficiency = [1.0; MAX_ROTORS];
         self.tau_applied = Vec8::zeros();
         self.saturated = false;
         self.servo.reset();
+    }
+
+    /// From now on rotor `rotor` produces `efficiency` times its motor's thrust (a fault the
+    /// allocation does not know about; until [`Actuator::reset`]).
+    pub fn degrade(&mut self, rotor: usize, efficiency: f64) {
+        if let Some(e) = self.efficiency[..self.rotors.len()].get_mut(rotor) {
+            *e = efficiency;
+        }
+    }
+
+    /// Thrust factor of each rotor (1 when healthy).
+    pub fn efficiencies(&self) -> &[f64] {
+        &self.efficiency[..self.rotors.len()]
     }
 
     /// The rotor geometry.
@@ -369,7 +470,9 @@ impl Actuator {
     pub fn advance(&mut self, xi: &Vec8) -> Vec8 {
         let n = self.rotors.len();
         for i in 0..n {
-            self.applied[i] = self.motor.step(&mut self.thrust[i], self.cmd[i]);
+            // A degraded rotor loses thrust at once; its motor still follows the command.
+            self.applied[i] =
+                self.motor.step(&mut self.thrust[i], self.cmd[i]) * self.efficiency[i];
         }
         let (f_b, tau_b) = self.rotors.wrench(&self.applied[..n]);
         let mut tau = rotors::generalized_from_body_wrench(&f_b, &tau_b, xi);

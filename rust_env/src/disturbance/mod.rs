@@ -14,6 +14,7 @@
 //! | step gusts | [`GustConfig`] | `d_ext(t)` |
 //! | band-limited noise | [`BandNoiseConfig`] | `d_ext(t)` |
 //! | parameter mismatch | [`MismatchConfig`] | the plant's [`BodyParams`] |
+//! | payload mass step | [`PayloadConfig`] | the plant's [`BodyParams`] from a drawn time |
 //!
 //! (The sensor noise on the measured state, which acts on what the controller sees rather
 //! than on the plant, lives in [`crate::sensing`]; it draws from the same kind of stream.)
@@ -44,6 +45,7 @@ mod gusts;
 mod mismatch;
 mod multisine;
 mod noise;
+mod payload;
 pub(crate) mod rng;
 
 use std::f64::consts::PI;
@@ -54,6 +56,8 @@ pub use gusts::{Gust, GustConfig, MAX_GUSTS, MAX_GUST_RATE_HZ};
 pub use mismatch::{MismatchConfig, MAX_MISMATCH_REL};
 pub use multisine::{MultiSineConfig, SineComponent, MAX_SINE_COMPONENTS};
 pub use noise::{BandNoiseConfig, MAX_NOISE_FREQ_HZ};
+pub(crate) use payload::check_range;
+pub use payload::{PayloadConfig, PayloadStep, MAX_PAYLOAD_KG};
 
 use crate::error::ConfigError;
 use crate::plant::BodyParams;
@@ -93,6 +97,9 @@ pub struct DisturbanceConfig {
     /// Plant-parameter mismatch (plant only; the controller keeps the nominal model).
     #[serde(skip_serializing_if = "Option::is_none")]
     pub mismatch: Option<MismatchConfig>,
+    /// A payload that attaches at the end effector at a drawn time (plant only).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub payload: Option<PayloadConfig>,
 }
 
 impl DisturbanceConfig {
@@ -104,7 +111,7 @@ impl DisturbanceConfig {
         }
     }
 
-    /// The training/evaluation family: the paper's `d_ext` plus every family at its
+    /// The training/evaluation family: the paper's `d_ext` plus these families at their
     /// `Default`, magnitudes of the order of the paper's (1 N on x, y, z; 0.2 N m on the rest):
     ///
     /// - multi-sine ([`MultiSineConfig::default`]): 2 sines per channel, amplitudes
@@ -118,7 +125,8 @@ impl DisturbanceConfig {
     /// - mismatch ([`MismatchConfig::default`]): +-10% on the masses, base inertias and link
     ///   lengths.
     ///
-    /// (The randomised scenario's sensor noise is `sensing.noise`, [`crate::sensing`].)
+    /// No payload (the `hard` level adds [`PayloadConfig::default`]). (The randomised
+    /// scenario's sensor noise is `sensing.noise`, [`crate::sensing`].)
     pub fn randomized() -> Self {
         DisturbanceConfig {
             paper: true,
@@ -126,6 +134,7 @@ impl DisturbanceConfig {
             gusts: Some(GustConfig::default()),
             noise: Some(BandNoiseConfig::default()),
             mismatch: Some(MismatchConfig::default()),
+            payload: None,
         }
     }
 
@@ -143,6 +152,9 @@ impl DisturbanceConfig {
         }
         if let Some(c) = &self.mismatch {
             c.validate(&format!("{prefix}.mismatch"))?;
+        }
+        if let Some(c) = &self.payload {
+            c.validate(&format!("{prefix}.payload"))?;
         }
         Ok(())
     }
@@ -164,6 +176,11 @@ impl DisturbanceConfig {
                 .noise
                 .and_then(|c| BandNoise::generate(&c, seed, duration)),
         }
+    }
+
+    /// The payload of the episode `seed`, or `None` when the family is off.
+    pub fn payload_step(&self, seed: u64) -> Option<PayloadStep> {
+        self.payload.map(|c| c.draw(seed))
     }
 
     /// The plant's body parameters for the episode: `nominal` perturbed by the mismatch

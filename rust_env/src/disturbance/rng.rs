@@ -28,6 +28,10 @@ pub(crate) mod stream {
     pub const MISMATCH: u64 = 4;
     /// Sensor noise ([`crate::sensing::SensorNoise`]).
     pub const SENSOR: u64 = 5;
+    /// Payload mass step (`disturbance.payload`).
+    pub const PAYLOAD: u64 = 6;
+    /// Degraded rotor (`actuation.rotor_fault`).
+    pub const ROTOR_FAULT: u64 = 7;
 }
 
 /// The generator of one family for one episode seed.

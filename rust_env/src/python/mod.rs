@@ -84,7 +84,15 @@ fn constants(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add("POST_TA", PostTa::ALL.map(|p| p.as_str()).to_vec())?;
     m.add(
         "DISTURBANCE_FAMILIES",
-        ["paper", "multisine", "gusts", "noise", "mismatch"].to_vec(),
+        [
+            "paper",
+            "multisine",
+            "gusts",
+            "noise",
+            "mismatch",
+            "payload",
+        ]
+        .to_vec(),
     )?;
     m.add(
         "PAPER_GAINS",
