@@ -95,3 +95,51 @@ def test_a_partial_dict_merges_onto_the_level(level):
     want = preset(level)
     want["sim"]["duration"] = 1.0
     assert sc == want
+
+
+@pytest.mark.parametrize(
+    ("scenario", "field"),
+    [
+        ({"name": "hard", "disturbance": {"payload": {"mass_kg": [0.1, 9.0]}}},
+         "disturbance.payload.mass_kg[1]"),
+        ({"name": "hard", "disturbance": {"payload": {"time_s": [-1.0, 2.0]}}},
+         "disturbance.payload.time_s[0]"),
+        ({"name": "hard", "actuation": {"rotor_fault": {"efficiency": [0.5, 1.5]}}},
+         "actuation.rotor_fault.efficiency[1]"),
+        ({"name": "hard", "actuation": {"model": "ideal"}}, "actuation.rotor_fault"),
+        ({"name": "realistic", "sensing": {"noise": {"xi_std": [-1.0] * 8}}},
+         "sensing.noise.xi_std[0]"),
+        ({"name": "realistic", "model": {"m_tip": -0.1}}, "model.m_tip"),
+        ({"name": "randomized", "disturbance": {"sensor_noise": None}},
+         "disturbance.sensor_noise"),
+    ],
+)
+def test_bad_values_of_the_new_fields_name_them(scenario, field):
+    with pytest.raises(_core.ConfigError) as e:
+        gym.make(ENV_IDS[1], scenario=scenario)
+    assert e.value.field == field, str(e.value)
+
+
+def test_sensing_noise_merges_and_switches_off_from_python():
+    sc = _core.Scenario({"name": "randomized", "sensing": {"noise": None}}).to_dict()
+    assert "noise" not in sc["sensing"] and sc["disturbance"]["gusts"] is not None
+    sc = _core.Scenario({"name": "realistic", "sensing": {"noise": {"xi_std": [0.0] * 8}}})
+    noise = sc.to_dict()["sensing"]["noise"]
+    assert noise["xi_std"] == [0.0] * 8
+    assert noise["xi_dot_std"] == preset("realistic")["sensing"]["noise"]["xi_dot_std"]
+
+
+def test_a_tip_payload_steps_gravity_by_m_g_times_the_tip_height_gradient():
+    # At a level attitude the tip's height is z + r_0z - l_1 cos q1 - l_2 cos(q1 + q2), so a
+    # point mass m adds m g [0, 0, 1, b_y, -b_x, 0, l_1 s1 + l_2 s12, l_2 s12] (b: the tip in
+    # body axes; rolling about x lifts it by b_y, pitching about y by -b_x).
+    from uam_gym.plant import PAPER_PARAMS, gravity
+
+    m, q1, q2 = 0.25, 0.6, -0.9
+    p = PAPER_PARAMS
+    xi = np.array([0.0, 0.0, 0.0, 0.0, 0.0, 0.0, q1, q2])
+    s1, s12 = np.sin(q1), np.sin(q1 + q2)
+    bx = p["r_0"][0] - p["l_1"] * s1 - p["l_2"] * s12
+    want = m * p["g"] * np.array([0, 0, 1, p["r_0"][1], -bx, 0, p["l_1"] * s1 + p["l_2"] * s12,
+                                  p["l_2"] * s12])
+    np.testing.assert_allclose(gravity(xi, {"m_tip": m}) - gravity(xi), want, atol=1e-12)

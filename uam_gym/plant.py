@@ -23,6 +23,7 @@ key       meaning                                                     paper valu
 ``l_2``   link 2 length, m                                            0.2
 ``r_0``   arm attachment point in body axes, m                        [0, 0, -0.05]
 ``g``     gravitational acceleration, m/s^2 (along -z)                9.8
+``m_tip`` point mass at the tip of link 2 (a payload), kg               0
 ========  ==========================================================  =================
 
 Missing keys take the paper's values (:data:`PAPER_PARAMS`); ``params=None`` is the paper's
