@@ -23,15 +23,15 @@ use std::ops::Deref;
 
 use serde::{Deserialize, Deserializer, Serialize};
 
-use crate::actuation::ActuationConfig;
+use crate::actuation::{ActuationConfig, RotorFaultConfig};
 use crate::controller::ControllerConfig;
-use crate::disturbance::{DisturbanceConfig, GustConfig, SensorNoiseConfig};
+use crate::disturbance::{DisturbanceConfig, GustConfig, PayloadConfig};
 use crate::error::{check, ConfigError};
 use crate::estimator::{EstimatorConfig, EstimatorKind};
 use crate::metrics::DEFAULT_CONVERGENCE_TOL;
 use crate::plant::BodyParams;
 use crate::reference::ReferenceConfig;
-use crate::sensing::SensingConfig;
+use crate::sensing::{SensingConfig, SensorNoiseConfig};
 
 /// Integration and episode settings.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
@@ -156,7 +156,8 @@ pub struct Scenario {
     /// A label for reports; when it is one of [`PRESETS`] it also selects the preset a
     /// partial document is read over.
     pub name: String,
-    /// Seed of every random draw (disturbance, mismatch, sensor noise, initial offsets), an
+    /// Seed of every random draw (disturbance, mismatch, payload, rotor fault, sensor noise,
+    /// initial offsets), an
     /// integer in `[0, 2^64 - 1]`.
     #[serde(deserialize_with = "seed_u64")]
     pub seed: u64,
@@ -169,7 +170,7 @@ pub struct Scenario {
     pub initial: InitialConfig,
     /// Desired trajectory.
     pub reference: ReferenceConfig,
-    /// External disturbance, parameter mismatch and sensor noise.
+    /// What acts on the plant: external disturbance and parameter mismatch.
     pub disturbance: DisturbanceConfig,
     /// Arbitrary-time controller.
     pub controller: ControllerConfig,
@@ -177,7 +178,7 @@ pub struct Scenario {
     pub estimator: EstimatorConfig,
     /// Actuation between the controller and the plant (`Default`: ideal, the paper's).
     pub actuation: ActuationConfig,
-    /// Measurement latency and bias (`Default`: none).
+    /// Measurement noise, latency and bias (`Default`: none).
     pub sensing: SensingConfig,
 }
 
@@ -289,12 +290,13 @@ impl Scenario {
     }
 
     /// The seeded training/evaluation family: the paper's trajectory and controller with the
-    /// randomised disturbance families of [`DisturbanceConfig::randomized`] and small random
-    /// initial offsets.
+    /// randomised disturbance families of [`DisturbanceConfig::randomized`], the sensor noise
+    /// of [`SensorNoiseConfig::default`] (`sensing.noise`) and small random initial offsets.
     pub fn randomized() -> Self {
         let mut s = Scenario::paper();
         s.name = "randomized".into();
         s.disturbance = DisturbanceConfig::randomized();
+        s.sensing.noise = Some(SensorNoiseConfig::default());
         s.initial.xi_offset = [0.05, 0.05, 0.05, 0.02, 0.02, 0.02, 0.05, 0.05];
         s
     }
@@ -326,7 +328,7 @@ impl Scenario {
         s.name = "realistic".into();
         s.actuation = ActuationConfig::hexarotor();
         s.sensing.latency_s = SUITE_LATENCY_S;
-        s.disturbance.sensor_noise = Some(SensorNoiseConfig {
+        s.sensing.noise = Some(SensorNoiseConfig {
             xi_std: SUITE_XI_STD,
             xi_dot_std: SUITE_XI_DOT_STD,
         });
@@ -353,11 +355,17 @@ impl Scenario {
         s
     }
 
-    /// [`Scenario::realistic`] with stronger gusts ([`suite_hard_gusts`]).
+    /// [`Scenario::realistic`] with stronger gusts ([`suite_hard_gusts`]), a payload of
+    /// `U[0.1, 0.3]` kg that attaches at the end effector at `U[5, 35]` s
+    /// ([`PayloadConfig::default`]) and one rotor, drawn per seed, degraded to `U[0.5, 0.8]`
+    /// of its thrust from `U[5, 35]` s on ([`RotorFaultConfig::default`]); the controller's
+    /// model and allocation know of neither.
     pub fn hard() -> Self {
         let mut s = Scenario::realistic();
         s.name = "hard".into();
         s.disturbance.gusts = Some(suite_hard_gusts());
+        s.disturbance.payload = Some(PayloadConfig::default());
+        s.actuation.rotor_fault = Some(RotorFaultConfig::default());
         s
     }
 

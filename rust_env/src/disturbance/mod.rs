@@ -14,7 +14,10 @@
 //! | step gusts | [`GustConfig`] | `d_ext(t)` |
 //! | band-limited noise | [`BandNoiseConfig`] | `d_ext(t)` |
 //! | parameter mismatch | [`MismatchConfig`] | the plant's [`BodyParams`] |
-//! | sensor noise | [`SensorNoiseConfig`] | the measured `xi`, `xi_dot` |
+//! | payload mass step | [`PayloadConfig`] | the plant's [`BodyParams`] from a drawn time |
+//!
+//! (The sensor noise on the measured state, which acts on what the controller sees rather
+//! than on the plant, lives in [`crate::sensing`]; it draws from the same kind of stream.)
 //!
 //! Reproducibility: each family draws from its own ChaCha8 stream of the episode seed, so the
 //! same seed gives the same draw on every machine (up to the platform libm's last-ulp rounding
@@ -33,10 +36,8 @@
 //! let seed = 7;
 //! let d_ext = cfg.sample(seed, 40.0); // once per episode
 //! let plant = cfg.perturb_plant(&BodyParams::default(), seed); // the controller keeps the nominal
-//! let mut sensor = cfg.sensor_noise(seed).unwrap();
 //! let d = d_ext.eval(1.25); // at each RK4 stage time, N and N m
-//! let (n_xi, n_xi_dot) = sensor.sample(); // once per control step
-//! assert!(d.iter().chain(n_xi.iter()).chain(n_xi_dot.iter()).all(|x| x.is_finite()));
+//! assert!(d.iter().all(|x| x.is_finite()));
 //! assert!(plant.m_u != BodyParams::default().m_u);
 //! ```
 
@@ -44,8 +45,8 @@ mod gusts;
 mod mismatch;
 mod multisine;
 mod noise;
-mod rng;
-mod sensor;
+mod payload;
+pub(crate) mod rng;
 
 use std::f64::consts::PI;
 
@@ -55,7 +56,8 @@ pub use gusts::{Gust, GustConfig, MAX_GUSTS, MAX_GUST_RATE_HZ};
 pub use mismatch::{MismatchConfig, MAX_MISMATCH_REL};
 pub use multisine::{MultiSineConfig, SineComponent, MAX_SINE_COMPONENTS};
 pub use noise::{BandNoiseConfig, MAX_NOISE_FREQ_HZ};
-pub use sensor::{SensorNoise, SensorNoiseConfig};
+pub(crate) use payload::check_range;
+pub use payload::{PayloadConfig, PayloadStep, MAX_PAYLOAD_KG};
 
 use crate::error::ConfigError;
 use crate::plant::BodyParams;
@@ -95,9 +97,9 @@ pub struct DisturbanceConfig {
     /// Plant-parameter mismatch (plant only; the controller keeps the nominal model).
     #[serde(skip_serializing_if = "Option::is_none")]
     pub mismatch: Option<MismatchConfig>,
-    /// Gaussian noise on the measured state.
+    /// A payload that attaches at the end effector at a drawn time (plant only).
     #[serde(skip_serializing_if = "Option::is_none")]
-    pub sensor_noise: Option<SensorNoiseConfig>,
+    pub payload: Option<PayloadConfig>,
 }
 
 impl DisturbanceConfig {
@@ -109,7 +111,7 @@ impl DisturbanceConfig {
         }
     }
 
-    /// The training/evaluation family: the paper's `d_ext` plus every family at its
+    /// The training/evaluation family: the paper's `d_ext` plus these families at their
     /// `Default`, magnitudes of the order of the paper's (1 N on x, y, z; 0.2 N m on the rest):
     ///
     /// - multi-sine ([`MultiSineConfig::default`]): 2 sines per channel, amplitudes
@@ -121,9 +123,10 @@ impl DisturbanceConfig {
     /// - band-limited noise ([`BandNoiseConfig::default`]): std 0.2 N on x, y, z and 0.04 N m
     ///   on the others, band `[0.1, 2]` Hz;
     /// - mismatch ([`MismatchConfig::default`]): +-10% on the masses, base inertias and link
-    ///   lengths;
-    /// - sensor noise ([`SensorNoiseConfig::default`]): std 1e-3 m or rad on `xi`, 5e-3 m/s
-    ///   or rad/s on `xi_dot`.
+    ///   lengths.
+    ///
+    /// No payload (the `hard` level adds [`PayloadConfig::default`]). (The randomised
+    /// scenario's sensor noise is `sensing.noise`, [`crate::sensing`].)
     pub fn randomized() -> Self {
         DisturbanceConfig {
             paper: true,
@@ -131,7 +134,7 @@ impl DisturbanceConfig {
             gusts: Some(GustConfig::default()),
             noise: Some(BandNoiseConfig::default()),
             mismatch: Some(MismatchConfig::default()),
-            sensor_noise: Some(SensorNoiseConfig::default()),
+            payload: None,
         }
     }
 
@@ -150,8 +153,8 @@ impl DisturbanceConfig {
         if let Some(c) = &self.mismatch {
             c.validate(&format!("{prefix}.mismatch"))?;
         }
-        if let Some(c) = &self.sensor_noise {
-            c.validate(&format!("{prefix}.sensor_noise"))?;
+        if let Some(c) = &self.payload {
+            c.validate(&format!("{prefix}.payload"))?;
         }
         Ok(())
     }
@@ -175,9 +178,9 @@ impl DisturbanceConfig {
         }
     }
 
-    /// The episode's sensor-noise generator, or `None` when sensor noise is off.
-    pub fn sensor_noise(&self, seed: u64) -> Option<SensorNoise> {
-        self.sensor_noise.map(|c| SensorNoise::new(&c, seed))
+    /// The payload of the episode `seed`, or `None` when the family is off.
+    pub fn payload_step(&self, seed: u64) -> Option<PayloadStep> {
+        self.payload.map(|c| c.draw(seed))
     }
 
     /// The plant's body parameters for the episode: `nominal` perturbed by the mismatch

@@ -92,7 +92,7 @@ fn constants(m: &Bound<'_, PyModule>) -> PyResult<()> {
             "gusts",
             "noise",
             "mismatch",
-            "sensor_noise",
+            "payload",
         ]
         .to_vec(),
     )?;
