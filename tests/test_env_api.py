@@ -60,7 +60,10 @@ def test_docstrings_have_the_gymnasium_sections():
 def test_info_carries_the_errors_disturbance_estimate_and_control_in_si():
     env = gym.make("uam_gym/UAMResidual-v0")
     obs, info = env.reset(seed=3)
-    assert set(info) == {"eps1", "eps2", "d", "d_hat", "tau", "rule_count"}
+    # The ideal actuation: no rotor keys (tests/test_actuation_info.py has the others).
+    assert set(info) == {"eps1", "eps2", "d", "d_hat", "tau", "tau_applied", "rule_count"} | {
+        "saturated"
+    }
     np.testing.assert_array_equal(info["tau"], np.zeros(8))
     # The observation is the documented symlog of the SI errors.
     np.testing.assert_allclose(
@@ -68,7 +71,7 @@ def test_info_carries_the_errors_disturbance_estimate_and_control_in_si():
     )
     obs, reward, terminated, truncated, info = env.step(np.zeros(8, np.float32))
     assert not (terminated or truncated)
-    for key in ("eps1", "eps2", "d", "d_hat", "tau"):
+    for key in ("eps1", "eps2", "d", "d_hat", "tau", "tau_applied"):
         assert info[key].shape == (8,) and info[key].dtype == np.float64
     assert np.all(info["tau"] != 0)
     assert info["rule_count"] >= 25

@@ -11,6 +11,9 @@ import numpy.typing as npt
 __all__ = [
     "ACTION_DIMS",
     "ACTION_MODES",
+    "ACT_FLAGS",
+    "ACT_INFO_LAYOUT",
+    "ACT_INFO_LEN",
     "DEFAULT_AGENT_CONFIG",
     "DEFAULT_AUTHORITY",
     "DEFAULT_GAIN_RANGE",
@@ -25,6 +28,7 @@ __all__ = [
     "ESTIMATORS",
     "INFO_KEYS",
     "INFO_ROWS",
+    "MAX_ROTORS",
     "NDOF",
     "OBS_CLIP",
     "OBS_DIM",
@@ -48,6 +52,7 @@ __all__ = [
     "gravity",
     "mass_matrix",
     "reproduce",
+    "rotor_geometry",
     "run_scenario",
 ]
 
@@ -57,6 +62,10 @@ OBS_LAYOUT: dict[str, tuple[int, int]]
 INFO_ROWS: int
 INFO_KEYS: list[str]
 NDOF: int
+MAX_ROTORS: int
+ACT_INFO_LEN: int
+ACT_FLAGS: int
+ACT_INFO_LAYOUT: dict[str, tuple[int, int]]
 STATE_NAMES: list[str]
 EPS1_SCALE: float
 EPS2_SCALE: float
@@ -102,6 +111,7 @@ def forward_dynamics(
     params: dict[str, Any] | None = None,
 ) -> npt.NDArray[np.float64]: ...
 def default_scenario(name: str) -> str: ...
+def rotor_geometry(scenario: Scenario | str | dict[str, Any]) -> dict[str, Any]: ...
 def run_scenario(
     scenario: Scenario | str | dict[str, Any], seed: int | None = None
 ) -> dict[str, Any]: ...
@@ -198,6 +208,8 @@ class AgentBatch:
     @property
     def episode_steps(self) -> int: ...
     @property
+    def actuated(self) -> bool: ...
+    @property
     def config(self) -> AgentConfig: ...
     def reset(
         self,
@@ -210,6 +222,8 @@ class AgentBatch:
         truncated: npt.NDArray[np.bool_],
         info: npt.NDArray[np.float64],
         rule_count: npt.NDArray[np.int64],
+        actuation: npt.NDArray[np.float64] | None = None,
+        actuation_flags: npt.NDArray[np.int64] | None = None,
     ) -> None: ...
     def step(
         self,
@@ -223,6 +237,8 @@ class AgentBatch:
         info: npt.NDArray[np.float64],
         rule_count: npt.NDArray[np.int64],
         final_obs: npt.NDArray[np.float32] | None = None,
+        actuation: npt.NDArray[np.float64] | None = None,
+        actuation_flags: npt.NDArray[np.int64] | None = None,
     ) -> int: ...
     def take_end(self, k: int) -> tuple[str | None, dict[str, Any]] | None: ...
     def xi(self, k: int) -> npt.NDArray[np.float64]: ...

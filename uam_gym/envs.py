@@ -77,10 +77,32 @@ _COMMON_DOC = """
       singularity) or ``"non_finite"``.
 
     ``info`` after every step and reset: ``eps1``, ``eps2`` (SI, unscaled, at the end of the
-    step), the true lumped disturbance ``d``, ``d_hat`` and the applied generalised force
+    step), the true lumped disturbance ``d``, ``d_hat`` and the commanded generalised force
     ``tau`` (of the last control update; zero at reset), and ``rule_count``; at the episode's
     end also ``metrics`` (docs/model.md §7: steady-state RMSE/STD per state, cm for x, y, z;
-    convergence time; estimation RMSE; effort; rules added).
+    convergence time; estimation RMSE; effort; rules added; with rotors the saturation
+    fraction, RMS and peak rotor thrust and the rotor-power proxy; ``t_end`` and
+    ``terminated`` give the time and reason of a termination).
+
+    What the actuation (``scenario["actuation"]["model"]``) did, in the same ``info``:
+
+    - ``tau_applied`` (8,) float64: the generalised force the plant received over the last
+      physics step (N, N m); with the ideal actuation equal to ``tau``.
+    - ``saturated`` (bool): the last control update's command hit a limit (rotor allocation,
+      servo torque, the quadrotor's collective thrust or tilt); always ``False`` when ideal.
+    - ``rotor_thrust`` (n,) float64: each rotor's thrust over the last physics step, in
+      ``[0, thrust_max_n]`` (N); ``rotor_command`` (n,) float64: its command of the last
+      control update (N). Absent with the ideal actuation.
+    - ``commanded_attitude`` (3,) float64, quadrotor only: ``[phi_c, theta_c, psi_d]``, the
+      thrust-vectoring command its attitude rows tracked (rad).
+
+    ``n`` is 6 on the hexarotor, 4 on the quadrotor (``_core.rotor_geometry(scenario)`` gives
+    the rotors' positions and axes). At reset (before the first control update) every one of
+    these is zero and ``saturated`` is ``False``. ``eps1`` and the reward stay against the
+    reference (level roll and pitch); on the quadrotor ``commanded_attitude - xi[3:6]`` is the
+    attitude loop's error, which the metrics' ``phi`` and ``theta`` figures report.
+    ``state()`` is always the plant's true state (sensor noise, bias and latency change only
+    what the controller and estimator measure).
 
     ## Arguments
 

@@ -88,6 +88,8 @@ class UAMSB3VecEnv(VecEnv):
         self._members.max_episode_steps = _episode.episode_steps(
             self._settings.config, self._settings.scenario
         )
+        # Lend the actuation buffers only while some member can have rotors.
+        self._actuated = bool(self._core.actuated)
         super().__init__(n, obs_space, act_space)
         if seed is not None:
             self.seed(seed)
@@ -122,11 +124,16 @@ class UAMSB3VecEnv(VecEnv):
         for scenario, members in groups.values():
             mask = np.zeros(self.num_envs, np.bool_)
             mask[members] = True
-            self._core.reset(b.seeds, mask, scenario, *b.outputs())
+            self._core.reset(b.seeds, mask, scenario, *b.outputs(), **b.actuation_outputs())
+        self._actuated = bool(self._core.actuated)
         info = b.info.copy()
         rc = b.rule_count.tolist()
         self.reset_infos = [
-            {**{key: info[k, row] for row, key in enumerate(INFO_KEYS)}, "rule_count": rc[k]}
+            {
+                **{key: info[k, row] for row, key in enumerate(INFO_KEYS)},
+                "rule_count": rc[k],
+                **b.member_actuation(k, self._actuated),
+            }
             for k in range(self.num_envs)
         ]
         self._reset_seeds()
@@ -143,7 +150,14 @@ class UAMSB3VecEnv(VecEnv):
         if self._actions is None:
             raise RuntimeError("step_wait() without step_async()")
         actions, self._actions = self._actions, None
-        n_ended = self._core.step(actions, self._next_seeds, None, *b.outputs(), b.final_obs)
+        n_ended = self._core.step(
+            actions,
+            self._next_seeds,
+            None,
+            *b.outputs(),
+            b.final_obs,
+            **b.actuation_outputs(self._actuated),
+        )
         term, trunc = b.terminated, b.truncated
         dones = term | trunc
         info = b.info.copy()
@@ -153,6 +167,7 @@ class UAMSB3VecEnv(VecEnv):
             {
                 **{key: info[k, row] for row, key in enumerate(INFO_KEYS)},
                 "rule_count": rc[k],
+                **b.member_actuation(k, self._actuated),
                 "TimeLimit.truncated": time_limit[k],
             }
             for k in range(self.num_envs)

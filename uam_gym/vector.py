@@ -23,6 +23,10 @@ from uam_gym import _config, _core, _episode
 
 INFO_KEYS: tuple[str, ...] = tuple(_core.INFO_KEYS)
 NDOF: int = _core.NDOF
+#: The actuation info block's slices (``rotor_thrust``, ``rotor_command``,
+#: ``commanded_attitude``); the rotor slices hold ``MAX_ROTORS`` entries, cut to the count.
+ACT_INFO_LAYOUT: dict[str, tuple[int, int]] = dict(_core.ACT_INFO_LAYOUT)
+ROTOR_KEYS = ("rotor_thrust", "rotor_command")
 
 
 def _draw(rng: np.random.Generator) -> int:
@@ -42,6 +46,9 @@ class Buffers:
         self.info = np.zeros((n, len(INFO_KEYS), NDOF), np.float64)
         self.rule_count = np.zeros(n, np.int64)
         self.seeds = np.zeros(n, np.uint64)
+        # Written only when lent (some member has rotors): the ideal path copies nothing.
+        self.actuation = np.zeros((n, _core.ACT_INFO_LEN), np.float64)
+        self.actuation_flags = np.zeros((n, _core.ACT_FLAGS), np.int64)
 
     def outputs(self) -> tuple[np.ndarray, ...]:
         return (
@@ -52,6 +59,28 @@ class Buffers:
             self.info,
             self.rule_count,
         )
+
+    def actuation_outputs(self, lend: bool = True) -> dict[str, np.ndarray]:
+        """The actuation buffers as the batch's keyword arguments (none if not ``lend``)."""
+        if not lend:
+            return {}
+        return {"actuation": self.actuation, "actuation_flags": self.actuation_flags}
+
+    def member_actuation(self, k: int, actuated: bool) -> dict[str, Any]:
+        """Member k's actuation keys as the single environment's ``info`` has them."""
+        if not actuated:
+            return {"saturated": False}
+        rotors, attitude, saturated = self.actuation_flags[k].tolist()
+        out: dict[str, Any] = {"saturated": bool(saturated)}
+        if rotors:
+            row = self.actuation[k]
+            for key in ROTOR_KEYS:
+                lo = ACT_INFO_LAYOUT[key][0]
+                out[key] = row[lo : lo + rotors].copy()
+            if attitude:
+                lo, hi = ACT_INFO_LAYOUT["commanded_attitude"]
+                out["commanded_attitude"] = row[lo:hi].copy()
+        return out
 
 
 class SeedStreams:
@@ -189,8 +218,14 @@ class UAMVectorEnv(VectorEnv):
     ``np_random``). After ``close()`` ``step`` and ``reset`` raise ``ClosedEnvironmentError``.
 
     ``info`` follows the Gymnasium vector convention: ``info["eps1"]`` is ``(N, 8)`` with the
-    mask ``info["_eps1"]``; at an episode's end ``info["metrics"]`` and
-    ``info["terminated_reason"]`` (with their masks) are set for the members that ended.
+    mask ``info["_eps1"]`` (likewise ``eps2``, ``d``, ``d_hat``, ``tau``, ``tau_applied``);
+    ``info["saturated"]`` is ``(N,)`` bool; with rotors ``info["rotor_thrust"]`` and
+    ``info["rotor_command"]`` are ``(N, R)`` float64, ``R`` the largest rotor count of the
+    members reported (6 hexarotor, 4 quadrotor; at most ``_core.MAX_ROTORS``), zero-padded,
+    their masks True for the members with rotors; on the quadrotor
+    ``info["commanded_attitude"]`` is ``(N, 3)``. Without rotors (the ideal actuation) the
+    rotor keys are absent, as in ``SyncVectorEnv``. At an episode's end ``info["metrics"]``
+    and ``info["terminated_reason"]`` (with their masks) are set for the members that ended.
     Infos, observations and flags equal those of ``gym.make_vec(id, N,
     vectorization_mode="sync")`` bit for bit (a test checks it).
 
@@ -243,6 +278,8 @@ class UAMVectorEnv(VectorEnv):
         )
         self._members.agent_period = self.agent_period
         self._members.max_episode_steps = self.max_episode_steps
+        # Lend the actuation buffers only while some member can have rotors.
+        self._actuated = bool(self._core.actuated)
 
     def _episode_scenario(self, scenario: Any) -> Any:
         # max_episode_steps sets the length of every episode (as a TimeLimit does for the
@@ -321,7 +358,8 @@ class UAMVectorEnv(VectorEnv):
             self._streams.seed(int(k), seeds[k])
             self._buf.seeds[k] = self._streams.draw(int(k))
         b = self._buf
-        self._core.reset(b.seeds, mask, scenario, *b.outputs())
+        self._core.reset(b.seeds, mask, scenario, *b.outputs(), **b.actuation_outputs())
+        self._actuated = bool(self._core.actuated)
         if mask is None:
             self._autoreset[:] = False
         else:
@@ -340,7 +378,13 @@ class UAMVectorEnv(VectorEnv):
         if self._n_autoreset:
             for k in np.flatnonzero(self._autoreset):
                 b.seeds[k] = self._streams.draw(int(k))
-        self._n_autoreset = self._core.step(actions, b.seeds, self._autoreset, *b.outputs())
+        self._n_autoreset = self._core.step(
+            actions,
+            b.seeds,
+            self._autoreset,
+            *b.outputs(),
+            **b.actuation_outputs(self._actuated),
+        )
         infos = self._infos(None)
         np.logical_or(b.terminated, b.truncated, out=self._autoreset)
         if self._n_autoreset:
@@ -384,7 +428,43 @@ class UAMVectorEnv(VectorEnv):
             infos[f"_{key}"] = present[row]
         infos["rule_count"] = rc
         infos["_rule_count"] = present[-1]
+        self._actuation_infos(infos, mask, present[-1])
         return infos
+
+    def _actuation_infos(
+        self, infos: dict[str, Any], mask: np.ndarray | None, present: np.ndarray
+    ) -> None:
+        # saturated: every member; the rotor keys for the members with rotors, sized by the
+        # largest rotor count (zero-padded); commanded_attitude for the quadrotor members.
+        n = self.num_envs
+        if not self._actuated:
+            infos["saturated"] = np.zeros(n, np.bool_)
+            infos["_saturated"] = present
+            return
+        b = self._buf
+        flags = b.actuation_flags
+        saturated = flags[:, 2] != 0
+        rotors = flags[:, 0]
+        has = rotors > 0
+        if mask is not None:
+            saturated &= mask
+            has &= mask
+        infos["saturated"] = saturated
+        infos["_saturated"] = present
+        if not has.any():
+            return
+        width = int(rotors[has].max())
+        block = b.actuation.copy()
+        block[~has] = 0.0
+        for key in ROTOR_KEYS:
+            lo = ACT_INFO_LAYOUT[key][0]
+            infos[key] = block[:, lo : lo + width]
+            infos[f"_{key}"] = has
+        attitude = has & (flags[:, 1] != 0)
+        if attitude.any():
+            lo, hi = ACT_INFO_LAYOUT["commanded_attitude"]
+            infos["commanded_attitude"] = block[:, lo:hi]
+            infos["_commanded_attitude"] = attitude
 
 
 class UAMResidualVectorEnv(UAMVectorEnv):

@@ -228,9 +228,11 @@ impl Sim {
         }
     }
 
-    /// Whether the last control update's command saturated the actuators.
+    /// Whether the last control update's command saturated the actuators (the rotor
+    /// allocation, a servo's torque limit, or the quadrotor's collective thrust or tilt
+    /// limit, as [`ControlRecord::saturated`]); false with the ideal actuation.
     pub fn saturated(&self) -> bool {
-        self.actuator.as_ref().is_some_and(|a| a.saturated())
+        self.last.as_ref().is_some_and(|r| r.saturated)
     }
 
     /// Quadrotor: `[phi_c, theta_c, psi_d]` that the last control update's law tracked (the
@@ -478,9 +480,17 @@ impl Sim {
             (d_ext, None)
         };
         self.k1 = k1;
+        // Quadrotor: roll and pitch are reported against the attitude the law tracked (the
+        // reference's level attitude cannot be held while the vehicle tilts to push
+        // sideways); docs/model.md §7.
+        let mut eps1_report = eps1_true;
+        if let Some(c) = &attitude_command {
+            eps1_report[3] = c.attitude.x - self.state.xi[3];
+            eps1_report[4] = c.attitude.y - self.state.xi[4];
+        }
         self.acc.push(&Sample {
             t,
-            eps1: &eps1_true,
+            eps1: &eps1_report,
             d: &d,
             d_hat: &d_hat,
             tau: &tau,

@@ -1,12 +1,14 @@
 //! The agent interface: the zero action is the paper's controller, a batch is its members
 //! stepped alone, both autoreset semantics, replay, and the checks on actions and config.
 
+use uam_env::actuation::{ActuationConfig, MAX_ROTORS};
 use uam_env::agent::{
-    ActionMode, AgentBatch, AgentConfig, AgentEnv, AgentError, Autoreset, BatchBuffers, INFO_LEN,
-    OBS_CLIP, OBS_DIM,
+    ActionMode, AgentBatch, AgentConfig, AgentEnv, AgentError, Autoreset, BatchBuffers,
+    ACT_COMMANDED_ATTITUDE, ACT_FLAGS, ACT_INFO_LEN, ACT_ROTOR_COMMAND, INFO_LEN, OBS_CLIP,
+    OBS_DIM,
 };
 use uam_env::error::{Category, Loc};
-use uam_env::{ConfigError, Overrides, Scenario, Sim};
+use uam_env::{ConfigError, Overrides, Scenario, Sim, NDOF};
 
 fn short(mut sc: Scenario, duration: f64) -> Scenario {
     sc.sim.duration = duration;
@@ -275,6 +277,86 @@ fn a_batch_is_its_members_stepped_alone_across_resets() {
     assert_eq!(batch.envs()[2].seed(), next[2]);
     assert_eq!(b.reward[2], 0.0);
     assert_eq!(batch.envs()[1].sim().steps_taken(), 60);
+}
+
+#[test]
+fn a_batch_writes_its_members_actuation_blocks_only_when_lent() {
+    for (actuation, rotors) in [
+        (ActuationConfig::hexarotor(), 6),
+        (ActuationConfig::quadrotor(), 4),
+    ] {
+        let mut sc = short(Scenario::randomized(), 0.05);
+        sc.actuation = actuation;
+        let n = 3;
+        let seeds: Vec<u64> = (0..n as u64).map(|k| 40 + k).collect();
+        let mut batch = AgentBatch::new(AgentConfig::default(), &sc, n).unwrap();
+        assert!(batch.actuated());
+        let mut b = BatchBuffers::new(n);
+        batch
+            .reset(&seeds, None, None, b.out_with(false, true))
+            .unwrap();
+        // At reset: nothing commanded yet.
+        assert!(b.actuation.iter().all(|&v| v == 0.0));
+        let quad = i64::from(rotors == 4);
+        assert_eq!(b.actuation_flags, [rotors as i64, quad, 0].repeat(n));
+        let mut singles: Vec<AgentEnv> = (0..n)
+            .map(|k| {
+                let mut e = AgentEnv::new(AgentConfig::default(), &sc).unwrap();
+                e.reset(seeds[k], None).unwrap();
+                e
+            })
+            .collect();
+        for step in 0..8 {
+            let acts: Vec<f64> = (0..n).flat_map(|k| action(k, step)).collect();
+            let lend = step % 2 == 0;
+            b.actuation.fill(-1.0);
+            let auto = Autoreset::SameStep { seeds: &seeds };
+            batch.step(&acts, auto, b.out_with(true, lend)).unwrap();
+            for (k, env) in singles.iter_mut().enumerate() {
+                let o = env.step(&action(k, step)).unwrap();
+                let row = &b.actuation[k * ACT_INFO_LEN..(k + 1) * ACT_INFO_LEN];
+                if !lend {
+                    assert!(row.iter().all(|&v| v == -1.0), "not lent: untouched");
+                } else {
+                    let mut block = [0f64; ACT_INFO_LEN];
+                    let a = env.actuation_info(&mut block);
+                    assert_eq!(row, &block[..]);
+                    let flags = &b.actuation_flags[k * ACT_FLAGS..(k + 1) * ACT_FLAGS];
+                    assert_eq!(flags, a.flags());
+                    assert_eq!(a.rotors, rotors);
+                    // Padding beyond the rotor count is zero; thrusts within the limits.
+                    assert!(row[rotors..MAX_ROTORS].iter().all(|&v| v == 0.0));
+                    assert!(row[..rotors]
+                        .iter()
+                        .all(|&v| (0.0..=sc.actuation.thrust_max_n).contains(&v)));
+                    let att = &row[ACT_COMMANDED_ATTITUDE..];
+                    assert_eq!(att.iter().any(|&v| v != 0.0), rotors == 4);
+                    let cmd = &row[ACT_ROTOR_COMMAND..ACT_ROTOR_COMMAND + rotors];
+                    assert_eq!(cmd, env.sim().rotor_commands());
+                }
+                let mut info = [0f64; INFO_LEN];
+                env.info(&mut info);
+                assert_eq!(&b.info[k * INFO_LEN..(k + 1) * INFO_LEN], &info[..]);
+                // tau_applied (the last row) is what the plant received, not the command.
+                assert_ne!(info[5 * NDOF..], info[4 * NDOF..5 * NDOF]);
+                if o.truncated {
+                    env.reset(seeds[k], None).unwrap();
+                }
+            }
+        }
+    }
+    // The ideal plant: tau_applied is tau, and the batch is not actuated.
+    let sc = short(Scenario::randomized(), 0.05);
+    let mut env = AgentEnv::new(AgentConfig::default(), &sc).unwrap();
+    env.reset(1, None).unwrap();
+    env.step(&action(0, 0)).unwrap();
+    let mut info = [0f64; INFO_LEN];
+    env.info(&mut info);
+    assert_eq!(info[5 * NDOF..], info[4 * NDOF..5 * NDOF]);
+    assert!(!env.actuated() && !env.saturated());
+    assert!(!AgentBatch::new(AgentConfig::default(), &sc, 2)
+        .unwrap()
+        .actuated());
 }
 
 #[test]

@@ -6,7 +6,10 @@ use std::sync::atomic::{AtomicUsize, Ordering};
 
 use rayon::prelude::*;
 
-use super::env::{AgentConfig, AgentEnv, AgentError, INFO_LEN, MAX_ACT_DIM, OBS_DIM};
+use super::env::{
+    AgentConfig, AgentEnv, AgentError, ACT_FLAGS, ACT_INFO_LEN, INFO_LEN, MAX_ACT_DIM, OBS_DIM,
+};
+use crate::actuation::ActuationModel;
 use crate::error::{ConfigError, Loc, Termination};
 use crate::metrics::Metrics;
 use crate::scenario::{Scenario, ValidScenario};
@@ -39,6 +42,18 @@ pub struct BatchOut<'a> {
     /// `N x OBS_DIM` final observations of the environments that ended and were reset in
     /// the same step (SB3 semantics); rows of the others are untouched.
     pub final_obs: Option<&'a mut [f32]>,
+    /// The actuation blocks ([`AgentEnv::actuation_info`]); lent only when some member has
+    /// rotors, so that the ideal path writes nothing more.
+    pub actuation: Option<ActuationOut<'a>>,
+}
+
+/// The actuation output buffers of a batch step, one row per environment.
+#[derive(Debug)]
+pub struct ActuationOut<'a> {
+    /// `N x ACT_INFO_LEN` actuation info blocks.
+    pub info: &'a mut [f64],
+    /// `N x ACT_FLAGS` flags ([`super::ActuationInfo::flags`]).
+    pub flags: &'a mut [i64],
 }
 
 /// Owned output buffers for a batch of `n` environments, for Rust callers (the Python
@@ -59,6 +74,10 @@ pub struct BatchBuffers {
     pub rule_count: Vec<i64>,
     /// `n x OBS_DIM` final observations (same-step resets).
     pub final_obs: Vec<f32>,
+    /// `n x ACT_INFO_LEN` actuation info blocks.
+    pub actuation: Vec<f64>,
+    /// `n x ACT_FLAGS` actuation flags.
+    pub actuation_flags: Vec<i64>,
 }
 
 impl BatchBuffers {
@@ -72,12 +91,19 @@ impl BatchBuffers {
             info: vec![0.0; n * INFO_LEN],
             rule_count: vec![0; n],
             final_obs: vec![0.0; n * OBS_DIM],
+            actuation: vec![0.0; n * ACT_INFO_LEN],
+            actuation_flags: vec![0; n * ACT_FLAGS],
         }
     }
 
     /// The buffers as a [`BatchOut`]; `with_final` lends `final_obs` (needed by
-    /// [`Autoreset::SameStep`]).
+    /// [`Autoreset::SameStep`]). The actuation buffers are not lent.
     pub fn out(&mut self, with_final: bool) -> BatchOut<'_> {
+        self.out_with(with_final, false)
+    }
+
+    /// As [`BatchBuffers::out`]; `with_actuation` also lends the actuation buffers.
+    pub fn out_with(&mut self, with_final: bool, with_actuation: bool) -> BatchOut<'_> {
         BatchOut {
             obs: &mut self.obs,
             reward: &mut self.reward,
@@ -86,6 +112,10 @@ impl BatchBuffers {
             info: &mut self.info,
             rule_count: &mut self.rule_count,
             final_obs: with_final.then_some(&mut self.final_obs[..]),
+            actuation: with_actuation.then_some(ActuationOut {
+                info: &mut self.actuation,
+                flags: &mut self.actuation_flags,
+            }),
         }
     }
 }
@@ -133,6 +163,7 @@ struct Row<'r> {
     truncated: &'r mut bool,
     rule_count: &'r mut i64,
     final_obs: Option<&'r mut [f32]>,
+    actuation: Option<(&'r mut [f64], &'r mut [i64])>,
 }
 
 impl Row<'_> {
@@ -140,6 +171,9 @@ impl Row<'_> {
         self.env.observe(self.obs);
         self.env.info(self.info);
         *self.rule_count = self.env.rule_count() as i64;
+        if let Some((info, flags)) = self.actuation.as_mut() {
+            flags.copy_from_slice(&self.env.actuation_info(info).flags());
+        }
     }
 }
 
@@ -206,6 +240,13 @@ impl AgentBatch {
         self.envs[0].base_scenario()
     }
 
+    /// True when the base scenario or some member's current episode has rotors: the
+    /// actuation buffers should be lent ([`BatchOut::actuation`]).
+    pub fn actuated(&self) -> bool {
+        self.base_scenario().actuation.model != ActuationModel::Ideal
+            || self.envs.iter().any(AgentEnv::actuated)
+    }
+
     /// How the episode of environment `k` ended at the last batch step that ended it (taken
     /// by the caller; None if it did not end).
     pub fn take_end(&mut self, k: usize) -> Option<EpisodeEnd> {
@@ -254,6 +295,20 @@ impl AgentBatch {
                 out.final_obs.as_ref().map_or(n * OBS_DIM, |f| f.len()),
                 n * OBS_DIM,
             ),
+            (
+                "actuation",
+                out.actuation
+                    .as_ref()
+                    .map_or(n * ACT_INFO_LEN, |a| a.info.len()),
+                n * ACT_INFO_LEN,
+            ),
+            (
+                "actuation_flags",
+                out.actuation
+                    .as_ref()
+                    .map_or(n * ACT_FLAGS, |a| a.flags.len()),
+                n * ACT_FLAGS,
+            ),
         ] {
             if len != want {
                 return Err(bad(name, len, want));
@@ -266,6 +321,11 @@ impl AgentBatch {
     /// is empty for a reset).
     fn rows<'r>(&'r mut self, actions: &[[f64; MAX_ACT_DIM]], out: BatchOut<'r>) -> Vec<Row<'r>> {
         let mut fin = out.final_obs.map(|f| f.chunks_mut(OBS_DIM));
+        let mut act = out.actuation.map(|a| {
+            a.info
+                .chunks_mut(ACT_INFO_LEN)
+                .zip(a.flags.chunks_mut(ACT_FLAGS))
+        });
         self.envs
             .iter_mut()
             .zip(self.ends.iter_mut())
@@ -293,6 +353,7 @@ impl AgentBatch {
                         truncated,
                         rule_count,
                         final_obs: fin.as_mut().and_then(Iterator::next),
+                        actuation: act.as_mut().and_then(Iterator::next),
                     }
                 },
             )

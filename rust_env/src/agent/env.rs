@@ -3,6 +3,7 @@
 
 use serde::{Deserialize, Serialize};
 
+use crate::actuation::{ActuationModel, MAX_ROTORS};
 use crate::controller::Overrides;
 use crate::error::{check, Category, ConfigError, Loc, Termination};
 use crate::estimator::Estimator;
@@ -37,13 +38,33 @@ pub const OBS_LAYOUT: [(&str, usize, usize); 6] = [
     ("phases", OBS_PHASES, OBS_DIM),
 ];
 /// Names of the per-step info rows, in the order of [`AgentEnv::info`].
-pub const INFO_KEYS: [&str; INFO_ROWS] = ["eps1", "eps2", "d", "d_hat", "tau"];
+pub const INFO_KEYS: [&str; INFO_ROWS] = ["eps1", "eps2", "d", "d_hat", "tau", "tau_applied"];
 /// Largest action dimension (the residual's).
 pub const MAX_ACT_DIM: usize = NDOF;
-/// Rows of the per-step info block: `eps1, eps2, d, d_hat, tau`, each of [`NDOF`] values.
-pub const INFO_ROWS: usize = 5;
+/// Rows of the per-step info block: `eps1, eps2, d, d_hat, tau, tau_applied`, each of
+/// [`NDOF`] values.
+pub const INFO_ROWS: usize = 6;
 /// Length of the per-step info block.
 pub const INFO_LEN: usize = INFO_ROWS * NDOF;
+/// Offset of the applied rotor thrusts ([`MAX_ROTORS`] entries, zero beyond the rotor
+/// count) in the actuation info block ([`AgentEnv::actuation_info`]).
+pub const ACT_ROTOR_THRUST: usize = 0;
+/// Offset of the rotor thrust commands ([`MAX_ROTORS`] entries).
+pub const ACT_ROTOR_COMMAND: usize = ACT_ROTOR_THRUST + MAX_ROTORS;
+/// Offset of the quadrotor's commanded attitude `[phi_c, theta_c, psi_d]` (3 entries).
+pub const ACT_COMMANDED_ATTITUDE: usize = ACT_ROTOR_COMMAND + MAX_ROTORS;
+/// Length of the actuation info block.
+pub const ACT_INFO_LEN: usize = ACT_COMMANDED_ATTITUDE + 3;
+/// The actuation info block's named slices `(name, start, stop)`, in order; the info keys
+/// they become (the rotor slices cut to the rotor count).
+pub const ACT_INFO_LAYOUT: [(&str, usize, usize); 3] = [
+    ("rotor_thrust", ACT_ROTOR_THRUST, ACT_ROTOR_COMMAND),
+    ("rotor_command", ACT_ROTOR_COMMAND, ACT_COMMANDED_ATTITUDE),
+    ("commanded_attitude", ACT_COMMANDED_ATTITUDE, ACT_INFO_LEN),
+];
+/// Entries of the actuation flags of one environment: the rotor count, whether the
+/// commanded attitude exists (0/1), whether the last command saturated (0/1).
+pub const ACT_FLAGS: usize = 3;
 /// Scale of `eps1` in the observation, m or rad: `symlog(eps1 / 0.01)` resolves mm while
 /// staying below 10 up to the 100-m divergence bound.
 pub const EPS1_SCALE: f64 = 0.01;
@@ -200,6 +221,28 @@ impl AgentConfig {
         check::non_negative("reward_weights.action", w.action)?;
         check::non_negative("reward_weights.termination", w.termination)?;
         Ok(n as u64)
+    }
+}
+
+/// What the actuation info block of one environment holds ([`AgentEnv::actuation_info`]).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub struct ActuationInfo {
+    /// Number of rotors (0 with the ideal actuation).
+    pub rotors: usize,
+    /// The actuation is the quadrotor's: the block holds its commanded attitude.
+    pub commanded_attitude: bool,
+    /// The last control update's command hit a limit ([`AgentEnv::saturated`]).
+    pub saturated: bool,
+}
+
+impl ActuationInfo {
+    /// As the [`ACT_FLAGS`] integers `[rotors, commanded_attitude, saturated]`.
+    pub fn flags(&self) -> [i64; ACT_FLAGS] {
+        [
+            self.rotors as i64,
+            i64::from(self.commanded_attitude),
+            i64::from(self.saturated),
+        ]
     }
 }
 
@@ -605,8 +648,10 @@ impl AgentEnv {
         }
     }
 
-    /// Writes `eps1, eps2` (true, SI, at the end of the step) and `d, d_hat, tau` (of the
-    /// last control update; zero before the first) into `out[..INFO_LEN]`, row by row.
+    /// Writes `eps1, eps2` (true, SI, at the end of the step), `d, d_hat, tau` (of the
+    /// last control update; zero before the first) and `tau_applied` (what the plant
+    /// received over the last physics step: `tau` itself with the ideal actuation; zero
+    /// before the first step) into `out[..INFO_LEN]`, row by row.
     pub fn info(&self, out: &mut [f64]) {
         let (e1, e2) = self.sim.true_errors();
         out[..NDOF].copy_from_slice(e1.as_slice());
@@ -617,7 +662,43 @@ impl AgentEnv {
                 out[3 * NDOF..4 * NDOF].copy_from_slice(r.d_hat.as_slice());
                 out[4 * NDOF..5 * NDOF].copy_from_slice(r.tau.as_slice());
             }
-            None => out[2 * NDOF..INFO_LEN].fill(0.0),
+            None => out[2 * NDOF..5 * NDOF].fill(0.0),
+        }
+        out[5 * NDOF..INFO_LEN].copy_from_slice(self.sim.tau_applied().as_slice());
+    }
+
+    /// True when the current episode's actuation is not the ideal one (it has rotors).
+    pub fn actuated(&self) -> bool {
+        self.sim.actuator().is_some()
+    }
+
+    /// Whether the last control update's command hit a limit (rotor allocation, servo
+    /// torque, the quadrotor's thrust or tilt); false with the ideal actuation and before
+    /// the first step.
+    pub fn saturated(&self) -> bool {
+        self.sim.saturated()
+    }
+
+    /// Writes the actuation info block ([`ACT_INFO_LAYOUT`]) into `out[..ACT_INFO_LEN]`: the
+    /// rotor thrusts applied over the last physics step and the last control update's
+    /// rotor commands (N, zero beyond the rotor count and before the first step), and on
+    /// the quadrotor the attitude its law tracked at the last control update (zero before
+    /// the first; zero for the other models). Returns what the block holds.
+    pub fn actuation_info(&self, out: &mut [f64]) -> ActuationInfo {
+        let sim = &self.sim;
+        let thrust = sim.rotor_thrusts();
+        let n = thrust.len();
+        let out = &mut out[..ACT_INFO_LEN];
+        out.fill(0.0);
+        out[ACT_ROTOR_THRUST..ACT_ROTOR_THRUST + n].copy_from_slice(thrust);
+        out[ACT_ROTOR_COMMAND..ACT_ROTOR_COMMAND + n].copy_from_slice(sim.rotor_commands());
+        if let Some(c) = sim.commanded_attitude() {
+            out[ACT_COMMANDED_ATTITUDE..ACT_INFO_LEN].copy_from_slice(c.as_slice());
+        }
+        ActuationInfo {
+            rotors: n,
+            commanded_attitude: sim.scenario().actuation.model == ActuationModel::Quadrotor,
+            saturated: self.saturated(),
         }
     }
 

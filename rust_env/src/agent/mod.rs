@@ -40,5 +40,5 @@
 pub mod batch;
 pub mod env;
 
-pub use batch::{AgentBatch, Autoreset, BatchBuffers, BatchOut, EpisodeEnd};
+pub use batch::{ActuationOut, AgentBatch, Autoreset, BatchBuffers, BatchOut, EpisodeEnd};
 pub use env::*;

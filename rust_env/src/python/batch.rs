@@ -10,13 +10,15 @@ use super::env::{config_arg, PyAgentConfig};
 use super::errors::{agent_err, config_err, guard, input_err, raise};
 use super::plant::body_params_dict;
 use super::scenario::{scenario_arg, PyScenario};
-use crate::agent::{AgentBatch, AgentEnv, Autoreset, BatchOut};
+use crate::agent::{ActuationOut, AgentBatch, AgentEnv, Autoreset, BatchOut};
 use crate::error::{Category, ConfigError, Loc};
 
 /// N agent environments stepped in parallel with the interpreter released:
 /// `AgentBatch(config, scenario, num_envs)` (arguments as `AgentEnv`'s). Buffers are
 /// C-contiguous: `obs (N, OBS_DIM) float32`, `reward (N,) float64`, `terminated, truncated
-/// (N,) bool`, `info (N, INFO_ROWS, NDOF) float64`, `rule_count (N,) int64`.
+/// (N,) bool`, `info (N, INFO_ROWS, NDOF) float64`, `rule_count (N,) int64`, and, lent
+/// together when [`actuated`](PyAgentBatch::actuated) says so, `actuation (N, ACT_INFO_LEN)
+/// float64` and `actuation_flags (N, ACT_FLAGS) int64` (rows of the members written).
 #[pyclass(module = "uam_gym._core", name = "AgentBatch")]
 pub struct PyAgentBatch {
     inner: AgentBatch,
@@ -28,6 +30,28 @@ fn contiguous<'a, T: numpy::Element>(
 ) -> PyResult<&'a [T]> {
     a.as_slice()
         .map_err(|_| input_err(name, "must be C-contiguous"))
+}
+
+/// The actuation buffers, both or neither.
+fn actuation_out<'a>(
+    info: &'a mut Option<PyReadwriteArray2<'_, f64>>,
+    flags: &'a mut Option<PyReadwriteArray2<'_, i64>>,
+) -> PyResult<Option<ActuationOut<'a>>> {
+    match (info.as_mut(), flags.as_mut()) {
+        (None, None) => Ok(None),
+        (Some(i), Some(f)) => Ok(Some(ActuationOut {
+            info: slice_mut(i, "actuation")?,
+            flags: slice_mut(f, "actuation_flags")?,
+        })),
+        (Some(_), None) => Err(input_err(
+            "actuation_flags",
+            "missing: allowed both actuation and actuation_flags, or neither",
+        )),
+        (None, Some(_)) => Err(input_err(
+            "actuation",
+            "missing: allowed both actuation and actuation_flags, or neither",
+        )),
+    }
 }
 
 /// A writable array of any dimension as one C-contiguous slice.
@@ -72,6 +96,13 @@ impl PyAgentBatch {
         self.inner.envs()[0].episode_steps()
     }
 
+    /// True when the base scenario or some member's current episode has rotors: then lend
+    /// the actuation buffers to `reset` and `step`.
+    #[getter]
+    fn actuated(&self) -> bool {
+        self.inner.actuated()
+    }
+
     /// The agent configuration.
     #[getter]
     fn config(&self) -> PyAgentConfig {
@@ -82,7 +113,7 @@ impl PyAgentBatch {
 
     /// Resets the environments with `mask[k]` (all if None) with `seeds[k]`, on `scenario`
     /// (a `Scenario` or anything `Scenario()` takes) if given.
-    #[pyo3(signature = (seeds, mask, scenario, obs, reward, terminated, truncated, info, rule_count))]
+    #[pyo3(signature = (seeds, mask, scenario, obs, reward, terminated, truncated, info, rule_count, actuation=None, actuation_flags=None))]
     #[allow(clippy::too_many_arguments)]
     fn reset(
         &mut self,
@@ -96,6 +127,8 @@ impl PyAgentBatch {
         mut truncated: PyReadwriteArray1<'_, bool>,
         mut info: numpy::PyReadwriteArrayDyn<'_, f64>,
         mut rule_count: PyReadwriteArray1<'_, i64>,
+        mut actuation: Option<PyReadwriteArray2<'_, f64>>,
+        mut actuation_flags: Option<PyReadwriteArray2<'_, i64>>,
     ) -> PyResult<()> {
         guard(|| {
             let sc = scenario
@@ -110,6 +143,7 @@ impl PyAgentBatch {
                 info: slice_mut(&mut info, "info")?,
                 rule_count: slice_mut(&mut rule_count, "rule_count")?,
                 final_obs: None,
+                actuation: actuation_out(&mut actuation, &mut actuation_flags)?,
             };
             let seeds = contiguous(&seeds, "seeds")?;
             let mask = mask.as_ref().map(|m| contiguous(m, "mask")).transpose()?;
@@ -123,7 +157,7 @@ impl PyAgentBatch {
     /// environments are reset with their seeds instead. Without it (SB3 same-step): an
     /// environment whose episode ends writes its last observation to `final_obs` and is
     /// reset with its seed at once. Returns how many episodes ended at this step.
-    #[pyo3(signature = (actions, seeds, mask, obs, reward, terminated, truncated, info, rule_count, final_obs=None))]
+    #[pyo3(signature = (actions, seeds, mask, obs, reward, terminated, truncated, info, rule_count, final_obs=None, actuation=None, actuation_flags=None))]
     #[allow(clippy::too_many_arguments)]
     fn step(
         &mut self,
@@ -138,6 +172,8 @@ impl PyAgentBatch {
         mut info: numpy::PyReadwriteArrayDyn<'_, f64>,
         mut rule_count: PyReadwriteArray1<'_, i64>,
         final_obs: Option<PyReadwriteArray2<'_, f32>>,
+        mut actuation: Option<PyReadwriteArray2<'_, f64>>,
+        mut actuation_flags: Option<PyReadwriteArray2<'_, i64>>,
     ) -> PyResult<usize> {
         guard(|| {
             let (n, dim) = (self.inner.len(), self.inner.act_dim());
@@ -160,6 +196,7 @@ impl PyAgentBatch {
                     Some(f) => Some(slice_mut(f, "final_obs")?),
                     None => None,
                 },
+                actuation: actuation_out(&mut actuation, &mut actuation_flags)?,
             };
             let autoreset = match mask {
                 Some(mask) => Autoreset::NextStep { mask, seeds },

@@ -247,5 +247,19 @@ pub fn metrics_dict<'py>(py: Python<'py>, m: &Metrics) -> PyResult<Bound<'py, Py
     d.set_item("rule_count", m.rule_count)?;
     d.set_item("t_end", m.t_end)?;
     d.set_item("terminated", m.terminated.map(|t| t.as_str()))?;
+    // The actuation figures exist only with rotors (as in the core's JSON summary).
+    for (key, v) in [
+        (
+            "actuator_saturation_fraction",
+            m.actuator_saturation_fraction,
+        ),
+        ("rotor_thrust_rms", m.rotor_thrust_rms),
+        ("rotor_thrust_peak", m.rotor_thrust_peak),
+        ("rotor_power_proxy", m.rotor_power_proxy),
+    ] {
+        if let Some(v) = v {
+            d.set_item(key, finite_or_none(v))?;
+        }
+    }
     Ok(d)
 }

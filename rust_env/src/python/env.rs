@@ -9,7 +9,10 @@ use super::conversions::{array1, dict_arg, metrics_dict, read, real_array, write
 use super::errors::{agent_err, config_err, guard, input_err};
 use super::plant::body_params_dict;
 use super::scenario::{scenario_arg, PyScenario};
-use crate::agent::{AgentConfig, AgentEnv, INFO_KEYS, INFO_LEN, OBS_DIM};
+use crate::agent::{
+    AgentConfig, AgentEnv, ACT_COMMANDED_ATTITUDE, ACT_INFO_LEN, ACT_ROTOR_COMMAND,
+    ACT_ROTOR_THRUST, INFO_KEYS, INFO_LEN, OBS_DIM,
+};
 use crate::error::Loc;
 use crate::types::NDOF;
 
@@ -90,6 +93,21 @@ fn info_dict<'py>(py: Python<'py>, env: &AgentEnv) -> PyResult<Bound<'py, PyDict
         d.set_item(*key, array1(py, &buf[row * NDOF..(row + 1) * NDOF]))?;
     }
     d.set_item("rule_count", env.rule_count())?;
+    d.set_item("saturated", env.saturated())?;
+    // The rotor keys exist only with rotors: the ideal path builds nothing more.
+    if env.actuated() {
+        let mut act = [0.0; ACT_INFO_LEN];
+        let a = env.actuation_info(&mut act);
+        let n = a.rotors;
+        let thrust = &act[ACT_ROTOR_THRUST..ACT_ROTOR_THRUST + n];
+        d.set_item("rotor_thrust", array1(py, thrust))?;
+        let command = &act[ACT_ROTOR_COMMAND..ACT_ROTOR_COMMAND + n];
+        d.set_item("rotor_command", array1(py, command))?;
+        if a.commanded_attitude {
+            let att = &act[ACT_COMMANDED_ATTITUDE..ACT_INFO_LEN];
+            d.set_item("commanded_attitude", array1(py, att))?;
+        }
+    }
     Ok(d)
 }
 

@@ -5,7 +5,7 @@
 //!   picks the class; `.loc` and `.field` carry its location) and the panic guard;
 //! - [`conversions`]: Python objects to and from the typed serde structs (read once,
 //!   located errors), arrays, the metrics dict;
-//! - [`plant`]: `M`, `C xi_dot`, `G` for cross-checks;
+//! - [`plant`]: `M`, `C xi_dot`, `G` for cross-checks; [`rotors`]: the rotor geometry;
 //! - [`scenario`]: `Scenario` (validated once, at construction), `run_scenario`;
 //! - [`env`]: `AgentConfig`, `AgentEnv`; [`batch`]: `AgentBatch`;
 //! - [`reproduce`]: the paper's reproduction (`uam-gym reproduce`);
@@ -21,14 +21,17 @@ pub mod env;
 pub mod errors;
 pub mod plant;
 pub mod reproduce;
+pub mod rotors;
 pub mod scenario;
 
 use pyo3::prelude::*;
 use pyo3::types::PyDict;
 
+use crate::actuation::MAX_ROTORS;
 use crate::agent::{
-    ActionMode, AgentConfig, RewardWeights, DEFAULT_AUTHORITY, DEFAULT_GAIN_RANGE, D_HAT_SCALE,
-    EPS1_SCALE, EPS2_SCALE, ERR_CLIP, INFO_KEYS, INFO_ROWS, OBS_CLIP, OBS_DIM, OBS_LAYOUT,
+    ActionMode, AgentConfig, RewardWeights, ACT_FLAGS, ACT_INFO_LAYOUT, ACT_INFO_LEN,
+    DEFAULT_AUTHORITY, DEFAULT_GAIN_RANGE, D_HAT_SCALE, EPS1_SCALE, EPS2_SCALE, ERR_CLIP,
+    INFO_KEYS, INFO_ROWS, OBS_CLIP, OBS_DIM, OBS_LAYOUT,
 };
 use crate::controller::{ControllerConfig, PostTa};
 use crate::estimator::{EstimatorKind, DEFAULT_GAMMA, PAPER_GAMMA};
@@ -47,6 +50,14 @@ fn constants(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add("INFO_ROWS", INFO_ROWS)?;
     m.add("INFO_KEYS", INFO_KEYS.to_vec())?;
     m.add("NDOF", NDOF)?;
+    m.add("MAX_ROTORS", MAX_ROTORS)?;
+    m.add("ACT_INFO_LEN", ACT_INFO_LEN)?;
+    m.add("ACT_FLAGS", ACT_FLAGS)?;
+    let act_layout = PyDict::new(py);
+    for (name, start, stop) in ACT_INFO_LAYOUT {
+        act_layout.set_item(name, (start, stop))?;
+    }
+    m.add("ACT_INFO_LAYOUT", act_layout)?;
     m.add("STATE_NAMES", STATE_NAMES.to_vec())?;
     m.add("EPS1_SCALE", EPS1_SCALE)?;
     m.add("EPS2_SCALE", EPS2_SCALE)?;
@@ -114,6 +125,7 @@ fn core_module(m: &Bound<'_, PyModule>) -> PyResult<()> {
     env::register(m)?;
     batch::register(m)?;
     reproduce::register(m)?;
+    rotors::register(m)?;
     constants(m)?;
     m.add("__version__", env!("CARGO_PKG_VERSION"))?;
     Ok(())
