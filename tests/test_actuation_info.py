@@ -186,6 +186,7 @@ def test_applied_thrusts_stay_in_bounds_and_tau_applied_is_their_generalized_for
     for xi, info in per_physics_step(ENV_IDS[0], sc, 300, seed, **kw):
         for key in ("rotor_thrust", "rotor_command"):
             assert (info[key] >= 0.0).all() and (info[key] <= f_max).all(), key
+        assert np.isfinite(info["tau_applied"]).all()
         expect = generalized(*body_wrench(geo, info["rotor_thrust"]), xi)
         scale = max(1.0, np.abs(expect).max())
         np.testing.assert_allclose(info["tau_applied"][:6], expect, rtol=0, atol=1e-9 * scale)

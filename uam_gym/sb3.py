@@ -2,9 +2,12 @@
 
 SB3's semantics: an environment whose episode ends is reset in the same step; its last
 observation is in ``infos[k]["terminal_observation"]`` and ``infos[k]["TimeLimit.truncated"]``
-tells a time limit from a divergence. Seeds follow SB3: ``venv.seed(s)`` then ``reset()``
-seeds environment k with ``s + k``, and the run is bit-identical to
-``DummyVecEnv([lambda: gym.make(id) for _ in range(n)])`` seeded the same way::
+tells a time limit from a divergence. ``infos[k]`` has the single environment's keys, the
+actuation's included (``tau_applied``, ``saturated``, and with rotors ``rotor_thrust``,
+``rotor_command``, ``commanded_attitude``; see ``uam_gym.envs.UAMResidualEnv``). Seeds
+follow SB3: ``venv.seed(s)`` then ``reset()`` seeds environment k with ``s + k``, and the
+run is bit-identical to ``DummyVecEnv([lambda: gym.make(id) for _ in range(n)])`` seeded the
+same way::
 
     from stable_baselines3 import PPO
     from stable_baselines3.common.vec_env import VecMonitor  # logs ep_rew_mean
@@ -167,11 +170,14 @@ class UAMSB3VecEnv(VecEnv):
             {
                 **{key: info[k, row] for row, key in enumerate(INFO_KEYS)},
                 "rule_count": rc[k],
-                **b.member_actuation(k, self._actuated),
+                "saturated": False,
                 "TimeLimit.truncated": time_limit[k],
             }
             for k in range(self.num_envs)
         ]
+        if self._actuated:
+            for k, d in enumerate(infos):
+                d.update(b.member_actuation(k, True))
         for k in np.flatnonzero(dones) if n_ended else ():
             k = int(k)
             end = self._core.take_end(k)
