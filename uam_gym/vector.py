@@ -270,6 +270,8 @@ class UAMVectorEnv(VectorEnv):
         # The "_key" masks of a full step: the same read-only rows every step.
         self._all_present = np.ones((len(INFO_KEYS) + 1, self.num_envs), np.bool_)
         self._all_present.flags.writeable = False
+        self._never_saturated = np.zeros(self.num_envs, np.bool_)
+        self._never_saturated.flags.writeable = False
         self._members = Members(
             type(self).__name__,
             self._core,
@@ -428,7 +430,12 @@ class UAMVectorEnv(VectorEnv):
             infos[f"_{key}"] = present[row]
         infos["rule_count"] = rc
         infos["_rule_count"] = present[-1]
-        self._actuation_infos(infos, mask, present[-1])
+        if self._actuated:
+            self._actuation_infos(infos, mask, present[-1])
+        else:
+            # The ideal actuation never saturates: a shared read-only row, as the masks.
+            infos["saturated"] = self._never_saturated
+            infos["_saturated"] = present[-1]
         return infos
 
     def _actuation_infos(
@@ -436,11 +443,6 @@ class UAMVectorEnv(VectorEnv):
     ) -> None:
         # saturated: every member; the rotor keys for the members with rotors, sized by the
         # largest rotor count (zero-padded); commanded_attitude for the quadrotor members.
-        n = self.num_envs
-        if not self._actuated:
-            infos["saturated"] = np.zeros(n, np.bool_)
-            infos["_saturated"] = present
-            return
         b = self._buf
         flags = b.actuation_flags
         saturated = flags[:, 2] != 0
