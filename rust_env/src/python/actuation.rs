@@ -1,8 +1,10 @@
-//! The rotor model driven open loop, for cross-checks against an independent engine
-//! (`tests/test_mujoco_rotors.py`): `rotor_open_loop`.
+//! The rotor model from Python, for cross-checks against independent computations: its
+//! geometry, read-only (`rotor_geometry`: Python computes the body wrench of
+//! `info["rotor_thrust"]` without the core), and the model driven open loop
+//! (`rotor_open_loop`, `tests/test_mujoco_rotors.py`).
 
 use numpy::ndarray::{Array1, Array2};
-use numpy::IntoPyArray;
+use numpy::{IntoPyArray, PyArray1};
 use pyo3::prelude::*;
 use pyo3::types::PyDict;
 
@@ -189,8 +191,48 @@ impl Trace {
     }
 }
 
-/// Registers the actuation functions.
+/// The rotors of `scenario`'s actuation (a `Scenario` or anything `Scenario()` takes;
+/// validated): `{"model", "thrust_max_n", "position" (n, 3) m, "axis" (n, 3) unit,
+/// "spin" (n,) +1 counter-clockwise about the axis / -1 clockwise, "torque_coefficient"
+/// (n,) m}`, body axes about the base origin; `n = 0` for `"ideal"`. Rotor `i` pushes with
+/// `f_i axis_i` at `position_i` and its drag torque is `-spin_i torque_coefficient_i f_i
+/// axis_i`.
+#[pyfunction]
+fn rotor_geometry<'py>(
+    py: Python<'py>,
+    scenario: &Bound<'py, PyAny>,
+) -> PyResult<Bound<'py, PyDict>> {
+    guard(|| {
+        let sc = scenario_arg(scenario)?;
+        let cfg = &sc.actuation;
+        let set = RotorSet::from_config(cfg);
+        let rotors = set.rotors();
+        let n = rotors.len();
+        let d = PyDict::new(py);
+        let model = match cfg.model {
+            ActuationModel::Ideal => "ideal",
+            ActuationModel::Hexarotor => "hexarotor",
+            ActuationModel::Quadrotor => "quadrotor",
+        };
+        d.set_item("model", model)?;
+        d.set_item("thrust_max_n", cfg.thrust_max_n)?;
+        let rows =
+            |f: &dyn Fn(usize, usize) -> f64| Array2::from_shape_fn((n, 3), |(i, j)| f(i, j));
+        d.set_item(
+            "position",
+            rows(&|i, j| rotors[i].position[j]).into_pyarray(py),
+        )?;
+        d.set_item("axis", rows(&|i, j| rotors[i].axis[j]).into_pyarray(py))?;
+        let per = |f: &dyn Fn(usize) -> f64| PyArray1::from_iter(py, (0..n).map(f));
+        d.set_item("spin", per(&|i| rotors[i].spin))?;
+        d.set_item("torque_coefficient", per(&|i| rotors[i].kappa))?;
+        Ok(d)
+    })
+}
+
+/// Registers `rotor_geometry` and `rotor_open_loop`.
 pub fn register(m: &Bound<'_, PyModule>) -> PyResult<()> {
+    m.add_function(wrap_pyfunction!(rotor_geometry, m)?)?;
     m.add_function(wrap_pyfunction!(rotor_open_loop, m)?)?;
     Ok(())
 }

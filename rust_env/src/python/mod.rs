@@ -9,7 +9,8 @@
 //! - [`scenario`]: `Scenario` (validated once, at construction), `run_scenario`;
 //! - [`env`]: `AgentConfig`, `AgentEnv`; [`batch`]: `AgentBatch`;
 //! - [`reproduce`]: the paper's reproduction (`uam-gym reproduce`);
-//! - [`actuation`]: the rotor model driven open loop (`rotor_open_loop`, for cross-checks);
+//! - [`actuation`]: the rotor geometry and the rotor model driven open loop
+//!   (`rotor_geometry`, `rotor_open_loop`, for cross-checks);
 //! - the constants below: every name and number the Python layer uses comes from here.
 //!
 //! Robustness: every entry point runs inside [`errors::guard`], which turns a Rust panic into
@@ -28,9 +29,11 @@ pub mod scenario;
 use pyo3::prelude::*;
 use pyo3::types::PyDict;
 
+use crate::actuation::MAX_ROTORS;
 use crate::agent::{
-    ActionMode, AgentConfig, RewardWeights, DEFAULT_AUTHORITY, DEFAULT_GAIN_RANGE, D_HAT_SCALE,
-    EPS1_SCALE, EPS2_SCALE, ERR_CLIP, INFO_KEYS, INFO_ROWS, OBS_CLIP, OBS_DIM, OBS_LAYOUT,
+    ActionMode, AgentConfig, RewardWeights, ACT_FLAGS, ACT_INFO_LAYOUT, ACT_INFO_LEN,
+    DEFAULT_AUTHORITY, DEFAULT_GAIN_RANGE, D_HAT_SCALE, EPS1_SCALE, EPS2_SCALE, ERR_CLIP,
+    INFO_KEYS, INFO_ROWS, OBS_CLIP, OBS_DIM, OBS_LAYOUT,
 };
 use crate::controller::{ControllerConfig, PostTa};
 use crate::estimator::{EstimatorKind, DEFAULT_GAMMA, PAPER_GAMMA};
@@ -49,6 +52,14 @@ fn constants(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add("INFO_ROWS", INFO_ROWS)?;
     m.add("INFO_KEYS", INFO_KEYS.to_vec())?;
     m.add("NDOF", NDOF)?;
+    m.add("MAX_ROTORS", MAX_ROTORS)?;
+    m.add("ACT_INFO_LEN", ACT_INFO_LEN)?;
+    m.add("ACT_FLAGS", ACT_FLAGS)?;
+    let act_layout = PyDict::new(py);
+    for (name, start, stop) in ACT_INFO_LAYOUT {
+        act_layout.set_item(name, (start, stop))?;
+    }
+    m.add("ACT_INFO_LAYOUT", act_layout)?;
     m.add("STATE_NAMES", STATE_NAMES.to_vec())?;
     m.add("EPS1_SCALE", EPS1_SCALE)?;
     m.add("EPS2_SCALE", EPS2_SCALE)?;
