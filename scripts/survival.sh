@@ -42,5 +42,21 @@ section() {
   echo "## Hexarotor started on the reference: motor and servo lag, latency"
   echo
   section --actuation hexarotor --start reference --motor-tau 0,0.001,0.002,0.005,0.01,0.03 --servo-tau 0,0.02 --latency 0,0.001
+  echo "## The suite's levels: the island of gains (rho, Gamma, s_hold)"
+  echo
+  echo "Each level with its own lags, latency, noise and disturbances (README, The suite), 8"
+  echo "seeds per cell; \`rho x\` scales rho_1 and rho_2 (the first two actions of"
+  echo "UAMGains-v0), Gamma x the estimator's adaptive gains (the third). Below x0.03 is"
+  echo "outside the gain box; the rows are the search for any constant setting that lasts."
+  echo
+  for level in actuated realistic underactuated hard; do
+    section --level "$level" --estimators kfri,oracle --rho-scale 1,0.5,0.3 --s-hold 0.5,2 --gamma-scale 1,0.1,0.03,0.003
+  done
+  echo "## Where the edge lies on the hexarotor: actuated with its lags swept"
+  echo
+  echo "The \`actuated\` level (no latency) with the motor and servo time constants swept down"
+  echo "to zero: with both at zero the rotors still saturate (thrust in [0, 8] N, 20-deg tilt)."
+  echo
+  section --level actuated --motor-tau 0,0.002,0.005,0.01 --servo-tau 0,0.005,0.02 --gamma-scale 1,0.1,0.01 --rho-scale 1,0.5 --s-hold 0.5 --estimators kfri,oracle
 } > docs/survival.md
 echo "wrote docs/survival.md in $(( $(date +%s) - start )) s"

@@ -134,11 +134,24 @@ def bench_vector(
 
 
 def bench_physics(scenario: str, seconds: float, repeat: int = 1) -> float:
+    """Physics steps per second of ``run_scenario`` (the paper's controller in the core, no
+    agent), over ``seconds`` of simulated time: episodes of seeds 0, 1, ... until that much
+    has run, since on the suite's hardware levels the paper's controller ends its episodes
+    early (a rate over the scheduled steps would count steps never run)."""
     sc = _config.default_scenario(scenario)
     sc["sim"]["duration"] = seconds
     scenario_obj = _core.Scenario(sc)
-    n = round(seconds / sc["sim"]["dt"])
-    return _rate(n, lambda: _core.run_scenario(scenario_obj, 0), repeat)
+    dt = sc["sim"]["dt"]
+    n = round(seconds / dt)
+    best = 0.0
+    for _ in range(max(1, repeat)):
+        done, seed = 0, 0
+        t0 = time.perf_counter()
+        while done < n:
+            done += round(_core.run_scenario(scenario_obj, seed)["t_end"] / dt)
+            seed += 1
+        best = max(best, done / (time.perf_counter() - t0))
+    return best
 
 
 def main(argv: Sequence[str] | None = None) -> int:
