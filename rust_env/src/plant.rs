@@ -134,6 +134,59 @@ impl MassFactor {
     }
 }
 
+/// The parameter-free part of [`Plant::dynamics`] at one state: the trigonometry, `R`, `W`,
+/// the body rate `omega = W eta_dot` and `alpha = W_dot eta_dot`. Two plants evaluated at
+/// the same state (under mismatch, the true plant and the controller's nominal model) share
+/// it through [`Plant::dynamics_at`], bit-identical to two [`Plant::dynamics`] calls.
+#[derive(Debug, Clone, Copy)]
+pub struct Pose {
+    r: Mat3,
+    w: Mat3,
+    /// `(sin, cos)` of `q1` and of `q1 + q2`.
+    q_trig: [(f64, f64); 2],
+    omega: Vec3,
+    alpha: Vec3,
+    xi_dot: Vec8,
+}
+
+impl Pose {
+    /// The kinematics of the state `(xi, xi_dot)`.
+    pub fn new(xi: &Vec8, xi_dot: &Vec8) -> Self {
+        let (sph, cph) = xi[3].sin_cos();
+        let (sth, cth) = xi[4].sin_cos();
+        let (sps, cps) = xi[5].sin_cos();
+        // R = Rz(psi) Ry(theta) Rx(phi)
+        let r = Mat3::new(
+            cps * cth,
+            cps * sth * sph - sps * cph,
+            cps * sth * cph + sps * sph,
+            sps * cth,
+            sps * sth * sph + cps * cph,
+            sps * sth * cph - cps * sph,
+            -sth,
+            cth * sph,
+            cth * cph,
+        );
+        let w = Mat3::new(1.0, 0.0, -sth, 0.0, cph, sph * cth, 0.0, -sph, cph * cth);
+        let (dph, dth, dps) = (xi_dot[3], xi_dot[4], xi_dot[5]);
+        let omega = w * Vec3::new(dph, dth, dps);
+        // W_dot eta_dot
+        let alpha = Vec3::new(
+            -cth * dth * dps,
+            -sph * dph * dth + (cph * cth * dph - sph * sth * dth) * dps,
+            -cph * dph * dth + (-sph * cth * dph - cph * sth * dth) * dps,
+        );
+        Pose {
+            r,
+            w,
+            q_trig: [xi[6].sin_cos(), (xi[6] + xi[7]).sin_cos()],
+            omega,
+            alpha,
+            xi_dot: *xi_dot,
+        }
+    }
+}
+
 /// The aerial manipulator with given bodies. Cheap to copy; everything derived from the
 /// parameters is cached here so the hot path does no repeated work.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -188,9 +241,12 @@ impl Plant {
     }
 
     fn arm(&self, q1: f64, q2: f64) -> ArmKinematics {
+        self.arm_at(q1.sin_cos(), (q1 + q2).sin_cos())
+    }
+
+    /// [`Plant::arm`] from `(sin, cos)` of the rods' absolute angles `q1` and `q1 + q2`.
+    fn arm_at(&self, (s1, c1): (f64, f64), (s2, c2): (f64, f64)) -> ArmKinematics {
         let p = &self.params;
-        let (s1, c1) = q1.sin_cos();
-        let (s2, c2) = (q1 + q2).sin_cos();
         // e = Ry(s) [0,0,-1]; de/ds = e_y x e.
         let e1 = Vec3::new(-s1, 0.0, -c1);
         let e2 = Vec3::new(-s2, 0.0, -c2);
@@ -215,24 +271,22 @@ impl Plant {
     /// `J' m a` with `a` the velocity-product acceleration; for a body with angular velocity
     /// `Omega` and (body-axis) inertia `I`, `J_Omega' (I alpha + Omega x I Omega)`.
     pub fn dynamics(&self, xi: &Vec8, xi_dot: &Vec8) -> Dynamics {
+        self.dynamics_at(&Pose::new(xi, xi_dot))
+    }
+
+    /// [`Plant::dynamics`] at a state whose parameter-free kinematics are already computed:
+    /// the same operations in the same order, so the same bits.
+    pub fn dynamics_at(&self, pose: &Pose) -> Dynamics {
         let p = &self.params;
-        let (sph, cph) = xi[3].sin_cos();
-        let (sth, cth) = xi[4].sin_cos();
-        let (sps, cps) = xi[5].sin_cos();
-        // R = Rz(psi) Ry(theta) Rx(phi)
-        let r = Mat3::new(
-            cps * cth,
-            cps * sth * sph - sps * cph,
-            cps * sth * cph + sps * sph,
-            sps * cth,
-            sps * sth * sph + cps * cph,
-            sps * sth * cph - cps * sph,
-            -sth,
-            cth * sph,
-            cth * cph,
-        );
-        let w = Mat3::new(1.0, 0.0, -sth, 0.0, cph, sph * cth, 0.0, -sph, cph * cth);
-        let arm = self.arm(xi[6], xi[7]);
+        let Pose {
+            r,
+            w,
+            q_trig,
+            omega,
+            alpha,
+            xi_dot,
+        } = *pose;
+        let arm = self.arm_at(q_trig[0], q_trig[1]);
         let [c1, c2] = arm.c;
         let [dc1, dc2] = arm.dc;
         let (m1, m2) = (p.m_1, p.m_2);
@@ -289,15 +343,7 @@ impl Plant {
         m[(7, 6)] = m67;
         m[(7, 7)] = m77;
 
-        // Velocity-product terms (xi_ddot = 0).
-        let (dph, dth, dps) = (xi_dot[3], xi_dot[4], xi_dot[5]);
-        let omega = w * Vec3::new(dph, dth, dps);
-        // W_dot eta_dot
-        let alpha = Vec3::new(
-            -cth * dth * dps,
-            -sph * dph * dth + (cph * cth * dph - sph * sth * dth) * dps,
-            -cph * dph * dth + (-sph * cth * dph - cph * sth * dth) * dps,
-        );
+        // Velocity-product terms (xi_ddot = 0); omega and alpha are in the pose.
         let (ds1, ds2) = (xi_dot[6], xi_dot[6] + xi_dot[7]);
         let cdot1 = dc1[0] * xi_dot[6];
         let cdot2 = dc2[0] * xi_dot[6] + dc2[1] * xi_dot[7];
@@ -391,7 +437,7 @@ impl Plant {
         t: f64,
         dt: f64,
         tau: &Vec8,
-        d_ext: impl Fn(f64) -> Vec8,
+        d_ext: impl FnMut(f64) -> Vec8,
     ) -> Option<State> {
         self.rk4_step_from(s, t, dt, tau, d_ext, None)
     }
@@ -404,10 +450,10 @@ impl Plant {
         t: f64,
         dt: f64,
         tau: &Vec8,
-        d_ext: impl Fn(f64) -> Vec8,
+        mut d_ext: impl FnMut(f64) -> Vec8,
         k1: Option<Vec8>,
     ) -> Option<State> {
-        let deriv = |t: f64, xi: &Vec8, xi_dot: &Vec8| -> Option<Vec8> {
+        let mut deriv = |t: f64, xi: &Vec8, xi_dot: &Vec8| -> Option<Vec8> {
             self.acceleration(xi, xi_dot, &(tau + d_ext(t)))
         };
         let h2 = 0.5 * dt;

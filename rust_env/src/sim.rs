@@ -6,11 +6,11 @@ use rand_chacha::ChaCha8Rng;
 
 use crate::actuation::{vectoring, Actuator, AttitudeCommand, Vectoring};
 use crate::controller::{control, law_terms, LawTerms, Overrides};
-use crate::disturbance::{ExternalDisturbance, SensorNoise};
+use crate::disturbance::{EvalCache, ExternalDisturbance, SensorNoise};
 use crate::error::{ConfigError, Termination};
 use crate::estimator::{AnyEstimator, Estimator, EstimatorInput, EstimatorKind};
 use crate::metrics::{Metrics, MetricsAccumulator, Sample};
-use crate::plant::{MassFactor, Plant, State};
+use crate::plant::{MassFactor, Plant, Pose, State};
 use crate::reference::RefSample;
 use crate::scenario::{Scenario, ValidScenario};
 use crate::sensing::Sensor;
@@ -63,6 +63,8 @@ pub struct Sim {
     plant: Plant,
     mismatch: bool,
     dist: ExternalDisturbance,
+    /// The last `d_ext` evaluated (exact memo, see `ExternalDisturbance::eval_cached`).
+    d_cache: EvalCache,
     sensor: Option<SensorNoise>,
     /// Latency and bias; `None` for the ideal sensor.
     sensing: Option<Sensor>,
@@ -108,6 +110,7 @@ impl Sim {
             plant: model,
             mismatch: false,
             dist: scenario.disturbance.sample(seed, scenario.sim.duration),
+            d_cache: EvalCache::default(),
             sensor: None,
             sensing: Sensor::new(&scenario.sensing, scenario.sim.control_period()),
             actuator: Actuator::new(&scenario.actuation, scenario.sim.dt),
@@ -132,6 +135,7 @@ impl Sim {
         let sc = &self.scenario;
         self.seed = seed;
         self.dist = sc.disturbance.sample(seed, sc.sim.duration);
+        self.d_cache = EvalCache::default();
         self.sensor = sc.disturbance.sensor_noise(seed);
         let true_params = match &sc.disturbance.mismatch {
             Some(m) => m.perturb(&sc.model, seed),
@@ -378,18 +382,19 @@ impl Sim {
             }
         }
         let terms = law_terms(&sc.controller, t, ov.rho_1, ov.rho_2, &r_law, &xi, &xi_dot);
-        let dyn_n = self.model.dynamics(&xi, &xi_dot);
+        let pose_measured = Pose::new(&xi, &xi_dot);
+        let dyn_n = self.model.dynamics_at(&pose_measured);
         let Some(chol_n) = MassFactor::new(&dyn_n.m) else {
             return self.terminate(Termination::NonFinite);
         };
         let minv_delta = chol_n.solve(&terms.delta);
-        let d_ext = self.dist.eval(t);
+        let d_ext = self.dist.eval_cached(t, &mut self.d_cache);
         let exact = !self.mismatch && measured_true;
         // The oracle knows the lumped disturbance, model mismatch included: with it E16
         // becomes exact feedback linearisation on the true model (see README).
         let oracle = self.estimator.kind() == EstimatorKind::Oracle;
         let d_oracle = if oracle && self.mismatch {
-            let dyn_t = self.plant.dynamics(&xi, &xi_dot);
+            let dyn_t = self.plant.dynamics_at(&pose_measured);
             let a = r_law.xi_ddot + terms.eps1 + terms.xi_term;
             d_ext + (dyn_n.m - dyn_t.m) * a + (dyn_n.h - dyn_t.h) + (dyn_n.g - dyn_t.g)
         } else {
@@ -456,8 +461,14 @@ impl Sim {
                 Some(chol_n.solve(&(tau_app + d_ext - dyn_n.h - dyn_n.g))),
             )
         } else if self.mismatch {
-            let s = &self.state;
-            let dyn_t = self.plant.dynamics(&s.xi, &s.xi_dot);
+            // Both models at the true state share its kinematics (the measured one's when
+            // the controller sees the true state).
+            let pose_true = if measured_true {
+                pose_measured
+            } else {
+                Pose::new(&self.state.xi, &self.state.xi_dot)
+            };
+            let dyn_t = self.plant.dynamics_at(&pose_true);
             let Some(acc) = dyn_t
                 .m
                 .cholesky()
@@ -469,7 +480,7 @@ impl Sim {
             let dn = if measured_true {
                 dyn_n
             } else {
-                self.model.dynamics(&s.xi, &s.xi_dot)
+                self.model.dynamics_at(&pose_true)
             };
             (dn.m * acc + dn.h + dn.g - tau, Some(acc))
         } else if actuated {
@@ -513,10 +524,11 @@ impl Sim {
             Some(act) if std::mem::take(&mut self.actuator_advanced) => act.tau_applied(),
             Some(act) => act.advance(&self.state.xi),
         };
-        let dist = &self.dist;
-        let next =
-            self.plant
-                .rk4_step_from(&self.state, t, dt, &tau, |s| dist.eval(s), self.k1.take());
+        let (dist, cache) = (&self.dist, &mut self.d_cache);
+        let d_ext = |s: f64| dist.eval_cached(s, cache);
+        let next = self
+            .plant
+            .rk4_step_from(&self.state, t, dt, &tau, d_ext, self.k1.take());
         self.step += 1;
         match next {
             Some(s) if s.is_finite() => {

@@ -202,6 +202,11 @@ pub struct ExternalDisturbance {
     noise: Option<BandNoise>,
 }
 
+/// The last `(t.to_bits(), d_ext(t))` of [`ExternalDisturbance::eval_cached`]; `Default` is
+/// empty.
+#[derive(Debug, Clone, Copy, Default)]
+pub struct EvalCache(Option<(u64, Vec8)>);
+
 impl ExternalDisturbance {
     /// No disturbance.
     pub fn zero() -> Self {
@@ -228,6 +233,24 @@ impl ExternalDisturbance {
             n.add_to(t, &mut d);
         }
         d
+    }
+
+    /// [`eval`](Self::eval) through `cache`, a one-entry memo keyed by the bits of `t`.
+    /// `eval` is a pure function of `t`, so a hit returns exactly the bits a fresh evaluation
+    /// would: RK4's two midpoint stages share their time, and a step's last stage time
+    /// `t + dt` often has the same bits as the next control update's `(n + 1) dt`. The cache
+    /// belongs to this disturbance: clear it when the disturbance is redrawn.
+    #[inline]
+    pub fn eval_cached(&self, t: f64, cache: &mut EvalCache) -> Vec8 {
+        let bits = t.to_bits();
+        match cache.0 {
+            Some((b, d)) if b == bits => d,
+            _ => {
+                let d = self.eval(t);
+                cache.0 = Some((bits, d));
+                d
+            }
+        }
     }
 
     /// Whether `d_ext` is identically zero (nothing configured, or every drawn term zero).
