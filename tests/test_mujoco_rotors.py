@@ -33,24 +33,20 @@ What agrees to what, and why (numbers measured here, on 2 cores, mujoco 4.0.1):
    exact under RK4: MuJoCo multiplies the RK4-averaged ``act_dot`` by the exact step factor,
    ``mj_nextActivation``, which makes the filter first order: measured 2.9e-2 N at 1 ms.)
 3. **The trajectories** (p, ZYX Euler angles from MuJoCo's quaternion, joints, and their
-   rates) differ at **first order in dt**: ours holds the rotors' generalised force
-   ``R f_b, W' tau_b`` over each RK4 step at the step's *initial* attitude, while MuJoCo
-   applies the body-fixed thrust at every stage, so our force lags the rotating body by
-   ``dt / 2``. MuJoCo itself is converged (1.6e-9 between 1 ms and 0.25 ms). Measured max
-   differences at 1 ms, hexarotor / quadrotor: p 3.2e-3 / 4.4e-4 m, Euler angles 4.3e-3 /
-   3.6e-4 rad, joints 7.3e-4 / 4.5e-4 rad, p_dot 1.2e-2 / 1.9e-3 m/s, Euler rates 9.0e-3 /
-   1.2e-3 rad/s, joint rates 1.0e-2 / 5.7e-3 rad/s, halving with ``dt`` (ratios 1.90-2.00
-   over 1, 0.5, 0.25 ms; the joints mix in a second-order part). The test checks the order
-   and ``RAW_TOL`` (1.5x the measured difference at 1 ms), a tolerance that a 1 % coefficient
-   error (moving MuJoCo by ~2e-4) would pass, hence:
-4. **Richardson**: with the first-order term removed, ``2 x(dt/2) - x(dt)`` of ours agrees
-   with MuJoCo at **second order** (ratio 3.99-4.01 from 1/0.5 ms to 0.5/0.25 ms), at
-   0.5/0.25 ms to, hexarotor / quadrotor: p 2.0e-6 / 1.1e-7, Euler angles 3.1e-6 / 1.9e-7,
-   joints 7.0e-6 / 5.9e-6, p_dot 7.6e-6 / 6.8e-7, Euler rates 8.8e-6 / 1.6e-6, joint rates
-   8.7e-5 / 7.3e-5. ``RICHARDSON_TOL`` is 3x the larger. **Margin**: a 1 % error in
-   ``torque_coefficient_m`` on the MuJoCo side exceeds it 31x (hexarotor, p) and 26x
-   (quadrotor, yaw), in ``motor_time_constant_s`` 134x and 136x; the test requires
-   ``MARGIN = 5``.
+   rates) agree at **second order in dt**: like MuJoCo, ours applies the body-fixed rotor
+   wrench at every RK4 stage's attitude (``Actuator::tau_at``); what remains is that ours holds
+   each motor's and servo's exact step *mean* over the step while MuJoCo integrates the filter
+   states inside RK4. MuJoCo itself is converged (1.6e-9 between 1 ms and 0.25 ms). Measured
+   max differences at 1 ms, hexarotor / quadrotor: p 1.3e-6 / 8.5e-7 m, Euler angles 1.5e-6 /
+   1.4e-6 rad, joints 5.2e-5 / 5.0e-5 rad, p_dot 8.1e-6 / 5.5e-6 m/s, Euler rates 1.6e-5 /
+   1.6e-5 rad/s, joint rates 6.6e-4 / 6.3e-4 rad/s, a quarter of that at each halving of ``dt``
+   (ratios 4.00 over 1, 0.5, 0.25 ms). (Before the wrench was mapped per stage, it was held at
+   the step's initial attitude: first order, 3.2e-3 m and 4.3e-3 rad at 1 ms.) ``RAW_TOL`` is
+   1.5x the measured difference at 1 ms; the test checks it and the order.
+4. **Margin**: at 0.25 ms, against ``RAW_TOL / 16`` (the tolerance at second order), MuJoCo
+   with a 1 % error in ``torque_coefficient_m`` deviates from ours by 1500x (hexarotor, p) and
+   2000x (quadrotor, Euler angles), in ``motor_time_constant_s`` by 6500x and 10000x (the
+   measured ratios to our difference, divided by 1.5); the test requires ``MARGIN = 5``.
 
 Run with ``-s`` to see the measured numbers.
 """
@@ -82,33 +78,24 @@ QUANTITIES = [
     ("eta_dot", "xi_dot", slice(3, 6)),
     ("q_dot", "xi_dot", slice(6, 8)),
 ]
-# First-order agreement at 1 ms: 1.5x the measured max difference (module docstring, item 3).
+# Second-order agreement at 1 ms: 1.5x the measured max difference (module docstring, item 3).
 RAW_TOL = {
     "hexarotor": {
-        "p": 4.8e-3,
-        "eta": 6.4e-3,
-        "q": 1.1e-3,
-        "p_dot": 1.7e-2,
-        "eta_dot": 1.4e-2,
-        "q_dot": 1.5e-2,
+        "p": 2.0e-6,
+        "eta": 2.2e-6,
+        "q": 7.8e-5,
+        "p_dot": 1.2e-5,
+        "eta_dot": 2.3e-5,
+        "q_dot": 9.8e-4,
     },
     "quadrotor": {
-        "p": 6.6e-4,
-        "eta": 5.4e-4,
-        "q": 6.8e-4,
-        "p_dot": 2.8e-3,
-        "eta_dot": 1.7e-3,
-        "q_dot": 8.5e-3,
+        "p": 1.3e-6,
+        "eta": 2.1e-6,
+        "q": 7.4e-5,
+        "p_dot": 8.2e-6,
+        "eta_dot": 2.4e-5,
+        "q_dot": 9.4e-4,
     },
-}
-# Item 4: 3x the larger of the two geometries' measured Richardson residuals at 0.5 / 0.25 ms.
-RICHARDSON_TOL = {
-    "p": 6e-6,
-    "eta": 1e-5,
-    "q": 2.1e-5,
-    "p_dot": 2.3e-5,
-    "eta_dot": 2.6e-5,
-    "q_dot": 2.6e-4,
 }
 MARGIN = 5.0
 
@@ -340,10 +327,10 @@ def test_motor_and_servo_states_match_mujoco_filter(runs):
     assert 100 <= clamped.sum() < len(clamped), "the commands exercise the limits"
 
 
-# --- 3. trajectories: first order ------------------------------------------------------------
+# --- 3. trajectories: second order -----------------------------------------------------------
 
 
-def test_trajectories_converge_to_mujoco_at_first_order(runs):
+def test_trajectories_converge_to_mujoco_at_second_order(runs):
     model = runs["model"]
     coarse_mj, fine_mj = runs[1e-3][4], runs[2.5e-4][4]
     for key, tol in (("xi", 1e-7), ("xi_dot", 1e-6)):  # measured 1.6e-9, 1.4e-8
@@ -357,50 +344,25 @@ def test_trajectories_converge_to_mujoco_at_first_order(runs):
             e.append(max_diff(ours, ref, key, cols, stride, stride))
         errs[name] = e
         for coarse, fine in itertools.pairwise(e):
-            assert 1.8 <= coarse / fine <= 2.2, f"{model} {name}: {e} is not first order"
-        tol = RAW_TOL[model].get(name)
-        if tol is not None:
-            assert e[0] <= tol, f"{model} {name}: {e[0]:.3e} > {tol:.1e} at 1 ms"
+            assert 3.6 <= coarse / fine <= 4.4, f"{model} {name}: {e} is not second order"
+        assert e[0] <= RAW_TOL[model][name], f"{model} {name}: {e[0]:.3e} at 1 ms"
     print(model, {k: f"{v[0]:.2e}" for k, v in errs.items()})
 
 
-# --- 4. Richardson ---------------------------------------------------------------------------
-
-
-def richardson(runs, key: str, dt: float = 5e-4) -> np.ndarray:
-    """``2 x(dt/2) - x(dt)`` of ours, on the ``dt`` grid."""
-    fine, coarse = runs[dt / 2][3][key], runs[dt][3][key]
-    return 2 * fine[::2] - coarse
-
-
-def richardson_error(runs, name: str, key: str, cols: slice, dt: float = 5e-4, ref=None):
-    """Max difference of ``richardson(runs, key, dt)`` to MuJoCo at 0.25 ms (or ``ref``)."""
-    ref = runs[2.5e-4][4] if ref is None else ref
-    stride = round(dt / 2.5e-4)
-    return float(np.abs(richardson(runs, key, dt)[:, cols] - ref[key][::stride, cols]).max())
-
-
-def test_richardson_extrapolate_matches_mujoco_at_second_order(runs):
-    """With the first-order term removed the rest is second order (ratio 4 as ``dt``
-    halves) and within ``RICHARDSON_TOL``."""
-    for name, key, cols in QUANTITIES:
-        e_coarse = richardson_error(runs, name, key, cols, dt=1e-3)
-        e = richardson_error(runs, name, key, cols)
-        assert 3.6 <= e_coarse / e <= 4.4, f"{runs['model']} {name}: {e_coarse:.3e}, {e:.3e}"
-        assert e <= RICHARDSON_TOL[name], f"{runs['model']} {name}: {e:.3e}"
+# --- 4. a wrong coefficient fails ------------------------------------------------------------
 
 
 @pytest.mark.parametrize("scale", ["kappa_scale", "time_constant_scale"])
 def test_one_percent_coefficient_error_is_caught(runs, scale):
-    """The tolerances of item 4 would fail for a 1 % error in ``torque_coefficient_m`` or
-    ``motor_time_constant_s``: MuJoCo with it deviates from our extrapolate by more than
-    ``MARGIN`` times the tolerance in some quantity."""
-    sc = runs[2.5e-4][0]
-    rotor, servo = runs[2.5e-4][1], runs[2.5e-4][2]
+    """The tolerances of item 3, scaled to 0.25 ms at second order, would fail for a 1 % error
+    in ``torque_coefficient_m`` or ``motor_time_constant_s``: MuJoCo with it deviates from our
+    run by more than ``MARGIN`` times the tolerance in some quantity."""
+    sc, rotor, servo, ours, _ = runs[2.5e-4]
     mj = MuJoCoRotors(sc["model"], sc["actuation"], 2.5e-4, **{scale: 1.01})
     ref = mj.run(XI0, XI_DOT0, rotor, servo, sc["sim"]["control_divisor"])
     ratios = {}
     for name, key, cols in QUANTITIES:
-        ratios[name] = richardson_error(runs, name, key, cols, ref=ref) / RICHARDSON_TOL[name]
+        tol = RAW_TOL[runs["model"]][name] / 16
+        ratios[name] = max_diff(ours, ref, key, cols) / tol
     print(runs["model"], scale, {k: f"{v:.0f}" for k, v in ratios.items()})
     assert max(ratios.values()) >= MARGIN, ratios

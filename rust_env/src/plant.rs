@@ -487,8 +487,22 @@ impl Plant {
         mut d_ext: impl FnMut(f64) -> Vec8,
         k1: Option<Vec8>,
     ) -> Option<State> {
+        self.rk4_step_with(s, t, dt, |t, _| tau + d_ext(t), k1)
+    }
+
+    /// [`Plant::rk4_step_from`] with the whole generalised force a function `force(t, xi)`
+    /// of the stage's time and coordinates (rotor thrust fixed in the body frame maps into
+    /// the coordinates at each stage's attitude).
+    pub fn rk4_step_with(
+        &self,
+        s: &State,
+        t: f64,
+        dt: f64,
+        mut force: impl FnMut(f64, &Vec8) -> Vec8,
+        k1: Option<Vec8>,
+    ) -> Option<State> {
         let mut deriv = |t: f64, xi: &Vec8, xi_dot: &Vec8| -> Option<Vec8> {
-            self.acceleration(xi, xi_dot, &(tau + d_ext(t)))
+            self.acceleration(xi, xi_dot, &force(t, xi))
         };
         let h2 = 0.5 * dt;
         let k1v = s.xi_dot;

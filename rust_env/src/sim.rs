@@ -582,16 +582,28 @@ impl Sim {
         let sc = &self.scenario;
         let dt = sc.sim.dt;
         let t = self.t();
-        let tau = match self.actuator.as_mut() {
-            None => self.last.as_ref().map(|r| r.tau).unwrap_or_default(),
-            Some(act) if std::mem::take(&mut self.actuator_advanced) => act.tau_applied(),
-            Some(act) => act.advance(&self.state.xi),
-        };
+        if let Some(act) = self.actuator.as_mut() {
+            if !std::mem::take(&mut self.actuator_advanced) {
+                act.advance(&self.state.xi);
+            }
+        }
         let (dist, cache) = (&self.dist, &mut self.d_cache);
         let d_ext = |s: f64| dist.eval_cached(s, cache);
-        let next = self
-            .plant
-            .rk4_step_from(&self.state, t, dt, &tau, d_ext, self.k1.take());
+        let k1 = self.k1.take();
+        let next = match self.actuator.as_ref() {
+            None => {
+                let tau = self.last.as_ref().map(|r| r.tau).unwrap_or_default();
+                self.plant
+                    .rk4_step_from(&self.state, t, dt, &tau, d_ext, k1)
+            }
+            // The held body wrench at each stage's attitude; at the first stage this is
+            // `tau_applied`, with which the control update computed `k1`.
+            Some(act) => {
+                let mut d_ext = d_ext;
+                self.plant
+                    .rk4_step_with(&self.state, t, dt, |s, xi| act.tau_at(xi) + d_ext(s), k1)
+            }
+        };
         self.step += 1;
         match next {
             Some(s) if s.is_finite() => {
@@ -608,8 +620,8 @@ impl Sim {
     /// period with the rotor thrust and servo torque commands given directly
     /// ([`Actuator::command_rotors`]: clamped to their limits before the lag) instead of
     /// the controller's allocated ones, then the same physics steps as a closed-loop run
-    /// (motors and servos advanced exactly, their generalised force at the true state held
-    /// over each RK4 step, the external disturbance at the stage times). `on_step` runs
+    /// (motors and servos advanced exactly, their step-mean body wrench mapped at each RK4
+    /// stage's true state, the external disturbance at the stage times). `on_step` runs
     /// after every physics step that produced a state. No controller, estimator, sensor or
     /// metrics are involved and the error bound is not checked; the episode still ends at
     /// its duration or on a non-finite state or `|theta| > max_abs_theta`. Returns whether a

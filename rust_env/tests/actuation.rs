@@ -390,30 +390,43 @@ fn explicit_ideal_actuation_is_today_bit_for_bit() {
 #[test]
 fn a_fast_unsaturated_hexarotor_converges_to_the_ideal_plant() {
     // With no lag and no limits in reach, the hexarotor applies the commanded force up to
-    // the allocation's rounding (and the held-over-the-step attitude of the map back, which
-    // is the state at the step start, exactly what the ideal tau is applied at).
-    // Start on the reference (the paper's start, q = 0 against q_d = [1, -0.5], asks for
-    // lateral forces no tilted hexarotor has).
+    // the allocation's rounding, except that it holds the body wrench over a physics step
+    // (mapped at every RK4 stage's attitude) where the ideal plant holds the generalised
+    // force (both over the control period, here the physics step): the two differ at
+    // first order in it. Start on the reference (the paper's start, q = 0 against
+    // q_d = [1, -0.5], asks for lateral forces no tilted hexarotor has).
     let start = Scenario::paper().started_on_reference();
-    let mut sc = start.clone();
-    sc.actuation = ActuationConfig {
+    let hexarotor = ActuationConfig {
         motor_time_constant_s: 0.0,
         servo_time_constant_s: 0.0,
         thrust_max_n: 1e3,
         servo_torque_max_nm: 1e3,
         ..ActuationConfig::hexarotor()
     };
-    // (At 1.38 s the arm's pitch torque drives a rotor to zero thrust: saturation.)
-    let (ideal, _) = trace(&start, 0, 1.3);
-    let (hex, m) = trace(&sc, 0, 1.3);
-    assert_eq!(ideal.len(), hex.len());
-    let worst = ideal
-        .iter()
-        .zip(&hex)
-        .map(|(a, b)| (a.0 - b.0).amax())
-        .fold(0.0f64, f64::max);
-    assert!(worst < 1e-9, "max state difference {worst}");
-    assert_eq!(m.actuator_saturation_fraction, Some(0.0));
+    let mut worst = Vec::new();
+    for dt in [1e-3, 5e-4, 2.5e-4] {
+        let mut ideal = start.clone();
+        ideal.sim.dt = dt;
+        let mut sc = ideal.clone();
+        sc.actuation = hexarotor;
+        // (At 1.38 s the arm's pitch torque drives a rotor to zero thrust: saturation.)
+        let (a, _) = trace(&ideal, 0, 1.3);
+        let (b, m) = trace(&sc, 0, 1.3);
+        assert_eq!(a.len(), b.len());
+        assert_eq!(m.actuator_saturation_fraction, Some(0.0));
+        worst.push(
+            a.iter()
+                .zip(&b)
+                .map(|(x, y)| (x.0 - y.0).amax())
+                .fold(0.0f64, f64::max),
+        );
+    }
+    // Measured 4.2e-6 m or rad at 1 ms, halving with the step.
+    assert!(worst[0] < 1e-5, "{worst:?}");
+    for w in worst.windows(2) {
+        let r = w[0] / w[1];
+        assert!((1.8..2.2).contains(&r), "not first order: {worst:?}");
+    }
 }
 
 #[test]

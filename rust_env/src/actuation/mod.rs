@@ -13,12 +13,12 @@
 //!
 //! and once per physics step the motors and servos advance by their exact first-order
 //! response ([`FirstOrderLag`]), and the applied rotor thrusts are mapped back into the eight
-//! generalised forces at the *true* state (`R f_b` for `p`, `W' tau_b` for the Euler angles),
-//! held over the RK4 step like the ideal `tau`. Holding it at the step's initial attitude
-//! makes the rotor plant first order in `dt` once the base rotates (the body-fixed thrust
-//! lags the body by `dt / 2`): against MuJoCo, which applies it at every RK4 stage, 3 mm and
-//! 4 mrad after 1 s of open-loop tumbling at `dt = 1 ms`, halving with `dt`
-//! (`tests/test_mujoco_rotors.py`).
+//! generalised forces at the *true* state (`R f_b` for `p`, `W' tau_b` for the Euler angles)
+//! of every RK4 stage ([`Actuator::tau_at`]): the thrusts' step means are held in the body
+//! frame, which turns with the body. (Holding the generalised force of the step's initial
+//! attitude instead made the rotor plant first order in `dt`: 3 mm and 4 mrad from MuJoCo
+//! after 1 s of open-loop tumbling at `dt = 1 ms`; per stage it is second order, 1.3e-6 m
+//! and 1.5e-6 rad, `tests/test_mujoco_rotors.py`.)
 //!
 //! Default numbers ([`ActuationConfig::hexarotor`]) describe a ~2-kg class hexacopter
 //! carrying the paper's bodies (`m_tot = 2.2 kg`, [`crate::plant::BodyParams`]):
@@ -373,6 +373,9 @@ pub struct Actuator {
     /// Thrust factor of each rotor (1: healthy; [`Actuator::degrade`]).
     efficiency: [f64; MAX_ROTORS],
     tau_applied: Vec8,
+    /// Body force and torque of the applied thrusts over the current physics step, and the
+    /// servo torques: held in the body (and joint) frame while RK4 moves the state.
+    wrench: (Vec3, Vec3, [f64; 2]),
     saturated: bool,
     started: bool,
 }
@@ -397,6 +400,7 @@ impl Actuator {
             applied: [0.0; MAX_ROTORS],
             efficiency: [1.0; MAX_ROTORS],
             tau_applied: Vec8::zeros(),
+            wrench: (Vec3::zeros(), Vec3::zeros(), [0.0; 2]),
             saturated: false,
             started: false,
         })
@@ -411,6 +415,7 @@ impl Actuator {
         self.applied = [0.0; MAX_ROTORS];
         self.efficiency = [1.0; MAX_ROTORS];
         self.tau_applied = Vec8::zeros();
+        self.wrench = (Vec3::zeros(), Vec3::zeros(), [0.0; 2]);
         self.saturated = false;
         self.servo.reset();
     }
@@ -512,8 +517,9 @@ impl Actuator {
         self.thrust_max * self.rotors.len() as f64
     }
 
-    /// One physics step: advances motors and servos exactly, and returns the generalised
-    /// force they apply over the step at the true coordinates `xi` (held over the step).
+    /// One physics step: advances motors and servos exactly (their step means are held
+    /// over the step, as body wrench and joint torques) and returns the generalised force
+    /// they apply at the true coordinates `xi` of the step's start.
     pub fn advance(&mut self, xi: &Vec8) -> Vec8 {
         let n = self.rotors.len();
         for i in 0..n {
@@ -522,11 +528,20 @@ impl Actuator {
                 self.motor.step(&mut self.thrust[i], self.cmd[i]) * self.efficiency[i];
         }
         let (f_b, tau_b) = self.rotors.wrench(&self.applied[..n]);
-        let mut tau = rotors::generalized_from_body_wrench(&f_b, &tau_b, xi);
-        let q = self.servo.advance();
+        self.wrench = (f_b, tau_b, self.servo.advance());
+        self.tau_applied = self.tau_at(xi);
+        self.tau_applied
+    }
+
+    /// The generalised force of this physics step's held body wrench and joint torques at
+    /// coordinates `xi` (`R f_b` for `p`, `W' tau_b` for the Euler angles): the rotors turn
+    /// with the body, so every RK4 stage maps the wrench at its own attitude (holding the
+    /// generalised force instead would make the rotor plant first order in `dt`).
+    pub fn tau_at(&self, xi: &Vec8) -> Vec8 {
+        let (f_b, tau_b, q) = &self.wrench;
+        let mut tau = rotors::generalized_from_body_wrench(f_b, tau_b, xi);
         tau[6] = q[0];
         tau[7] = q[1];
-        self.tau_applied = tau;
         tau
     }
 
