@@ -31,6 +31,41 @@ fn hexarotor_scenario() -> Scenario {
     sc
 }
 
+/// The suite's `realistic` level and its ideal counterpart (the same scenario with the ideal
+/// actuation and no latency). The paper's controller loses `realistic` within 0.19-0.86 s
+/// (README), so these two are warmed 100 steps and measured over 50: the rule base is young,
+/// but every realistic step runs allocation, motors, servos and the latency buffer.
+fn realistic_pair() -> [(&'static str, Scenario); 2] {
+    let real = Scenario::preset("realistic").expect("a preset");
+    let mut ideal = real.clone();
+    ideal.actuation.model = uam_env::actuation::ActuationModel::Ideal;
+    ideal.sensing.latency_s = 0.0;
+    [("realistic_kfri", real), ("realistic_kfri_ideal", ideal)]
+}
+
+fn suite_step(c: &mut Criterion) {
+    let mut g = c.benchmark_group("suite_step");
+    for (name, sc) in realistic_pair() {
+        let ov = Overrides::nominal(&sc.controller);
+        let mut warm = Sim::with_seed(&sc, 7).unwrap();
+        warm.step(100, &ov).unwrap();
+        let mut probe = warm.clone();
+        probe.step(50, &ov).unwrap();
+        assert!(
+            probe.terminated().is_none(),
+            "{name} ended inside the measured steps"
+        );
+        g.bench_function(name, |b| {
+            b.iter_batched_ref(
+                || warm.clone(),
+                |sim| sim.step(black_box(50), &ov).unwrap(),
+                BatchSize::SmallInput,
+            )
+        });
+    }
+    g.finish();
+}
+
 fn one_step(c: &mut Criterion) {
     let mut g = c.benchmark_group("step");
     for (name, sc) in [
@@ -102,5 +137,5 @@ fn batch(c: &mut Criterion) {
     g.finish();
 }
 
-criterion_group!(benches, one_step, paper_run, batch);
+criterion_group!(benches, one_step, suite_step, paper_run, batch);
 criterion_main!(benches);
