@@ -71,6 +71,19 @@ def _mark_ta(ax, t_a: float | None) -> None:
         ax.axvline(t_a, color="0.5", lw=0.8, ls=":")
 
 
+def _save(fig, path: str | Path, rect: tuple[float, float, float, float] | None = None) -> Path:
+    """Lays out ``fig``, writes it to ``path`` (parents made) and closes it."""
+    if rect is None:
+        fig.tight_layout()
+    else:
+        fig.tight_layout(rect=rect)
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+    return path
+
+
 def _finish(fig, axes, path: Path, title: str) -> Path:
     """Grid, one legend for the figure under its title, layout, PNG."""
     for ax in np.ravel(axes):
@@ -80,11 +93,7 @@ def _finish(fig, axes, path: Path, title: str) -> Path:
     if handles:
         fig.legend(handles, labels, loc="upper center", bbox_to_anchor=(0.5, 0.96),
                    ncol=min(len(labels), 4), frameon=False, fontsize=9)
-    fig.tight_layout(rect=(0, 0, 1, 0.92))
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fig.savefig(path, dpi=110)
-    plt.close(fig)
-    return path
+    return _save(fig, path, (0, 0, 1, 0.92))
 
 
 def _tracking_panels(ax, err, traces: Mapping[str, Trace], s: str, unit: str,
@@ -182,11 +191,7 @@ def fig_rule_count(traces: Mapping[str, Trace], path: str | Path,
     ax.set_title("Rule count over time", fontsize=10)
     ax.legend(fontsize=8)
     ax.grid(True, lw=0.3, alpha=0.6)
-    fig.tight_layout()
-    Path(path).parent.mkdir(parents=True, exist_ok=True)
-    fig.savefig(path, dpi=110)
-    plt.close(fig)
-    return Path(path)
+    return _save(fig, path)
 
 
 def reproduction_figures(traces: Mapping[str, Trace], out: str | Path,
@@ -248,11 +253,7 @@ def fig_rmse_bars(summary: Mapping, path: str | Path) -> Path:
                              loc="left")
     fig.suptitle("Steady-state tracking error over [t_a, T], mean with 95 % interval",
                  fontsize=10)
-    fig.tight_layout()
-    Path(path).parent.mkdir(parents=True, exist_ok=True)
-    fig.savefig(path, dpi=110)
-    plt.close(fig)
-    return Path(path)
+    return _save(fig, path)
 
 
 def fig_performance_profiles(rows, path: str | Path, n_thresholds: int = 400) -> Path:
@@ -297,8 +298,4 @@ def fig_performance_profiles(rows, path: str | Path, n_thresholds: int = 400) ->
                 ax.legend(fontsize=7, loc="lower right")
     fig.suptitle("Performance profiles (terminated episodes never count as below τ)",
                  fontsize=10)
-    fig.tight_layout()
-    Path(path).parent.mkdir(parents=True, exist_ok=True)
-    fig.savefig(path, dpi=110)
-    plt.close(fig)
-    return Path(path)
+    return _save(fig, path)
