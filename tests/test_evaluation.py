@@ -248,6 +248,11 @@ def test_the_table_of_a_tiny_run_by_hand(tmp_path):
     assert none["poi_pos"]["estimate"] == sum(wins) / 2 <= 0.5
     assert none["pos_rmse_iqm"]["estimate"] == "inf"
     assert none["terminated"]["lo"] == pytest.approx(stats.proportion_ci(k, 2).lo)
+    # how long its episodes lasted: the median and quartiles of t_end, by hand
+    t_none = sorted(r["t_end"] for r in rows if r["controller"] == "paper:none")
+    assert none["lasted"]["estimate"] == pytest.approx(sum(t_none) / 2)
+    assert (none["lasted"]["lo"], none["lasted"]["hi"]) == pytest.approx(
+        (t_none[0] + 0.25 * (t_none[1] - t_none[0]), t_none[0] + 0.75 * (t_none[1] - t_none[0])))
     assert table["paper"]["poi_pos"] is None  # the reference against itself: no figure
     assert table["paper"]["saturation"]["n"] == 0  # ideal plant: no actuation figures
     md = (tmp_path / "table.md").read_text()
@@ -256,6 +261,7 @@ def test_the_table_of_a_tiny_run_by_hand(tmp_path):
     assert f"| {k}/2 · {50 * k:.1f} % [" in line and "| ∞ " in line
     assert line.endswith("| — | — |")
     assert "| `randomized` | **paper** (reference) | — | 2 | 0/2 · 0.0 % [" in md
+    assert "| 0/2 · 0.0 % [0.0, 65.8] | all |" in md  # nothing terminated: no time to show
     # two training seeds: each one's IQM beside the pooled one (n = 2: the mean of 2)
     per = [sorted(score("two", "pos_rmse_cm")[2 * k: 2 * k + 2]) for k in (0, 1)]
     assert table["two"]["pos_rmse_iqm_per_member"] == pytest.approx(

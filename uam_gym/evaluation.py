@@ -685,6 +685,14 @@ def summarize(rows: Sequence[Mapping[str, Any]], reference: str, seed: int = 0) 
                     proto["poi_vs_reference"][key] = stats.poi_ci(x, y, seed=seed).as_dict()
             for key, _, _ in ACTUATION_KEYS:
                 proto[key] = stats.mean_ci(col(key)).as_dict()
+            # How long the episodes lasted: where every controller terminates (P(better)
+            # ties at 1/2), the time to termination still ranks them.
+            lasted = col("t_end")
+            lasted = lasted[np.isfinite(lasted)]
+            q1, med, q3 = (np.percentile(lasted, [25, 50, 75]) if lasted.size
+                           else (math.nan,) * 3)
+            proto["lasted_s"] = {"estimate": float(med), "lo": float(q1), "hi": float(q3),
+                                 "n": int(lasted.size), "what": "median [Q1, Q3]"}
             entry["protocol"] = proto
             per[name] = entry
         out["scenarios"][sc] = {"seeds": seeds, "controllers": per}
@@ -783,7 +791,7 @@ def markdown(summary: Mapping[str, Any], rows: Sequence[Mapping[str, Any]],
 
 
 TABLE_COLUMNS = ("level", "controller", "training seeds", "episodes", "terminated",
-                 "pos. RMSE IQM (cm)", "joint RMSE IQM (rad)", "P(better pos.)",
+                 "lasted (s)", "pos. RMSE IQM (cm)", "joint RMSE IQM (rad)", "P(better pos.)",
                  "P(better joint)", "saturated", "rotor power proxy")
 
 
@@ -812,7 +820,7 @@ def table(summary: Mapping[str, Any]) -> list[dict[str, Any]]:
             k = round(t["estimate"] * t["n"]) if t["n"] else 0
             rec: dict[str, Any] = {
                 "level": sc, "controller": name, "members": e["members"], "episodes": e["n"],
-                "terminated": t, "terminated_count": k,
+                "terminated": t, "terminated_count": k, "lasted": p["lasted_s"],
                 "pos_rmse_iqm": p["iqm"]["pos_rmse_cm"],
                 "joint_rmse_iqm": p["iqm"]["joint_rmse_rad"],
                 "poi_pos": p["poi_vs_reference"].get("pos_rmse_cm"),
@@ -827,6 +835,7 @@ def table(summary: Mapping[str, Any]) -> list[dict[str, Any]]:
                 f"`{sc}`", name if name != ref else f"**{name}** (reference)",
                 ", ".join(m for m in e["members"] if m) or "—", str(e["n"]),
                 f"{k}/{t['n']} · {rate.format(percent=True)}" if t["n"] else "—",
+                _cell(rec["lasted"], 3) if k else "all",
                 _cell(rec["pos_rmse_iqm"], 3), _cell(rec["joint_rmse_iqm"], 4),
                 _cell(rec["poi_pos"], 2), _cell(rec["poi_joint"], 2),
                 _cell(rec["saturation"], 3, e["n"]), _cell(rec["rotor_power"], 1, e["n"]),
@@ -852,8 +861,10 @@ def table_markdown(summary: Mapping[str, Any], command: str | None = None) -> st
         "is the worst score (+inf), so it is never dropped and an IQM is ∞ once more than a "
         "quarter of the episodes terminated. *P(better)*: probability that the controller's "
         "RMSE is lower than the reference's on the same test episode (ties, e.g. both "
-        "terminated, count 1/2), with its bootstrap interval. *saturated*: mean share of the "
-        "allocation's updates that saturated (every episode); *rotor power proxy*: mean of "
+        "terminated, count 1/2), with its bootstrap interval. *lasted*: median [first, third "
+        "quartile] of the time the episodes lasted, s (\"all\": none terminated). "
+        "*saturated*: mean share of the allocation's updates that saturated (every episode); "
+        "*rotor power proxy*: mean of "
         "`Σ f_i^1.5` (N^1.5) over the episodes that ran to the end; — on the ideal plant, "
         "which has no rotors. `paper` is one deterministic run: no interval.",
     ]
@@ -871,7 +882,7 @@ def table_markdown(summary: Mapping[str, Any], command: str | None = None) -> st
 
 def _table_csv(summary: Mapping[str, Any], path: Path) -> None:
     cols = ["level", "controller", "members", "episodes", "terminated_count"]
-    ivs = ["terminated", "pos_rmse_iqm", "joint_rmse_iqm", "poi_pos", "poi_joint",
+    ivs = ["terminated", "lasted", "pos_rmse_iqm", "joint_rmse_iqm", "poi_pos", "poi_joint",
            "saturation", "rotor_power"]
     head = cols + [f"{k}_{p}" for k in ivs for p in ("estimate", "lo", "hi")]
     with open(path, "w", newline="") as f:
