@@ -124,6 +124,32 @@ def test_train_a_few_hundred_steps(tmp_path, algo, env):
     assert act.shape == ((8,) if env == "residual" else (3,))
 
 
+def test_train_on_a_level_replaces_the_configs_scenario(tmp_path, monkeypatch):
+    from uam_gym import sb3
+
+    cfg = tmp_path / "ppo.yml"
+    cfg.write_text(f"uam_gym/UAMResidual-v0:\n  {TINY['ppo']}  env_kwargs:\n"
+                   "    scenario: randomized\n")
+    made = []
+    real = sb3.UAMSB3VecEnv.__init__
+
+    def spy(self, *args, **kwargs):
+        made.append(kwargs.get("scenario"))
+        real(self, *args, **kwargs)
+
+    monkeypatch.setattr(sb3.UAMSB3VecEnv, "__init__", spy)
+    out = tmp_path / "run"
+    assert cli.main(["train", "--env", "residual", "--scenario", "realistic", "--config",
+                     str(cfg), "--out", str(out), "--no-progress"]) == 0
+    assert made == ["realistic"]
+    info = json.loads((out / "train.json").read_text())
+    assert info["hyperparameters"]["env_kwargs"]["scenario"] == "realistic"
+    assert "--scenario realistic" in info["command"]
+    with pytest.raises(SystemExit) as e:
+        cli.main(["train", "--env", "residual", "--scenario", "moon"])
+    assert e.value.code == 2
+
+
 def test_train_refuses_observation_normalisation(tmp_path, capsys):
     cfg = tmp_path / "ppo.yml"
     cfg.write_text("uam_gym/UAMResidual-v0:\n  n_envs: 1\n  n_timesteps: 64\n  normalize: true\n")

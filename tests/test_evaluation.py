@@ -388,3 +388,25 @@ def test_actuation_figures_reach_the_rows():
     assert row["actuator_saturation_fraction"] == 0.9 and math.isnan(row["rotor_power_proxy"])
     assert math.isnan(ev.episode_row(_metrics([1.0] * 8, [1.0] * 8, [1.0] * 8), 3.0)[
         "rotor_power_proxy"])
+
+
+def test_a_policy_is_evaluated_with_the_action_meaning_it_was_trained_with(tmp_path):
+    # A shipped level policy's record (s<seed>.json) and a trainer's folder (train.json).
+    rec = {"hyperparameters": {"env_kwargs": {
+        "scenario": "realistic", "gain_range": [[0.3, 1.25], [0.3, 1.25], [0.003, 3.0]],
+        "reward_weights": {"termination": 2000.0}}}}
+    (tmp_path / "s0.json").write_text(json.dumps(rec))
+    got = ev.training_action_kwargs(tmp_path / "s0.zip")
+    assert got == {"gain_range": [[0.3, 1.25], [0.3, 1.25], [0.003, 3.0]]}  # not the reward
+    run = tmp_path / "run"
+    run.mkdir()
+    (run / "train.json").write_text(json.dumps({"hyperparameters": {"env_kwargs": {
+        "authority": [1.0] * 8}}}))
+    assert ev.training_action_kwargs(run / "model.zip") == {"authority": [1.0] * 8}
+    assert ev.training_action_kwargs(tmp_path / "none" / "x.zip") == {}
+    c = ev.Controller("g", "g", env_id=ev.GAINS_ID, action_kwargs=got)
+    kw = c.env_kwargs("realistic")
+    assert kw["gain_range"] == got["gain_range"] and kw["scenario"] == "realistic"
+    (tmp_path / "bad.json").write_text("{")
+    with pytest.raises(ValueError, match="not JSON"):
+        ev.training_action_kwargs(tmp_path / "bad.zip")

@@ -222,7 +222,7 @@ def _cmd_train(args: argparse.Namespace) -> int:
     from uam_gym import train
 
     plan = train.plan(args.env, args.algo, args.timesteps, config=args.config,
-                      n_envs=args.n_envs)
+                      n_envs=args.n_envs, scenario=args.scenario)
     for note in plan.warnings:
         print(f"uam-gym train: warning: {note}", file=sys.stderr)
     train.run(plan, args.seed, args.out, checkpoint_freq=args.checkpoint_freq,
@@ -242,8 +242,11 @@ def _cmd_tune(args: argparse.Namespace) -> int:
     res = tune.tune(args.trials, args.seeds, args.out, sampler_seed=args.sampler_seed,
                     scenario=args.scenario, estimator=args.estimator,
                     progress=not args.no_progress, command="uam-gym " + shlex.join(args.argv),
-                    ray=args.ray, parallel=args.parallel, chunk_size=args.chunk_size)
-    print(f"best objective {res['best_value']:.4f} (paper = 1) with {res['best_params']}")
+                    ray=args.ray, parallel=args.parallel, chunk_size=args.chunk_size,
+                    objective=args.objective)
+    paper = res["paper_reference"].get("objective", 1.0)
+    print(f"best objective {res['best_value']:.4f} (paper = {paper:.4g}) with "
+          f"{res['best_params']}")
     print(f"wrote {args.out}/best.json, {args.out}/trials.csv")
     return 0
 
@@ -298,6 +301,9 @@ def build_parser() -> argparse.ArgumentParser:
                    help="agent steps (default: the config's n_timesteps)")
     t.add_argument("--config", default=None,
                    help="rl-zoo3 YAML (default: the shipped uam_gym/data/configs/ALGO.yml)")
+    t.add_argument("--scenario", choices=SCENARIOS, default=None,
+                   help="level to train on (default: the config's env_kwargs.scenario, "
+                   "randomized in the shipped ones)")
     t.add_argument("--n-envs", type=_positive, default=None,
                    help="environments (default: the config's n_envs)")
     t.add_argument("--checkpoint-freq", type=_positive, default=100_000,
@@ -350,7 +356,9 @@ def build_parser() -> argparse.ArgumentParser:
         help="tune the analytic controller's gains with Optuna",
         description="Optuna (seeded TPE) over rho_1, rho_2, s_hold and the Gamma scale on "
         "training seeds; the objective is the steady-state position and joint RMSE relative "
-        "to the paper's gains on the same seeds. Writes DIR/best.json (for "
+        "to the paper's gains on the same seeds, or (--objective absolute, for the levels "
+        "where the paper's gains terminate) in fixed units with a terminated episode costing "
+        "more the earlier it ends (uam_gym.tune). Writes DIR/best.json (for "
         "`uam-gym evaluate --controllers tuned:DIR/best.json`) and DIR/trials.csv. Needs "
         f"the rl extra ({RL_EXTRA}).",
     )
@@ -358,8 +366,11 @@ def build_parser() -> argparse.ArgumentParser:
     u.add_argument("--seeds", type=_seeds, default="100-119",
                    help="tuning seeds (keep them apart from evaluation's)")
     u.add_argument("--sampler-seed", type=_non_negative, default=0, help="TPE sampler seed")
-    u.add_argument("--scenario", choices=["randomized", "paper"], default="randomized",
-                   help="scenario of the episodes")
+    u.add_argument("--scenario", choices=SCENARIOS, default="randomized",
+                   help="level (scenario preset) of the episodes")
+    u.add_argument("--objective", choices=["relative", "absolute"], default="relative",
+                   help="relative to the paper's gains (which must finish every tuning "
+                   "episode) or absolute (fixed units; Gamma scale searched down to 0.001)")
     u.add_argument("--estimator", choices=["kfri", "tsk", "none", "oracle"], default="kfri",
                    help="disturbance estimator")
     u.add_argument("--out", default="out/tune", help="output directory")

@@ -90,13 +90,40 @@ class Controller:
     member: str = ""
     """The training seed (``s0``, ``s1``, ...) of one policy of a method shipped with several;
     the rows of every member carry the controller's ``name``."""
+    action_kwargs: dict[str, Any] = field(default_factory=dict)
+    """What the policy's actions mean, as it was trained (:data:`ACTION_KEYS` of its training
+    record's ``env_kwargs``); empty: the environment's defaults."""
 
     def env_kwargs(self, scenario: str) -> dict[str, Any]:
         """The environment keywords of this controller on ``scenario``."""
         sc: Any = scenario
         if self.gains is not None:
             sc = tuned_scenario(scenario, self.gains)
-        return {"scenario": sc, "estimator": self.estimator, "post_ta": self.post_ta}
+        return {"scenario": sc, "estimator": self.estimator, "post_ta": self.post_ta,
+                **self.action_kwargs}
+
+
+ACTION_KEYS = ("authority", "gain_range", "agent_period")
+"""Environment keywords that give a policy's actions their meaning: a policy is evaluated
+with the values it was trained with (the reward's weights and the scenario are not among
+them: the evaluation's are the benchmark's)."""
+
+
+def training_action_kwargs(path: str | Path) -> dict[str, Any]:
+    """The :data:`ACTION_KEYS` of the training record beside an SB3 zip: ``NAME.json`` (a
+    shipped ``s<seed>.zip``'s) or the trainer's ``train.json`` in the same folder; empty when
+    there is none."""
+    p = Path(path)
+    for rec in (p.with_suffix(".json"), p.parent / "train.json"):
+        if not rec.is_file():
+            continue
+        try:
+            data = json.loads(rec.read_text())
+        except (UnicodeDecodeError, json.JSONDecodeError) as e:
+            raise ValueError(f"training record {str(rec)!r} is not JSON ({e})") from None
+        kw = (data.get("hyperparameters") or {}).get("env_kwargs") or {}
+        return {k: kw[k] for k in ACTION_KEYS if k in kw}
+    return {}
 
 
 def tuned_scenario(scenario: str, gains: Mapping[str, float]) -> dict[str, Any]:
@@ -205,7 +232,8 @@ def _policy_controller(label: str, spec: str, path: str | Path,
                for i in range(0, len(rows), POLICY_BLOCK)]
         return np.asarray(np.concatenate(act)[:n], dtype=np.float32)
 
-    return Controller(label, spec, env_id=env_id, policy=policy, member=member)
+    return Controller(label, spec, env_id=env_id, policy=policy, member=member,
+                      action_kwargs=training_action_kwargs(path))
 
 
 REFERENCES = ("paper", "paper:tsk", "paper:none", "paper:oracle")

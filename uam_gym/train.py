@@ -190,9 +190,11 @@ def plan(
     timesteps: int | None = None,
     config: str | Path | None = None,
     n_envs: int | None = None,
+    scenario: str | None = None,
 ) -> Plan:
     """Checks a training run without starting it: the names, the config file and its entry,
-    the budget. Raises ``ValueError`` / ``FileNotFoundError`` naming what is wrong; returns the
+    the budget. ``scenario`` replaces the entry's ``env_kwargs.scenario`` (the level trained
+    on). Raises ``ValueError`` / ``FileNotFoundError`` naming what is wrong; returns the
     :class:`Plan` with its warnings (SAC/TD3 budgets that never leave ``learning_starts``)."""
     if env not in ENV_IDS:
         raise ValueError(f"--env {env!r}: allowed {', '.join(ENV_IDS)}")
@@ -201,6 +203,12 @@ def plan(
     env_id = ENV_IDS[env]
     cfg_path = Path(config) if config is not None else default_config(algo)
     hp = read_config(cfg_path, env_id)
+    if scenario is not None:
+        from uam_gym import _core
+
+        if scenario not in _core.PRESETS:
+            raise ValueError(f"scenario {scenario!r}: allowed {', '.join(_core.PRESETS)}")
+        hp["env_kwargs"] = {**dict(hp.get("env_kwargs") or {}), "scenario": scenario}
     n = int(n_envs if n_envs is not None else hp.get("n_envs", 1))
     if n < 1:
         raise ValueError(f"n_envs = {n}: allowed >= 1")
@@ -238,6 +246,7 @@ def train(
     progress_bar: bool = True,
     verbose: int = 0,
     command: str | None = None,
+    scenario: str | None = None,
 ) -> Path:
     """Trains ``algo`` on ``env`` (``residual`` or ``gains``) and returns the saved zip.
 
@@ -245,7 +254,7 @@ def train(
     ``tb/`` (tensorboard), ``config.yml`` (the hyperparameters used) and ``train.json``
     (command, seed, steps, wall time, versions). :func:`plan` then :func:`run`.
     """
-    p = plan(env, algo, timesteps, config, n_envs)
+    p = plan(env, algo, timesteps, config, n_envs, scenario)
     for note in p.warnings:
         warnings.warn(note, stacklevel=2)
     return run(p, seed, out, checkpoint_freq=checkpoint_freq, progress_bar=progress_bar,

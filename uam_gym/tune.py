@@ -11,6 +11,18 @@ controller's episode of the same seed::
     J = mean_i [ pos_rmse_i / pos_rmse_paper_i + joint_rmse_i / joint_rmse_paper_i ] / 2
 
 so the paper's gains score 1.0; an episode that terminates scores ``TERMINATION_COST``.
+That needs the paper's controller to finish every tuning episode, which it does on the ideal
+levels only: on the hardware levels (``actuated`` and harder) it terminates in every episode
+within a second, so there the objective is *absolute* (``objective="absolute"``)::
+
+    J = mean_i [ pos_rmse_i / POS_UNIT_CM + joint_rmse_i / JOINT_UNIT_RAD ] / 2   (survived)
+    J_i = TERMINATION_COST * (2 - t_end_i / T)                                  (terminated)
+
+in units of the paper controller's mean RMSE on the ideal ``randomized`` tuning seeds, so the
+scales mean the same on every level; a terminated episode costs more than any survived one,
+and less the longer it lasted, which gives the search a slope where nothing survives yet. The
+absolute objective searches the Gamma scale down to ``0.001`` (:data:`WIDE_SPACE`): under
+actuator lag only small estimator gains survive (the survival map, ``docs/survival.md``).
 The sampler is Optuna's TPE seeded with ``--sampler-seed``, and every trial's episodes are
 seeded, so a tuning run is reproducible. Use seeds disjoint from the evaluation seeds.
 
@@ -47,20 +59,41 @@ SPACE = {
 }
 """Search ranges. The paper's values: rho_1 = 3.5, rho_2 = 3, s_hold = 0.5 (our default),
 gamma_scale = 1."""
+WIDE_SPACE = {**SPACE, "gamma_scale": (0.001, 10.0)}
+"""The absolute objective's ranges: Gamma scales down to 0.001."""
 PAPER = {"rho_1": 3.5, "rho_2": 3.0, "s_hold": 0.5, "gamma_scale": 1.0}
 TERMINATION_COST = 100.0
-"""Objective of a terminated episode (the paper's gains score 1 per episode)."""
+"""Objective of a terminated episode (the paper's gains score 1 per episode); the absolute
+objective's ranges from it (terminated at ``T``) to twice it (at 0)."""
+POS_UNIT_CM = 8.415
+JOINT_UNIT_RAD = 0.04991
+"""The absolute objective's units: the paper controller's mean steady-state position and joint
+RMSE on ``randomized`` seeds 100-119 (``uam_gym/data/tuned/best.json``, ``paper_reference``)."""
+OBJECTIVES = ("relative", "absolute")
 
 
-def _scores(rows: Sequence[dict[str, Any]], ref: dict[int, tuple[float, float]]) -> np.ndarray:
+def _scores(rows: Sequence[dict[str, Any]], ref: dict[int, tuple[float, float]] | None,
+            duration: float | None = None) -> np.ndarray:
+    """Per-episode objective: relative to ``ref`` (seed -> the paper's position and joint
+    RMSE), or absolute when ``ref`` is None (then ``duration`` is the episode's ``T``)."""
     out = []
     for r in rows:
         if r["terminated"]:
-            out.append(TERMINATION_COST)
+            if ref is None:
+                assert duration is not None
+                out.append(TERMINATION_COST * (2.0 - min(r["t_end"] / duration, 1.0)))
+            else:
+                out.append(TERMINATION_COST)
             continue
-        p0, q0 = ref[r["seed"]]
+        p0, q0 = ref[r["seed"]] if ref is not None else (POS_UNIT_CM, JOINT_UNIT_RAD)
         out.append(0.5 * (r["pos_rmse_cm"] / p0 + r["joint_rmse_rad"] / q0))
     return np.array(out, dtype=float)
+
+
+def _duration(scenario: str) -> float:
+    from uam_gym import _core
+
+    return float(json.loads(_core.default_scenario(scenario))["sim"]["duration"])
 
 
 def _episodes(gains: dict[str, float] | None, seeds: Sequence[int], scenario: str,
@@ -95,14 +128,22 @@ def tune(
     ray: str | None = None,
     parallel: int = 8,
     chunk_size: int | None = None,
+    objective: str = "relative",
 ) -> dict[str, Any]:
     """Runs the study and writes ``DIR/best.json`` (``best_params`` is what
     ``uam-gym evaluate --controllers tuned:DIR/best.json`` reads) and ``DIR/trials.csv``.
 
     ``ray``: the cluster's address (``""``: a local Ray or ``RAY_ADDRESS``); then ``parallel``
     trials are sampled at a time and each trial's seeds run in tasks of ``chunk_size`` (default:
-    all of them in one task); see the module's docstring."""
+    all of them in one task); see the module's docstring. ``objective``: ``relative`` (to the
+    paper's gains, which must finish every tuning episode) or ``absolute`` (see the module's
+    docstring)."""
     import optuna
+
+    if objective not in OBJECTIVES:
+        raise ValueError(f"objective = {objective!r}: allowed {', '.join(OBJECTIVES)}")
+    space = SPACE if objective == "relative" else WIDE_SPACE
+    duration = _duration(scenario)
 
     if isinstance(parallel, bool) or not isinstance(parallel, int) or parallel < 1:
         raise ValueError(f"parallel = {parallel!r} is out of range: allowed integer >= 1")
@@ -117,23 +158,27 @@ def tune(
     else:
         ref_rows = _episodes(None, seeds, scenario, estimator)
     bad = [r["seed"] for r in ref_rows if r["terminated"]]
-    if bad:
-        raise ValueError(f"the paper controller terminates on seeds {bad}: choose other seeds")
-    ref = {r["seed"]: (r["pos_rmse_cm"], r["joint_rmse_rad"]) for r in ref_rows}
+    if bad and objective == "relative":
+        raise ValueError(f"the paper controller terminates on seeds {bad}: choose other seeds "
+                         "or the absolute objective (--objective absolute)")
+    paper_rows = ref_rows
+    ref = ({r["seed"]: (r["pos_rmse_cm"], r["joint_rmse_rad"]) for r in ref_rows}
+           if objective == "relative" else None)
     log: list[dict[str, Any]] = []
 
     def suggest(trial: optuna.Trial) -> dict[str, float]:
-        return {k: trial.suggest_float(k, lo, hi, log=True) for k, (lo, hi) in SPACE.items()}
+        return {k: trial.suggest_float(k, lo, hi, log=True) for k, (lo, hi) in space.items()}
 
-    def objective(trial: optuna.Trial, rows: list[dict[str, Any]] | None = None) -> float:
+    def score(trial: optuna.Trial, rows: list[dict[str, Any]] | None = None) -> float:
         gains = suggest(trial)
         if rows is None:
             rows = _episodes(gains, seeds, scenario, estimator)
-        s = _scores(rows, ref)
+        s = _scores(rows, ref, duration)
         value = float(s.mean())
         ok = [r for r in rows if not r["terminated"]]
         rec = {"trial": trial.number, **gains, "objective": value,
                "terminated": sum(r["terminated"] for r in rows),
+               "t_end_median_s": float(np.median([r["t_end"] for r in rows])),
                "pos_rmse_cm": float(np.mean([r["pos_rmse_cm"] for r in ok])) if ok else math.nan,
                "joint_rmse_rad": float(np.mean([r["joint_rmse_rad"] for r in ok])) if ok
                else math.nan,
@@ -153,7 +198,7 @@ def tune(
     study.enqueue_trial(PAPER)
     t0 = time.perf_counter()
     if ray is None:
-        study.optimize(objective, n_trials=trials, show_progress_bar=progress)
+        study.optimize(score, n_trials=trials, show_progress_bar=progress)
     else:
         bar = None
         if progress:
@@ -162,11 +207,11 @@ def tune(
             bar = tqdm(total=trials, unit="trial", desc="tune", dynamic_ncols=True)
         while len(study.trials) < trials:
             batch = [study.ask() for _ in range(min(parallel, trials - len(study.trials)))]
-            # Sampled before any of them runs; objective() below reads the same values back.
+            # Sampled before any of them runs; score() below reads the same values back.
             gains = [suggest(t) for t in batch]
             results = _ray_episodes(ray_mod, gains, seeds, scenario, estimator, chunk_size)
             for t, rows in zip(batch, results, strict=True):
-                study.tell(t, objective(t, rows))
+                study.tell(t, score(t, rows))
             if bar is not None:
                 bar.update(len(batch))
         if bar is not None:
@@ -174,16 +219,18 @@ def tune(
     wall = time.perf_counter() - t0
     best = study.best_trial
     result = {
-        "best_params": {k: best.params[k] for k in SPACE},
+        "best_params": {k: best.params[k] for k in space},
         "best_value": best.value,
         "best_trial": best.number,
         "best_user_attrs": best.user_attrs,
         "paper_params": PAPER,
-        "paper_reference": {"pos_rmse_cm": float(np.mean([v[0] for v in ref.values()])),
-                            "joint_rmse_rad": float(np.mean([v[1] for v in ref.values()]))},
-        "objective": "mean over seeds of (pos/pos_paper + joint/joint_paper)/2; "
-                     f"terminated episode = {TERMINATION_COST}",
-        "search_space_log": SPACE,
+        "paper_reference": _reference(paper_rows, duration, objective),
+        "objective": ("mean over seeds of (pos/pos_paper + joint/joint_paper)/2; "
+                      f"terminated episode = {TERMINATION_COST}") if objective == "relative"
+        else (f"mean over seeds of (pos/{POS_UNIT_CM} cm + joint/{JOINT_UNIT_RAD} rad)/2; "
+              f"terminated episode = {TERMINATION_COST} * (2 - t_end/{duration:g} s)"),
+        "objective_kind": objective,
+        "search_space_log": space,
         "n_trials": trials,
         "seeds": seeds,
         "scenario": scenario,
@@ -200,3 +247,18 @@ def tune(
         w.writeheader()
         w.writerows(log)
     return result
+
+
+def _reference(rows: Sequence[dict[str, Any]], duration: float, objective: str) -> dict[str, Any]:
+    """The paper's gains on the tuning seeds: mean RMSE of the episodes it finished, how many
+    it did not, and (absolute objective) its score."""
+    ok = [r for r in rows if not r["terminated"]]
+    out: dict[str, Any] = {
+        "pos_rmse_cm": float(np.mean([r["pos_rmse_cm"] for r in ok])) if ok else None,
+        "joint_rmse_rad": float(np.mean([r["joint_rmse_rad"] for r in ok])) if ok else None,
+        "terminated": len(rows) - len(ok),
+        "t_end_median_s": float(np.median([r["t_end"] for r in rows])),
+    }
+    if objective == "absolute":
+        out["objective"] = float(_scores(rows, None, duration).mean())
+    return out
