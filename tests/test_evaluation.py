@@ -253,6 +253,12 @@ def test_the_table_of_a_tiny_run_by_hand(tmp_path):
     assert none["lasted"]["estimate"] == pytest.approx(sum(t_none) / 2)
     assert (none["lasted"]["lo"], none["lasted"]["hi"]) == pytest.approx(
         (t_none[0] + 0.25 * (t_none[1] - t_none[0]), t_none[0] + 0.75 * (t_none[1] - t_none[0])))
+    # P(lasts longer) by hand: paper:none against the paper, which ran to the end (5 s)
+    longer = [(t > 5.0) + 0.5 * (t == 5.0) for t in
+              (r["t_end"] for r in rows if r["controller"] == "paper:none")]
+    assert none["poi_lasted"]["estimate"] == pytest.approx(sum(longer) / 2) and k >= 1
+    assert none["poi_lasted"]["estimate"] <= 0.25
+    assert table["two"]["poi_lasted"]["estimate"] == 0.5  # all to the end: ties
     assert table["paper"]["poi_pos"] is None  # the reference against itself: no figure
     assert table["paper"]["saturation"]["n"] == 0  # ideal plant: no actuation figures
     md = (tmp_path / "table.md").read_text()

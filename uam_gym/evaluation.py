@@ -721,6 +721,11 @@ def summarize(rows: Sequence[Mapping[str, Any]], reference: str, seed: int = 0) 
                            else (math.nan,) * 3)
             proto["lasted_s"] = {"estimate": float(med), "lo": float(q1), "hi": float(q3),
                                  "n": int(lasted.size), "what": "median [Q1, Q3]"}
+            if name != reference:
+                # The paired ranking by time lasted (the longer, the better: scores -t_end).
+                _, x = _matrix(groups[name, sc], name, sc, "t_end", seeds)
+                _, y = _matrix(groups[reference, sc], reference, sc, "t_end", seeds)
+                proto["poi_lasted_vs_reference"] = stats.poi_ci(-x, -y, seed=seed).as_dict()
             entry["protocol"] = proto
             per[name] = entry
         out["scenarios"][sc] = {"seeds": seeds, "controllers": per}
@@ -819,8 +824,8 @@ def markdown(summary: Mapping[str, Any], rows: Sequence[Mapping[str, Any]],
 
 
 TABLE_COLUMNS = ("level", "controller", "training seeds", "episodes", "terminated",
-                 "lasted (s)", "pos. RMSE IQM (cm)", "joint RMSE IQM (rad)", "P(better pos.)",
-                 "P(better joint)", "saturated", "rotor power proxy")
+                 "lasted (s)", "P(lasts longer)", "pos. RMSE IQM (cm)", "joint RMSE IQM (rad)",
+                 "P(better pos.)", "P(better joint)", "saturated", "rotor power proxy")
 
 
 SPREAD_COLUMN = "pos. RMSE IQM per training seed"
@@ -849,6 +854,7 @@ def table(summary: Mapping[str, Any]) -> list[dict[str, Any]]:
             rec: dict[str, Any] = {
                 "level": sc, "controller": name, "members": e["members"], "episodes": e["n"],
                 "terminated": t, "terminated_count": k, "lasted": p["lasted_s"],
+                "poi_lasted": p.get("poi_lasted_vs_reference"),
                 "pos_rmse_iqm": p["iqm"]["pos_rmse_cm"],
                 "joint_rmse_iqm": p["iqm"]["joint_rmse_rad"],
                 "poi_pos": p["poi_vs_reference"].get("pos_rmse_cm"),
@@ -863,7 +869,7 @@ def table(summary: Mapping[str, Any]) -> list[dict[str, Any]]:
                 f"`{sc}`", name if name != ref else f"**{name}** (reference)",
                 ", ".join(m for m in e["members"] if m) or "—", str(e["n"]),
                 f"{k}/{t['n']} · {rate.format(percent=True)}" if t["n"] else "—",
-                _cell(rec["lasted"], 3) if k else "all",
+                _cell(rec["lasted"], 3) if k else "all", _cell(rec["poi_lasted"], 2),
                 _cell(rec["pos_rmse_iqm"], 3), _cell(rec["joint_rmse_iqm"], 4),
                 _cell(rec["poi_pos"], 2), _cell(rec["poi_joint"], 2),
                 _cell(rec["saturation"], 3, e["n"]), _cell(rec["rotor_power"], 1, e["n"]),
@@ -890,7 +896,10 @@ def table_markdown(summary: Mapping[str, Any], command: str | None = None) -> st
         "quarter of the episodes terminated. *P(better)*: probability that the controller's "
         "RMSE is lower than the reference's on the same test episode (ties, e.g. both "
         "terminated, count 1/2), with its bootstrap interval. *lasted*: median [first, third "
-        "quartile] of the time the episodes lasted, s (\"all\": none terminated). "
+        "quartile] of the time the episodes lasted, s (\"all\": none terminated); *P(lasts "
+        "longer)*: probability that the controller's episode lasts longer than the "
+        "reference's on the same test seed (ties, e.g. both to the end, 1/2), with its "
+        "bootstrap interval: the ranking where every controller terminates. "
         "*saturated*: mean share of the allocation's updates that saturated (every episode); "
         "*rotor power proxy*: mean of "
         "`Σ f_i^1.5` (N^1.5) over the episodes that ran to the end; — on the ideal plant, "
@@ -910,7 +919,7 @@ def table_markdown(summary: Mapping[str, Any], command: str | None = None) -> st
 
 def _table_csv(summary: Mapping[str, Any], path: Path) -> None:
     cols = ["level", "controller", "members", "episodes", "terminated_count"]
-    ivs = ["terminated", "lasted", "pos_rmse_iqm", "joint_rmse_iqm", "poi_pos", "poi_joint",
+    ivs = ["terminated", "lasted", "poi_lasted", "pos_rmse_iqm", "joint_rmse_iqm", "poi_pos", "poi_joint",
            "saturation", "rotor_power"]
     head = cols + [f"{k}_{p}" for k in ivs for p in ("estimate", "lo", "hi")]
     with open(path, "w", newline="") as f:
