@@ -919,8 +919,8 @@ def table_markdown(summary: Mapping[str, Any], command: str | None = None) -> st
 
 def _table_csv(summary: Mapping[str, Any], path: Path) -> None:
     cols = ["level", "controller", "members", "episodes", "terminated_count"]
-    ivs = ["terminated", "lasted", "poi_lasted", "pos_rmse_iqm", "joint_rmse_iqm", "poi_pos", "poi_joint",
-           "saturation", "rotor_power"]
+    ivs = ["terminated", "lasted", "poi_lasted", "pos_rmse_iqm", "joint_rmse_iqm", "poi_pos",
+           "poi_joint", "saturation", "rotor_power"]
     head = cols + [f"{k}_{p}" for k in ivs for p in ("estimate", "lo", "hi")]
     with open(path, "w", newline="") as f:
         w = csv.writer(f)
