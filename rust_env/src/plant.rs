@@ -1,7 +1,7 @@
 //! The aerial manipulator: bodies, `M(xi)`, `C(xi, xi_dot) xi_dot`, `G(xi)`, energy and RK4
 //! (docs/model.md §1–3).
 
-use nalgebra::{Cholesky, SMatrix, U5};
+use nalgebra::{SMatrix, SVector};
 use serde::{Deserialize, Serialize};
 
 use crate::error::{check, ConfigError};
@@ -112,7 +112,103 @@ pub struct Dynamics {
 pub struct MassFactor {
     inv_a: f64,
     b: SMatrix<f64, 3, 5>,
-    schur: Cholesky<f64, U5>,
+    /// The Schur complement's Cholesky factor (lower triangle), [`cholesky_in_place`].
+    schur: SMatrix<f64, 5, 5>,
+}
+
+/// nalgebra's `Cholesky::new` on a fixed-size matrix (at most 8x8), in place (lower
+/// triangle; the upper is left as it was): the same operations in the same order, hence the
+/// same bits, without the cost of its dynamically sized views. `false` where nalgebra gives
+/// `None`.
+pub fn cholesky_in_place<const N: usize>(l: &mut SMatrix<f64, N, N>) -> bool {
+    assert!(N <= 8);
+    // Constant column indices, so that every loop unrolls.
+    cholesky_column::<N, 0>(l)
+        && cholesky_column::<N, 1>(l)
+        && cholesky_column::<N, 2>(l)
+        && cholesky_column::<N, 3>(l)
+        && cholesky_column::<N, 4>(l)
+        && cholesky_column::<N, 5>(l)
+        && cholesky_column::<N, 6>(l)
+        && cholesky_column::<N, 7>(l)
+}
+
+#[inline(always)]
+fn cholesky_column<const N: usize, const J: usize>(l: &mut SMatrix<f64, N, N>) -> bool {
+    if J >= N {
+        return true;
+    }
+    for k in 0..J {
+        // axpy(factor, col_k, 1): factor * x * 1 + 1 * y, the unit factors exact.
+        let factor = -l[(J, k)];
+        for r in J..N {
+            l[(r, J)] = factor * l[(r, k)] + l[(r, J)];
+        }
+    }
+    let diag = l[(J, J)];
+    // nalgebra: None if zero, or if `diag >= 0` fails (negative or NaN).
+    if diag == 0.0 || !(diag >= 0.0) {
+        return false;
+    }
+    let denom = diag.sqrt();
+    l[(J, J)] = denom;
+    for r in J + 1..N {
+        l[(r, J)] /= denom;
+    }
+    true
+}
+
+/// nalgebra's `Cholesky::solve` with the factor `l` of [`cholesky_in_place`]: the same
+/// operations in the same order (its dot products over views shorter than 8 add the
+/// products one by one onto +0).
+pub fn cholesky_solve<const N: usize>(
+    l: &SMatrix<f64, N, N>,
+    b: &SVector<f64, N>,
+) -> SVector<f64, N> {
+    assert!(N <= 8);
+    let mut b = *b;
+    forward::<N, 0>(l, &mut b);
+    forward::<N, 1>(l, &mut b);
+    forward::<N, 2>(l, &mut b);
+    forward::<N, 3>(l, &mut b);
+    forward::<N, 4>(l, &mut b);
+    forward::<N, 5>(l, &mut b);
+    forward::<N, 6>(l, &mut b);
+    forward::<N, 7>(l, &mut b);
+    backward::<N, 7>(l, &mut b);
+    backward::<N, 6>(l, &mut b);
+    backward::<N, 5>(l, &mut b);
+    backward::<N, 4>(l, &mut b);
+    backward::<N, 3>(l, &mut b);
+    backward::<N, 2>(l, &mut b);
+    backward::<N, 1>(l, &mut b);
+    backward::<N, 0>(l, &mut b);
+    b
+}
+
+/// Row `I` of the solve with `L`.
+#[inline(always)]
+fn forward<const N: usize, const I: usize>(l: &SMatrix<f64, N, N>, b: &mut SVector<f64, N>) {
+    if I < N {
+        let coeff = b[I] / l[(I, I)];
+        b[I] = coeff;
+        let a = -coeff;
+        for r in I + 1..N {
+            b[r] = a * l[(r, I)] + b[r];
+        }
+    }
+}
+
+/// Row `I` of the solve with `L'`.
+#[inline(always)]
+fn backward<const N: usize, const I: usize>(l: &SMatrix<f64, N, N>, b: &mut SVector<f64, N>) {
+    if I < N {
+        let mut dot = 0.0;
+        for k in I + 1..N {
+            dot += l[(k, I)] * b[k];
+        }
+        b[I] = (b[I] - dot) / l[(I, I)];
+    }
 }
 
 impl MassFactor {
@@ -126,7 +222,10 @@ impl MassFactor {
         let inv_a = 1.0 / a;
         let b: SMatrix<f64, 3, 5> = m.fixed_view::<3, 5>(0, 3).into_owned();
         let d: SMatrix<f64, 5, 5> = m.fixed_view::<5, 5>(3, 3).into_owned();
-        let schur = (d - b.transpose() * b * inv_a).cholesky()?;
+        let mut schur = d - b.transpose() * b * inv_a;
+        if !cholesky_in_place(&mut schur) {
+            return None;
+        }
         Some(MassFactor { inv_a, b, schur })
     }
 
@@ -134,9 +233,7 @@ impl MassFactor {
     pub fn solve(&self, f: &Vec8) -> Vec8 {
         let fp = f.fixed_rows::<3>(0).into_owned();
         let fr = f.fixed_rows::<5>(3).into_owned();
-        let xr = self
-            .schur
-            .solve(&(fr - self.b.transpose() * fp * self.inv_a));
+        let xr = cholesky_solve(&self.schur, &(fr - self.b.transpose() * fp * self.inv_a));
         let xp = (fp - self.b * xr) * self.inv_a;
         let mut x = Vec8::zeros();
         x.fixed_rows_mut::<3>(0).copy_from(&xp);

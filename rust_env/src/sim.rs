@@ -10,7 +10,7 @@ use crate::disturbance::{EvalCache, ExternalDisturbance, PayloadStep};
 use crate::error::{ConfigError, Loc, Termination};
 use crate::estimator::{AnyEstimator, Estimator, EstimatorInput, EstimatorKind};
 use crate::metrics::{Metrics, MetricsAccumulator, Sample};
-use crate::plant::{MassFactor, Plant, Pose, State};
+use crate::plant::{cholesky_in_place, cholesky_solve, MassFactor, Plant, Pose, State};
 use crate::reference::RefSample;
 use crate::scenario::{Scenario, ValidScenario};
 use crate::sensing::{Sensor, SensorNoise};
@@ -524,13 +524,12 @@ impl Sim {
                 Pose::new(&self.state.xi, &self.state.xi_dot)
             };
             let dyn_t = self.plant.dynamics_at(&pose_true);
-            let Some(acc) = dyn_t
-                .m
-                .cholesky()
-                .map(|c| c.solve(&(tau_app + d_ext - dyn_t.h - dyn_t.g)))
-            else {
+            // The dense Cholesky of `dyn_t.m`, as nalgebra's (`cholesky_in_place`).
+            let mut chol_t = dyn_t.m;
+            if !cholesky_in_place(&mut chol_t) {
                 return self.terminate(Termination::NonFinite);
-            };
+            }
+            let acc = cholesky_solve(&chol_t, &(tau_app + d_ext - dyn_t.h - dyn_t.g));
             // Without sensor noise the controller already evaluated the model here.
             let dn = if measured_true {
                 dyn_n

@@ -355,3 +355,53 @@ fn energy_is_conserved_without_forces_with_unequal_links() {
     assert!(worst / scale < 1e-8, "relative drift {}", worst / scale);
     assert!((s.xi - xi).norm() > 0.1);
 }
+
+/// `cholesky_in_place` / `cholesky_solve` against nalgebra's Cholesky, bit for bit: SPD
+/// matrices (mass matrices and random ones, some with exact zeros), and failures on
+/// indefinite, singular and NaN ones.
+#[test]
+fn cholesky_replica_is_bit_identical_to_nalgebra() {
+    use nalgebra::SMatrix;
+    use uam_env::plant::{cholesky_in_place, cholesky_solve};
+    fn check<const N: usize>(m: SMatrix<f64, N, N>, b: nalgebra::SVector<f64, N>) {
+        let mut l = m;
+        let ours = cholesky_in_place(&mut l).then(|| cholesky_solve(&l, &b));
+        let theirs = m.cholesky().map(|c| c.solve(&b));
+        match (ours, theirs) {
+            (Some(x), Some(y)) => {
+                for (a, e) in x.iter().zip(y.iter()) {
+                    assert_eq!(a.to_bits(), e.to_bits(), "{m} {b}");
+                }
+            }
+            (None, None) => {}
+            (o, t) => panic!("{o:?} vs {t:?} for {m}"),
+        }
+    }
+    let mut rng = ChaCha8Rng::seed_from_u64(11);
+    let plant = Plant::default();
+    for i in 0..2000 {
+        let (xi, xi_dot) = random_state(&mut rng);
+        let b = Vec8::from_fn(|_, _| rng.gen_range(-5.0..5.0));
+        check(plant.dynamics(&xi, &xi_dot).m, b);
+        let a = Mat8::from_fn(|_, _| {
+            if rng.gen_bool(0.3) {
+                0.0
+            } else {
+                rng.gen_range(-1.0..1.0)
+            }
+        });
+        // SPD, indefinite (shifted) or with a zero pivot.
+        let mut m = a * a.transpose() + Mat8::identity() * (i % 3) as f64;
+        if i % 7 == 0 {
+            m -= Mat8::identity() * 2.0;
+        }
+        if i % 11 == 0 {
+            m[(3, 3)] = f64::NAN;
+        }
+        check(m, b);
+        let m5 = m.fixed_view::<5, 5>(1, 2).into_owned();
+        let m5 = m5 * m5.transpose() + nalgebra::Matrix5::identity() * (i % 2) as f64;
+        check(m5, b.fixed_rows::<5>(0).into_owned());
+    }
+    check(Mat8::zeros(), Vec8::repeat(1.0));
+}
