@@ -221,8 +221,15 @@ impl MassFactor {
         }
         let inv_a = 1.0 / a;
         let b: SMatrix<f64, 3, 5> = m.fixed_view::<3, 5>(0, 3).into_owned();
-        let d: SMatrix<f64, 5, 5> = m.fixed_view::<5, 5>(3, 3).into_owned();
-        let mut schur = d - b.transpose() * b * inv_a;
+        // `d - b' b * inv_a`, lower triangle only (the factorisation reads nothing else),
+        // each entry by the same operations as nalgebra's product (summed in row order).
+        let mut schur = SMatrix::<f64, 5, 5>::zeros();
+        for k in 0..5 {
+            for i in k..5 {
+                let bb = b[(0, i)] * b[(0, k)] + b[(1, i)] * b[(1, k)] + b[(2, i)] * b[(2, k)];
+                schur[(i, k)] = m[(3 + i, 3 + k)] - bb * inv_a;
+            }
+        }
         if !cholesky_in_place(&mut schur) {
             return None;
         }
