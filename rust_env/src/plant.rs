@@ -141,13 +141,14 @@ fn cholesky_column<const N: usize, const J: usize>(l: &mut SMatrix<f64, N, N>) -
     for k in 0..J {
         // axpy(factor, col_k, 1): factor * x * 1 + 1 * y, the unit factors exact.
         let factor = -l[(J, k)];
+        #[allow(clippy::assign_op_pattern)] // nalgebra's operand order
         for r in J..N {
             l[(r, J)] = factor * l[(r, k)] + l[(r, J)];
         }
     }
     let diag = l[(J, J)];
     // nalgebra: None if zero, or if `diag >= 0` fails (negative or NaN).
-    if diag == 0.0 || !(diag >= 0.0) {
+    if diag.is_nan() || diag <= 0.0 {
         return false;
     }
     let denom = diag.sqrt();
@@ -193,6 +194,7 @@ fn forward<const N: usize, const I: usize>(l: &SMatrix<f64, N, N>, b: &mut SVect
         let coeff = b[I] / l[(I, I)];
         b[I] = coeff;
         let a = -coeff;
+        #[allow(clippy::assign_op_pattern)] // nalgebra's operand order
         for r in I + 1..N {
             b[r] = a * l[(r, I)] + b[r];
         }
