@@ -11,12 +11,14 @@
 # gain schedule that reaches the level's tuned gains: the measurements are in ppo_suite.yml)
 # (+ s<seed>.json beside each zip: the trainer's record, with its budget and wall time).
 # Training seeds 0, 16 and 32 on `realistic` (environment streams 0-15, 16-31, 32-47: disjoint),
-# seed 0 on the other levels. Budgets (TIMESTEPS_PPO, TIMESTEPS_SAC) are sized so that all of
-# it fits in about 70 minutes on this 2-core machine with two lanes (LANE=0 and LANE=1, one per
-# core; `bash baselines/make_levels.sh` alone runs both in sequence). Needs the rl extra.
+# seed 0 on the other levels with half the budget. Budgets (TIMESTEPS_PPO, TIMESTEPS_SAC) are
+# sized so that all of it fits in about 100 minutes on this 2-core machine with two lanes
+# (LANE=0 and LANE=1, one per core, after LANE=tune; `bash baselines/make_levels.sh` alone runs
+# everything in sequence). Needs the rl extra.
 set -euo pipefail
 cd "$(dirname "$0")/.."
 runs="${RUNS:-runs/levels}"
+# `realistic` (3 training seeds) gets the full budget, the other levels (1 seed) half of it.
 ppo_steps="${TIMESTEPS_PPO:-1000000}"
 sac_steps="${TIMESTEPS_SAC:-150000}"
 lane="${LANE:-all}"
@@ -33,14 +35,17 @@ if [ "$lane" = all ] || [ "$lane" = tune ]; then
   done
 fi
 
-# One training run: LEVEL METHOD SEED.
+# One training run: LEVEL METHOD SEED. A run whose zip is already in the package data is
+# skipped (delete the zip to retrain it): an interrupted script resumes where it stopped.
 train() {
   local level=$1 method=$2 seed=$3 env algo steps
+  [ -f "$data/$level/$method/s$seed.zip" ] && return 0
   case $method in
     residual-ppo) env=residual algo=ppo steps=$ppo_steps ;;
     gains-ppo) env=gains algo=ppo steps=$ppo_steps ;;
     sac-residual) env=residual algo=sac steps=$sac_steps ;;
   esac
+  [ "$level" = realistic ] || steps=$((steps / 2))
   local dir="$runs/$level/$method/s$seed"
   uam-gym train --env "$env" --algo "$algo" --scenario "$level" --seed "$seed" \
     --config "uam_gym/data/configs/${algo}_suite.yml" --timesteps "$steps" --out "$dir" \

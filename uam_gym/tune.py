@@ -185,7 +185,8 @@ def tune(
                "effort_force_rms_N": float(np.mean([r["effort_force_rms_N"] for r in ok])) if ok
                else math.nan}
         log.append(rec)
-        for k in ("terminated", "pos_rmse_cm", "joint_rmse_rad", "effort_force_rms_N"):
+        for k in ("terminated", "t_end_median_s", "pos_rmse_cm", "joint_rmse_rad",
+                  "effort_force_rms_N"):
             trial.set_user_attr(k, rec[k])
         return value
 
