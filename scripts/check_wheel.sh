@@ -54,7 +54,12 @@ cores = [n for n in names if n.startswith("uam_gym/_core.") and not n.endswith("
 assert len(cores) == 1, f"expected one uam_gym/_core extension, got {cores}"
 data = {"uam_gym/data/policies/residual_ppo.zip", "uam_gym/data/policies/gains_ppo.zip",
         "uam_gym/data/tuned/best.json", "uam_gym/data/configs/ppo.yml",
-        "uam_gym/data/configs/sac.yml", "uam_gym/data/configs/td3.yml", "uam_gym/py.typed"}
+        "uam_gym/data/configs/sac.yml", "uam_gym/data/configs/td3.yml", "uam_gym/py.typed",
+        "uam_gym/data/configs/ppo_suite.yml", "uam_gym/data/configs/sac_suite.yml",
+        "uam_gym/data/levels/realistic/tuned/s0.json",
+        "uam_gym/data/levels/realistic/gains-ppo/s32.zip",
+        "uam_gym/data/levels/realistic/gains-ppo/s32.json",
+        "uam_gym/data/levels/hard/sac-residual/s0.zip"}
 assert data <= set(names), f"package data missing from the wheel: {sorted(data - set(names))}"
 head, _, body = meta.partition("\n\n")
 assert "Description-Content-Type: text/markdown" in head, "README is not the long description"
@@ -134,6 +139,13 @@ run uam-gym evaluate --controllers "$controllers" --seeds 2000-2001 --scenarios 
   --out "$tmp/run/evaluate" --no-progress --no-figure >/dev/null
 grep -q '| tuned |' "$tmp/run/evaluate/summary.md"
 echo "uam-gym evaluate --controllers $controllers: ok"
+if [ "$rl" != no ]; then
+  # A hardware level's own baselines (every training seed), from the wheel's package data.
+  run uam-gym evaluate --controllers paper,shipped --seeds 2000-2001 --scenarios realistic \
+    --max-episode-steps 100 --out "$tmp/run/levels" --no-progress --no-figure >/dev/null
+  grep -q '| `realistic` | gains-ppo | s0, s16, s32 |' "$tmp/run/levels/table.md"
+  echo "uam-gym evaluate --controllers paper,shipped --scenarios realistic: ok"
+fi
 
 if [ "$rl" != no ]; then
   # The default config (ALGO.yml) comes from the wheel's package data.

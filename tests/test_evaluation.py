@@ -305,12 +305,34 @@ def test_shipped_expands_per_level_and_a_shipped_policy_runs_on_two_seeds():
     assert poi["estimate"] == sum(m < p for m, p in zip(mine, paper, strict=True)) / 2
 
 
+def test_the_hardware_levels_ship_their_own_baselines():
+    from uam_gym import baselines
+
+    for level in ("actuated", "realistic", "underactuated", "hard"):
+        have = baselines.for_level(level)
+        assert set(have) == {"tuned", "residual-ppo", "gains-ppo", "sac-residual"}, level
+        seeds = ["s0", "s16", "s32"] if level == "realistic" else ["s0"]
+        for method in ("residual-ppo", "gains-ppo", "sac-residual"):
+            assert [t for t, _ in have[method]] == seeds, (level, method)
+        best = json.loads(have["tuned"][0][1].read_text())
+        assert best["scenario"] == level and best["objective_kind"] == "absolute"
+    # a realistic gain schedule acts on the gain range it was trained with, on 2 test seeds
+    cs = ev.parse_controllers("gains-ppo", "realistic")
+    assert [c.member for c in cs] == ["s0", "s16", "s32"]
+    assert cs[0].action_kwargs == {"gain_range": [[0.3, 1.25], [0.3, 1.25], [0.003, 3.0]]}
+    rows = ev.evaluate([ev.parse_controller("paper"), cs[0]], [2000, 2001], ["realistic"],
+                       progress=False, max_episode_steps=SHORT)
+    assert [r["controller"] for r in rows] == ["paper"] * 2 + ["gains-ppo"] * 2
+    assert all(0.0 < r["t_end"] <= 5.0 for r in rows)
+
+
 def test_a_level_without_a_method_says_where_it_is_shipped(monkeypatch):
     from uam_gym import _core
 
     monkeypatch.setattr(_core, "PRESETS", [*_core.PRESETS, "moon"], raising=False)
     with pytest.raises(ValueError, match=r"no shipped 'residual-ppo' for level 'moon'.*"
-                       r"shipped for paper, randomized: residual-ppo@LEVEL"):
+                       r"shipped for paper, randomized, actuated, realistic, underactuated, "
+                       r"hard: residual-ppo@LEVEL"):
         ev.parse_controllers("residual-ppo", "moon")
     # METHOD@LEVEL takes another level's baseline
     (c,) = ev.parse_controllers("residual-ppo@randomized", "moon")
