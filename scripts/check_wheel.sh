@@ -142,7 +142,7 @@ echo "uam-gym evaluate --controllers $controllers: ok"
 if [ "$rl" != no ]; then
   # A hardware level's own baselines (every training seed), from the wheel's package data.
   run uam-gym evaluate --controllers paper,shipped --seeds 2000-2001 --scenarios realistic \
-    --max-episode-steps 100 --out "$tmp/run/levels" --no-progress --no-figure >/dev/null
+    --max-episode-steps 400 --out "$tmp/run/levels" --no-progress --no-figure >/dev/null
   grep -q '| `realistic` | gains-ppo | s0, s16, s32 |' "$tmp/run/levels/table.md"
   echo "uam-gym evaluate --controllers paper,shipped --scenarios realistic: ok"
 fi

@@ -243,6 +243,10 @@ USER_ERRORS = [
     (["evaluate", "--controllers", "paper,residual-ppo"], ("stable_baselines3",),
      "needs the rl extra (pip install 'uam-gym[rl]')"),
     (["evaluate", "--controllers", "tuned:missing.json"], (), "'missing.json' not found"),
+    (["evaluate", "--controllers", "paper", "--scenarios", "realistic", "--max-episode-steps",
+      "100", "--out", "unused"], (),
+     "max_episode_steps = 100 (1 s) ends before t_a = 3 s of 'realistic': no steady state "
+     "to score; allowed > 300"),
     (["train", "--env", "residual"], ("stable_baselines3",), "needs the rl extra"),
     (["train", "--env", "gains"], ("torch",), "needs the rl extra"),
     (["tune", "--trials", "1"], ("optuna",), "needs the rl extra"),

@@ -555,8 +555,19 @@ def evaluate(
     address (``""``: a local Ray, or ``RAY_ADDRESS``; :mod:`uam_gym.distributed`), with the
     same rows as the local run."""
     work = jobs(controllers, seeds, scenarios)
-    from uam_gym._core import EPISODE_STEPS
+    from uam_gym._core import DEFAULT_AGENT_CONFIG, EPISODE_STEPS
 
+    t_a = {sc: _t_a(sc) for sc in dict.fromkeys(sc for _, sc, _ in work)}
+    if max_episode_steps is not None:
+        # The figures are over the steady state [t_a, T]: an episode cut before t_a has none.
+        for c, sc, _ in work:
+            period = float(c.action_kwargs.get("agent_period",
+                                               DEFAULT_AGENT_CONFIG["agent_period"]))
+            if max_episode_steps * period <= t_a[sc] + 1e-9:
+                raise ValueError(
+                    f"max_episode_steps = {max_episode_steps} ({max_episode_steps * period:g} "
+                    f"s) ends before t_a = {t_a[sc]:g} s of {sc!r}: no steady state to score; "
+                    f"allowed > {round(t_a[sc] / period)}")
     total = sum(len(js) for _, _, js in work) * (max_episode_steps or EPISODE_STEPS)
     bar = None
     if progress:
@@ -564,7 +575,6 @@ def evaluate(
 
         bar = tqdm(total=total, unit="step", desc="evaluate", dynamic_ncols=True)
     rows: list[dict[str, Any]] = []
-    t_a = {sc: _t_a(sc) for sc in dict.fromkeys(sc for _, sc, _ in work)}
 
     def local():
         for c, sc, js in work:
