@@ -19,3 +19,7 @@ def test_bench_reports_single_vector_and_overhead(tmp_path, capsys):
     assert res["single"]["gym_make"] > 0 and res["single"]["bare_core"] > 0
     assert set(res["vector"]) == {"1", "4"}
     assert all(v["vector"] > 0 and v["bare_batch"] > 0 for v in res["vector"].values())
+    # the two ratios, from the same run's figures
+    assert "Pendulum-v1 through gym.make" in text and res["pendulum_gym_make"] > 0
+    assert res["pendulum_over_gym_make"] == res["pendulum_gym_make"] / res["single"]["gym_make"]
+    assert res["make_vec_over_single"] == res["vector"]["4"]["vector"] / res["single"]["gym_make"]

@@ -8,7 +8,9 @@ default) for
 - the vector environment (``gym.make_vec(..., vectorization_mode="vector_entry_point")``)
   and the bare Rust batch (``_core.AgentBatch.step`` on preallocated buffers) at several N;
 - the SB3 adapter at the same N;
-- the core's own physics rate (``_core.run_scenario``, no agent), the ceiling of them all.
+- the core's own physics rate (``_core.run_scenario``, no agent), the ceiling of them all;
+- Gymnasium's ``Pendulum-v1`` through ``gym.make`` in the same run, the yardstick of a cheap
+  classic-control step: the ratio of its rate to ours is what a user feels per step.
 
 Every run starts from ``reset(seed=0)`` with the zero action (the paper's controller) on the
 chosen scenario (default ``randomized``), so the rule base grows as in training.
@@ -80,6 +82,23 @@ def bench_single(
     r_wrapped = _rate(steps, wrapped, repeat)
     r_bare = _rate(steps, bare_from_start, repeat)
     return {"gym_make": r_wrapped, "bare_core": r_bare}
+
+
+def bench_pendulum(steps: int, repeat: int = 1) -> float:
+    """Agent steps per second of Gymnasium's ``Pendulum-v1`` through ``gym.make`` (its own
+    wrappers; episodes of 200 steps, reset on truncation), the zero action."""
+    env = gym.make("Pendulum-v1")
+    zero = np.zeros(env.action_space.shape, np.float32)
+
+    def loop() -> None:
+        env.reset(seed=0)
+        for _ in range(steps):
+            _, _, term, trunc, _ = env.step(zero)
+            if term or trunc:
+                env.reset()
+
+    loop()  # warm
+    return _rate(steps, loop, repeat)
 
 
 def _config_mode(env_id: str) -> str:
@@ -200,6 +219,11 @@ def main(argv: Sequence[str] | None = None) -> int:
         f"single env, {single_steps} steps: gym.make {single['gym_make']:,.0f} steps/s, "
         f"bare AgentEnv {single['bare_core']:,.0f} steps/s (Python layer {overhead:.1%})"
     )
+    pendulum = bench_pendulum(single_steps, repeat)
+    results["pendulum_gym_make"] = pendulum
+    results["pendulum_over_gym_make"] = pendulum / single["gym_make"]
+    print(f"Pendulum-v1 through gym.make: {pendulum:,.0f} steps/s: a step of ours costs "
+          f"{pendulum / single['gym_make']:.2f}x one of Pendulum's")
     results["vector"] = {}
     print("vector (agent steps/s, all members summed):")
     print(f"{'N':>6} {'make_vec':>12} {'bare batch':>12} {'overhead':>9} {'SB3 adapter':>12}")
@@ -210,6 +234,11 @@ def main(argv: Sequence[str] | None = None) -> int:
         ov = 1.0 - v["vector"] / v["bare_batch"]
         sb3 = f"{v['sb3']:>12,.0f}" if "sb3" in v else f"{'-':>12}"
         print(f"{n:>6} {v['vector']:>12,.0f} {v['bare_batch']:>12,.0f} {ov:>9.1%} {sb3}")
+    if sizes:
+        n = max(sizes)
+        gain = results["vector"][n]["vector"] / single["gym_make"]
+        results["make_vec_over_single"] = gain
+        print(f"make_vec N = {n} / single gym.make: {gain:.2f}x ({os.cpu_count()} cores)")
     if args.json:
         with open(args.json, "w") as f:
             json.dump(results, f, indent=2)
