@@ -47,18 +47,26 @@ def _rate(steps: int, fn: Callable[[], None], repeat: int = 1) -> float:
     return best
 
 
-def bench_single(
-    env_id: str, steps: int, kwargs: dict[str, Any], repeat: int = 1
-) -> dict[str, float]:
-    env = gym.make(env_id, **kwargs)
+def _episodes(env: gym.Env, steps: int) -> Callable[[], None]:
+    """``steps`` zero-action steps of ``env`` from ``reset(seed=0)``, resetting when done."""
     zero = np.zeros(env.action_space.shape, np.float32)
 
-    def wrapped() -> None:
+    def loop() -> None:
         env.reset(seed=0)
         for _ in range(steps):
             _, _, term, trunc, _ = env.step(zero)
             if term or trunc:
                 env.reset()
+
+    return loop
+
+
+def bench_single(
+    env_id: str, steps: int, kwargs: dict[str, Any], repeat: int = 1
+) -> dict[str, float]:
+    env = gym.make(env_id, **kwargs)
+    zero = np.zeros(env.action_space.shape, np.float32)
+    wrapped = _episodes(env, steps)
 
     settings = _config.settings(_config_mode(env_id), kwargs)
     core = _core.AgentEnv(settings.config, settings.scenario)
@@ -87,16 +95,7 @@ def bench_single(
 def bench_pendulum(steps: int, repeat: int = 1) -> float:
     """Agent steps per second of Gymnasium's ``Pendulum-v1`` through ``gym.make`` (its own
     wrappers; episodes of 200 steps, reset on truncation), the zero action."""
-    env = gym.make("Pendulum-v1")
-    zero = np.zeros(env.action_space.shape, np.float32)
-
-    def loop() -> None:
-        env.reset(seed=0)
-        for _ in range(steps):
-            _, _, term, trunc, _ = env.step(zero)
-            if term or trunc:
-                env.reset()
-
+    loop = _episodes(gym.make("Pendulum-v1"), steps)
     loop()  # warm
     return _rate(steps, loop, repeat)
 
