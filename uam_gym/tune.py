@@ -161,7 +161,6 @@ def tune(
     if bad and objective == "relative":
         raise ValueError(f"the paper controller terminates on seeds {bad}: choose other seeds "
                          "or the absolute objective (--objective absolute)")
-    paper_rows = ref_rows
     ref = ({r["seed"]: (r["pos_rmse_cm"], r["joint_rmse_rad"]) for r in ref_rows}
            if objective == "relative" else None)
     log: list[dict[str, Any]] = []
@@ -225,7 +224,7 @@ def tune(
         "best_trial": best.number,
         "best_user_attrs": best.user_attrs,
         "paper_params": PAPER,
-        "paper_reference": _reference(paper_rows, duration, objective),
+        "paper_reference": _reference(ref_rows, duration, objective),
         "objective": ("mean over seeds of (pos/pos_paper + joint/joint_paper)/2; "
                       f"terminated episode = {TERMINATION_COST}") if objective == "relative"
         else (f"mean over seeds of (pos/{POS_UNIT_CM} cm + joint/{JOINT_UNIT_RAD} rad)/2; "
