@@ -6,7 +6,7 @@ use rand_chacha::ChaCha8Rng;
 
 use crate::actuation::{vectoring, Actuator, AttitudeCommand, RotorFault, Vectoring};
 use crate::controller::{control, law_terms, LawTerms, Overrides};
-use crate::disturbance::{EvalCache, ExternalDisturbance, PayloadStep};
+use crate::disturbance::{EvalCache, ExternalDisturbance, PayloadStep, SineGrid};
 use crate::error::{ConfigError, Loc, Termination};
 use crate::estimator::{AnyEstimator, Estimator, EstimatorInput, EstimatorKind};
 use crate::metrics::{Metrics, MetricsAccumulator, Sample};
@@ -63,8 +63,11 @@ pub struct Sim {
     plant: Plant,
     mismatch: bool,
     dist: ExternalDisturbance,
-    /// The last `d_ext` evaluated (exact memo, see `ExternalDisturbance::eval_cached`).
+    /// The last `d_ext` evaluated without the sines (exact memo, see
+    /// `ExternalDisturbance::eval_with_sines`).
     d_cache: EvalCache,
+    /// The multi-sine sum on the physics-step grid, at `step`.
+    sines: SineGrid,
     sensor: Option<SensorNoise>,
     /// Latency and bias; `None` for the ideal sensor.
     sensing: Option<Sensor>,
@@ -117,6 +120,7 @@ impl Sim {
             mismatch: false,
             dist: scenario.disturbance.sample(seed, scenario.sim.duration),
             d_cache: EvalCache::default(),
+            sines: SineGrid::default(),
             sensor: None,
             sensing: Sensor::new(&scenario.sensing, scenario.sim.control_period()),
             actuator: Actuator::new(&scenario.actuation, scenario.sim.dt),
@@ -146,6 +150,7 @@ impl Sim {
         self.seed = seed;
         self.dist = sc.disturbance.sample(seed, sc.sim.duration);
         self.d_cache = EvalCache::default();
+        self.sines = self.dist.sine_grid(sc.sim.dt);
         self.sensor = sc.sensing.noise_generator(seed);
         let true_params = match &sc.disturbance.mismatch {
             Some(m) => m.perturb(&sc.model, seed),
@@ -443,7 +448,7 @@ impl Sim {
             return self.terminate(Termination::NonFinite);
         };
         let minv_delta = chol_n.solve(&terms.delta);
-        let d_ext = self.dist.eval_cached(t, &mut self.d_cache);
+        let d_ext = self.dist.eval_with_sines(t, &self.sines, &mut self.d_cache);
         let exact = !self.mismatch && measured_true;
         // The oracle knows the lumped disturbance, model mismatch included: with it E16
         // becomes exact feedback linearisation on the true model (see README).
@@ -586,8 +591,8 @@ impl Sim {
                 act.advance(&self.state.xi);
             }
         }
-        let (dist, cache) = (&self.dist, &mut self.d_cache);
-        let d_ext = |s: f64| dist.eval_cached(s, cache);
+        let (dist, sines, cache) = (&self.dist, &self.sines, &mut self.d_cache);
+        let d_ext = |s: f64| dist.eval_with_sines(s, sines, cache);
         let k1 = self.k1.take();
         let next = match self.actuator.as_ref() {
             None => {
@@ -604,6 +609,7 @@ impl Sim {
             }
         };
         self.step += 1;
+        self.sines.advance();
         match next {
             Some(s) if s.is_finite() => {
                 self.state = s;

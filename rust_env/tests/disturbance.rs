@@ -5,7 +5,7 @@ use std::f64::consts::{FRAC_1_SQRT_2, TAU};
 
 use uam_env::disturbance::{
     paper_d_ext, BandNoiseConfig, DisturbanceConfig, ExternalDisturbance, GustConfig,
-    MismatchConfig, MultiSineConfig,
+    MismatchConfig, MultiSineConfig, SineGrid, SINE_ANCHOR_STEPS, SINE_GRID_TOLERANCE,
 };
 use uam_env::error::ConfigError;
 use uam_env::plant::BodyParams;
@@ -224,6 +224,90 @@ fn multisine_draw_is_prefix_stable_in_the_number_of_components() {
         assert_eq!((ca.len(), cb.len()), (2, 5));
         assert_eq!(ca[..], cb[..2]);
     }
+}
+
+/// Sums per channel of `amplitude sin(omega t + phase)`, by hand from the public draw.
+fn sines_by_hand(e: &ExternalDisturbance, t: f64) -> Vec8 {
+    let mut d = Vec8::zeros();
+    for c in e.multisine_components() {
+        d[c.channel] += c.amplitude * (TAU * c.freq_hz * t + c.phase).sin();
+    }
+    d
+}
+
+#[test]
+fn the_sine_grid_follows_the_exact_sines_over_whole_episodes() {
+    // The simulation's multi-sine values on the physics grid (phasor rotations between
+    // exact anchors) against `sin` at the same times: within the documented tolerance per
+    // unit amplitude at every step of 40-s episodes, at all three RK4 times, for steps of
+    // 1 ms and an odd 0.7 ms, and at the highest allowed number of components.
+    let cfg = MultiSineConfig {
+        n_components: 16,
+        ..test_multisine()
+    };
+    let dc = only(|c| c.multisine = Some(cfg));
+    let mut worst: f64 = 0.0;
+    for (seed, dt) in [(0, 1e-3), (1, 1e-3), (2, 7e-4)] {
+        let e = dc.sample(seed, EPISODE_S);
+        let mut amp = Vec8::zeros();
+        for c in e.multisine_components() {
+            amp[c.channel] += c.amplitude;
+        }
+        let mut grid = e.sine_grid(dt);
+        let n_steps = (EPISODE_S / dt) as u64;
+        for n in 0..n_steps {
+            assert_eq!(grid.step(), n);
+            let t = n as f64 * dt;
+            for s in [t, t + 0.5 * dt, t + dt] {
+                let err = grid.sum_at(s) - sines_by_hand(&e, s);
+                for ch in 0..8 {
+                    let rel = err[ch].abs() / amp[ch];
+                    worst = worst.max(rel);
+                    assert!(
+                        rel <= SINE_GRID_TOLERANCE,
+                        "seed {seed}, n {n}, ch {ch}: {rel:e}"
+                    );
+                }
+            }
+            grid.advance();
+        }
+    }
+    // The bound is loose: the rotations' rounding stays near the last bits in practice.
+    assert!(worst < 1e-13, "worst relative error {worst:e}");
+    assert!(
+        worst > 0.0,
+        "rotations that never round: the grid is not being exercised"
+    );
+}
+
+#[test]
+fn the_sine_grid_replays_from_its_anchor_and_falls_back_to_exact_sines_off_grid() {
+    let e = only(|c| c.multisine = Some(test_multisine())).sample(5, EPISODE_S);
+    let dt = 1e-3;
+    // A grid stepped to an anchor step agrees there with sin_cos at that time to rounding,
+    // and two grids stepped alike agree bit for bit (a pure function of the step index).
+    let (mut a, mut b) = (e.sine_grid(dt), e.sine_grid(dt));
+    for _ in 0..SINE_ANCHOR_STEPS {
+        a.advance();
+        b.advance();
+    }
+    let t = SINE_ANCHOR_STEPS as f64 * dt;
+    assert_eq!(bits(&a.sum_at(t)), bits(&b.sum_at(t)));
+    assert!((a.sum_at(t) - sines_by_hand(&e, t)).amax() < 1e-15);
+    // Times off the current step's grid are evaluated exactly.
+    for s in [0.1234, t - dt, t + 2.0 * dt, 39.9] {
+        assert!(
+            (a.sum_at(s) - sines_by_hand(&e, s)).amax() < 1e-15,
+            "t = {s}"
+        );
+    }
+    // Without components the grid is empty and contributes nothing.
+    let none = DisturbanceConfig::paper()
+        .sample(5, EPISODE_S)
+        .sine_grid(dt);
+    assert!(none.is_empty());
+    assert_eq!(none.sum_at(0.5), Vec8::zeros());
+    let _: SineGrid = none;
 }
 
 // ---------------------------------------------------------------- band-limited noise

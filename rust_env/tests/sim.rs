@@ -343,3 +343,43 @@ fn control_updates_every_divisor_steps_hold_tau_and_step_the_estimator_at_that_p
     }
     assert!(records.last().unwrap().d_hat.amax() > 1e-3);
 }
+
+#[test]
+fn the_simulated_d_ext_is_the_disturbance_within_the_sine_grid_tolerance() {
+    // Without mismatch, sensing or actuation the reported lumped disturbance is exactly the
+    // d_ext the plant felt at the update: with only the paper's term it is that term's
+    // value bit for bit; with multi-sines (rotated on the step grid) it is the pure
+    // `eval(t)` within the documented tolerance per unit amplitude, and never bit-equal
+    // throughout (the grid is in use).
+    use uam_env::disturbance::{MultiSineConfig, SINE_GRID_TOLERANCE};
+    let mut sines = Scenario::paper();
+    sines.disturbance.multisine = Some(MultiSineConfig::default());
+    for (sc, exact) in [(Scenario::paper(), true), (sines, false)] {
+        let ov = Overrides::nominal(&sc.controller);
+        let mut sim = Sim::with_seed(&sc, 3).unwrap();
+        let e = sim.disturbance().clone();
+        let amp: f64 = 1.0
+            + e.multisine_components()
+                .iter()
+                .map(|c| c.amplitude)
+                .sum::<f64>();
+        let (mut n, mut differ) = (0, 0);
+        sim.step_with(5000, &ov, |rec| {
+            let want = e.eval(rec.t);
+            if exact {
+                assert_eq!(rec.d, want, "t = {}", rec.t);
+            } else {
+                assert!(
+                    (rec.d - want).amax() <= SINE_GRID_TOLERANCE * amp,
+                    "t = {}",
+                    rec.t
+                );
+            }
+            n += 1;
+            differ += usize::from(rec.d != want);
+        })
+        .unwrap();
+        assert_eq!(n, 5000);
+        assert_eq!(differ == 0, exact, "{differ} of {n} updates differ");
+    }
+}

@@ -54,7 +54,10 @@ use serde::{Deserialize, Serialize};
 
 pub use gusts::{Gust, GustConfig, MAX_GUSTS, MAX_GUST_RATE_HZ};
 pub use mismatch::{MismatchConfig, MAX_MISMATCH_REL};
-pub use multisine::{MultiSineConfig, SineComponent, MAX_SINE_COMPONENTS};
+pub use multisine::{
+    MultiSineConfig, SineComponent, SineGrid, MAX_SINE_COMPONENTS, SINE_ANCHOR_STEPS,
+    SINE_GRID_TOLERANCE,
+};
 pub use noise::{BandNoiseConfig, MAX_NOISE_FREQ_HZ};
 pub(crate) use payload::check_range;
 pub use payload::{PayloadConfig, PayloadStep, MAX_PAYLOAD_KG};
@@ -205,8 +208,8 @@ pub struct ExternalDisturbance {
     noise: Option<BandNoise>,
 }
 
-/// The last `(t.to_bits(), d_ext(t))` of [`ExternalDisturbance::eval_cached`]; `Default` is
-/// empty.
+/// The last `(t.to_bits(), d_ext(t) without the sines)` of
+/// [`ExternalDisturbance::eval_with_sines`]; `Default` is empty.
 #[derive(Debug, Clone, Copy, Default)]
 pub struct EvalCache(Option<(u64, Vec8)>);
 
@@ -238,22 +241,52 @@ impl ExternalDisturbance {
         d
     }
 
-    /// [`eval`](Self::eval) through `cache`, a one-entry memo keyed by the bits of `t`.
-    /// `eval` is a pure function of `t`, so a hit returns exactly the bits a fresh evaluation
-    /// would: RK4's two midpoint stages share their time, and a step's last stage time
-    /// `t + dt` often has the same bits as the next control update's `(n + 1) dt`. The cache
-    /// belongs to this disturbance: clear it when the disturbance is redrawn.
+    /// `d_ext(t)` with the multi-sine sum `sines` supplied by the caller (a [`SineGrid`]'s
+    /// [`SineGrid::sum_at`]) instead of evaluated, through `cache`: a one-entry memo of the
+    /// rest (the paper term, gusts and noise, a pure function of `t`) keyed by the bits of
+    /// `t`, so a hit returns exactly the bits a fresh evaluation would (RK4's two midpoint
+    /// stages share their time, and a step's last stage time `t + dt` often has the same bits
+    /// as the next control update's `(n + 1) dt`). The cache belongs to this disturbance:
+    /// clear it when the disturbance is redrawn. Without multi-sine components this is
+    /// bit-identical to [`eval`](Self::eval).
     #[inline]
-    pub fn eval_cached(&self, t: f64, cache: &mut EvalCache) -> Vec8 {
+    pub fn eval_with_sines(&self, t: f64, sines: &SineGrid, cache: &mut EvalCache) -> Vec8 {
         let bits = t.to_bits();
-        match cache.0 {
+        let rest = match cache.0 {
             Some((b, d)) if b == bits => d,
             _ => {
-                let d = self.eval(t);
+                let d = self.eval_rest(t);
                 cache.0 = Some((bits, d));
                 d
             }
+        };
+        if sines.is_empty() {
+            rest
+        } else {
+            rest + sines.sum_at(t)
         }
+    }
+
+    /// `d_ext(t)` without the multi-sine components.
+    #[inline]
+    fn eval_rest(&self, t: f64) -> Vec8 {
+        let mut d = if self.paper {
+            paper_d_ext(t)
+        } else {
+            Vec8::zeros()
+        };
+        if !self.gusts.is_empty() {
+            self.gusts.add_to(t, &mut d);
+        }
+        if let Some(n) = &self.noise {
+            n.add_to(t, &mut d);
+        }
+        d
+    }
+
+    /// The multi-sine components on the physics-step grid of step `dt`, at step 0.
+    pub fn sine_grid(&self, dt: f64) -> SineGrid {
+        SineGrid::new(&self.sines, dt)
     }
 
     /// Whether `d_ext` is identically zero (nothing configured, or every drawn term zero).

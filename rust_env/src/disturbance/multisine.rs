@@ -6,7 +6,7 @@ use serde::{Deserialize, Serialize};
 
 use super::rng::{family_rng, stream, uniform, uniform01};
 use crate::error::{check, ConfigError};
-use crate::types::NDOF;
+use crate::types::{Vec8, NDOF};
 
 /// Largest allowed [`MultiSineConfig::n_components`].
 pub const MAX_SINE_COMPONENTS: usize = 16;
@@ -125,4 +125,140 @@ impl MultiSineConfig {
         }
         out
     }
+}
+
+/// Physics steps between exact evaluations of a [`SineGrid`]'s phasors.
+pub const SINE_ANCHOR_STEPS: u64 = 256;
+
+/// Bound on `|SineGrid - exact|` per unit amplitude (the exact value being
+/// [`SineComponent::eval`] at the same time), tested over whole episodes.
+pub const SINE_GRID_TOLERANCE: f64 = 1e-12;
+
+/// One component on the grid: its sine and the phasor rotation by half a step.
+#[derive(Debug, Clone, Copy)]
+struct GridSine {
+    channel: usize,
+    amplitude: f64,
+    omega: f64,
+    phase: f64,
+    /// `(sin, cos)` of `omega dt / 2`.
+    half: (f64, f64),
+    /// `(sin, cos)` of the phase at `t_n` and at `t_n + dt`.
+    now: (f64, f64),
+    end: (f64, f64),
+}
+
+/// The multi-sine sum along a simulation's physics-step grid `t_n = n dt`, at the times one
+/// RK4 step needs: `t_n`, `t_n + dt/2` and `t_n + dt`.
+///
+/// Why: evaluating `sin` for every component at every distinct stage time was the largest
+/// extra cost of a randomised physics step (about 35 `sin` calls, 3.7 k of its 28.3 k
+/// instructions). Here each component's phasor `(sin, cos)` is rotated by the exact
+/// constant `(sin, cos)(omega dt / 2)` twice per step, and re-evaluated exactly with
+/// `sin_cos` every [`SINE_ANCHOR_STEPS`] steps so that the rounding of the rotations cannot
+/// accumulate: the values differ from [`SineComponent::eval`] by at most
+/// [`SINE_GRID_TOLERANCE`] per unit amplitude (about 1e-14 in practice). The cost is that
+/// the simulated `d_ext` is no longer bit-identical to
+/// [`ExternalDisturbance::eval`](super::ExternalDisturbance::eval) at the same time; it is
+/// still a pure function of the step index (the grid only ever moves `n -> n + 1` from an
+/// exact anchor), so a seed replays bit for bit, in any chunking of the steps, and it needs
+/// no `libm` between anchors.
+#[derive(Debug, Clone, Default)]
+pub struct SineGrid {
+    sines: Vec<GridSine>,
+    dt: f64,
+    step: u64,
+    /// The sums per channel at `t_n`, `t_n + dt/2`, `t_n + dt`.
+    sums: [Vec8; 3],
+}
+
+impl SineGrid {
+    /// The grid of `components` with step `dt`, at step 0.
+    pub fn new(components: &[SineComponent], dt: f64) -> Self {
+        let sines = components
+            .iter()
+            .map(|c| GridSine {
+                channel: c.channel,
+                amplitude: c.amplitude,
+                omega: c.omega,
+                phase: c.phase,
+                half: (0.5 * dt * c.omega).sin_cos(),
+                now: (0.0, 1.0),
+                end: (0.0, 1.0),
+            })
+            .collect();
+        let mut grid = SineGrid {
+            sines,
+            dt,
+            step: 0,
+            sums: [Vec8::zeros(); 3],
+        };
+        grid.fill(true);
+        grid
+    }
+
+    /// Whether there is no component (the sums are zero).
+    pub fn is_empty(&self) -> bool {
+        self.sines.is_empty()
+    }
+
+    /// The step `n` the grid is at.
+    pub fn step(&self) -> u64 {
+        self.step
+    }
+
+    /// Moves to the next step.
+    pub fn advance(&mut self) {
+        self.step += 1;
+        if !self.sines.is_empty() {
+            self.fill(self.step.is_multiple_of(SINE_ANCHOR_STEPS));
+        }
+    }
+
+    /// The sum at `t`: the grid's value when `t` is one of the current step's times
+    /// (`n dt`, `n dt + dt / 2`, `n dt + dt`, computed as the simulation and RK4 compute
+    /// them), otherwise the exact sum.
+    #[inline]
+    pub fn sum_at(&self, t: f64) -> Vec8 {
+        let t_n = self.step as f64 * self.dt;
+        if t == t_n {
+            self.sums[0]
+        } else if t == t_n + 0.5 * self.dt {
+            self.sums[1]
+        } else if t == t_n + self.dt {
+            self.sums[2]
+        } else {
+            let mut d = Vec8::zeros();
+            for s in &self.sines {
+                d[s.channel] += s.amplitude * (s.omega * t + s.phase).sin();
+            }
+            d
+        }
+    }
+
+    /// The phasors and sums of the current step: `now` exactly at an anchor, else the last
+    /// step's `end`; then two half-step rotations.
+    fn fill(&mut self, anchor: bool) {
+        let t_n = self.step as f64 * self.dt;
+        let mut sums = [Vec8::zeros(); 3];
+        for s in &mut self.sines {
+            s.now = if anchor {
+                (s.omega * t_n + s.phase).sin_cos()
+            } else {
+                s.end
+            };
+            let mid = rotate(s.now, s.half);
+            s.end = rotate(mid, s.half);
+            sums[0][s.channel] += s.amplitude * s.now.0;
+            sums[1][s.channel] += s.amplitude * mid.0;
+            sums[2][s.channel] += s.amplitude * s.end.0;
+        }
+        self.sums = sums;
+    }
+}
+
+/// The phasor `(sin a, cos a)` rotated by `(sin b, cos b)`: `(sin, cos)(a + b)`.
+#[inline]
+fn rotate((s, c): (f64, f64), (sb, cb): (f64, f64)) -> (f64, f64) {
+    (s * cb + c * sb, c * cb - s * sb)
 }
