@@ -24,8 +24,10 @@
 //! of `sin`/`ln`), and enabling one family never changes another's draw.
 //!
 //! [`DisturbanceConfig::sample`] draws the external part for one episode once (at reset);
-//! [`ExternalDisturbance::eval`] is then a cheap, allocation-free pure function of `t`, meant
-//! for the RK4 stage times.
+//! [`ExternalDisturbance::eval`] is then a cheap, allocation-free pure function of `t`. A
+//! simulation evaluates it at the RK4 stage times through
+//! [`ExternalDisturbance::eval_with_sines`], with the multi-sine terms from a [`SineGrid`]
+//! (phasor rotations along the step grid, within [`SINE_GRID_TOLERANCE`] of `sin`).
 //!
 //! ```
 //! use uam_env::disturbance::DisturbanceConfig;
