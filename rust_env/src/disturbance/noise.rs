@@ -3,7 +3,7 @@
 //! Generation is spectral synthesis: on a grid of `N` knots (a power of two) spanning a period
 //! `T_p >= duration`, every DFT bin `k` with `f_lo <= k / T_p <= f_hi` gets an independent
 //! complex Gaussian coefficient, every other bin zero, and one inverse FFT gives the signal
-//! and (by the same FFT, spectral differentiation packed in the imaginary part) its exact
+//! and (by the same FFT, RustFFT's, spectral differentiation packed in the imaginary part) its exact
 //! time derivative at the knots. Each channel is then scaled so that its RMS over the period
 //! is exactly the requested standard deviation (its mean over the period is exactly 0: the DC
 //! bin is out of band). Between knots the signal is a cubic Hermite interpolant of the values
@@ -14,9 +14,10 @@
 
 use std::f64::consts::TAU;
 use std::fmt;
-use std::sync::Arc;
+use std::sync::{Arc, Mutex, OnceLock};
 
 use nalgebra::Complex;
+use rustfft::{Fft, FftPlannerScalar};
 use serde::{Deserialize, Serialize};
 
 use super::rng::{family_rng, gaussian_pair, stream};
@@ -120,36 +121,17 @@ impl fmt::Debug for BandNoise {
     }
 }
 
-/// In-place unnormalised inverse DFT, `x[n] = sum_k X[k] exp(+2 pi i k n / N)`, `N` a power
-/// of two; `tw[m] = exp(+2 pi i m / N)` for `m < N / 2`.
-fn inverse_fft(a: &mut [Complex<f64>], tw: &[Complex<f64>]) {
-    let n = a.len();
-    let mut j = 0;
-    for i in 1..n {
-        let mut bit = n >> 1;
-        while j & bit != 0 {
-            j ^= bit;
-            bit >>= 1;
-        }
-        j |= bit;
-        if i < j {
-            a.swap(i, j);
-        }
-    }
-    let mut len = 2;
-    while len <= n {
-        let half = len / 2;
-        let step = n / len;
-        for start in (0..n).step_by(len) {
-            for k in 0..half {
-                let u = a[start + k];
-                let v = a[start + k + half] * tw[k * step];
-                a[start + k] = u + v;
-                a[start + k + half] = u - v;
-            }
-        }
-        len <<= 1;
-    }
+/// The unnormalised inverse DFT of length `n` (a power of two), `x[m] = sum_k X[k]
+/// exp(+2 pi i k m / n)`: RustFFT's, planned once per length. The scalar planner, not the
+/// SIMD one, so that the same seed gives the same bits on every machine (the AVX and SSE
+/// algorithms round differently from the scalar ones).
+fn inverse_fft(n: usize) -> Arc<dyn Fft<f64>> {
+    static PLANNER: OnceLock<Mutex<FftPlannerScalar<f64>>> = OnceLock::new();
+    let planner = PLANNER.get_or_init(|| Mutex::new(FftPlannerScalar::new()));
+    // A poisoned lock only means another thread panicked while planning: the planner's
+    // cache is still valid.
+    let mut planner = planner.lock().unwrap_or_else(|e| e.into_inner());
+    planner.plan_fft_inverse(n)
 }
 
 impl BandNoise {
@@ -183,24 +165,15 @@ impl BandNoise {
             k_hi = k;
         }
 
-        let tw: Vec<Complex<f64>> = (0..n / 2)
-            .map(|m| {
-                let (s, c) = (TAU * m as f64 / n as f64).sin_cos();
-                Complex::new(c, s)
-            })
-            .collect();
-        let mut knots = vec![
-            Knot {
-                v: [0.0; NDOF],
-                d: [0.0; NDOF],
-            };
-            n
-        ];
+        let fft = inverse_fft(n);
+        let mut scratch = vec![Complex::new(0.0, 0.0); fft.get_inplace_scratch_len()];
         let mut rng = family_rng(seed, stream::BAND_NOISE);
-        let mut z = vec![Complex::new(0.0, 0.0); n];
+        // Every channel's signal (re) and derivative (im) at the knots, then its scale
+        // (`None`: the channel stays exactly zero).
+        let mut z = vec![Complex::new(0.0, 0.0); NDOF * n];
+        let mut scales = [None; NDOF];
         let i = Complex::new(0.0, 1.0);
-        for (ch, &std) in cfg.std.iter().enumerate() {
-            z.iter_mut().for_each(|c| *c = Complex::new(0.0, 0.0));
+        for ((&std, z), scale) in cfg.std.iter().zip(z.chunks_exact_mut(n)).zip(&mut scales) {
             // Every channel draws its bins, even at std 0, so channels are independent streams
             // of the same generator.
             for k in k_lo..=k_hi {
@@ -214,19 +187,32 @@ impl BandNoise {
             if std.is_nan() || std <= 0.0 {
                 continue;
             }
-            inverse_fft(&mut z, &tw);
+            fft.process_with_scratch(z, &mut scratch);
             let var = z.iter().map(|c| c.re * c.re).sum::<f64>() / n as f64;
             if var.is_nan() || var <= 0.0 {
                 continue;
             }
-            let scale = std / var.sqrt();
-            for (knot, c) in knots.iter_mut().zip(z.iter()) {
-                knot.v[ch] = scale * c.re;
-                knot.d[ch] = scale * c.im;
-            }
+            *scale = Some(std / var.sqrt());
         }
+        // Written once, straight into the shared allocation.
+        let knots: Arc<[Knot]> = (0..n)
+            .map(|m| {
+                let mut knot = Knot {
+                    v: [0.0; NDOF],
+                    d: [0.0; NDOF],
+                };
+                for (ch, scale) in scales.iter().enumerate() {
+                    if let Some(scale) = scale {
+                        let c = z[ch * n + m];
+                        knot.v[ch] = scale * c.re;
+                        knot.d[ch] = scale * c.im;
+                    }
+                }
+                knot
+            })
+            .collect();
         Some(BandNoise {
-            knots: knots.into(),
+            knots,
             h,
             inv_h: 1.0 / h,
             period,
