@@ -1,6 +1,8 @@
 //! The aerial manipulator: bodies, `M(xi)`, `C(xi, xi_dot) xi_dot`, `G(xi)`, energy and RK4
 //! (docs/model.md §1–3).
 
+use std::ops::{Add, Mul, Sub};
+
 use nalgebra::{SMatrix, SVector};
 use serde::{Deserialize, Serialize};
 
@@ -286,7 +288,7 @@ impl Pose {
         );
         let w = Mat3::new(1.0, 0.0, -sth, 0.0, cph, sph * cth, 0.0, -sph, cph * cth);
         let (dph, dth, dps) = (xi_dot[3], xi_dot[4], xi_dot[5]);
-        let omega = w * Vec3::new(dph, dth, dps);
+        let omega = w_mul(&w, &Vec3::new(dph, dth, dps));
         // W_dot eta_dot
         let alpha = Vec3::new(
             -cth * dth * dps,
@@ -331,17 +333,106 @@ impl Default for Plant {
 
 /// Kinematic quantities shared by `M`, `h`, `G` and the energies, all in body axes.
 struct ArmKinematics {
-    /// Rod directions `e_1`, `e_2` and their derivatives w.r.t. their absolute angles.
-    e: [Vec3; 2],
+    /// Rod directions `e_1`, `e_2`.
+    e: [InPlane; 2],
     /// CoMs `c_1`, `c_2`.
     c: [Vec3; 2],
     /// `dc[i][j] = d c_i / d q_j`.
-    dc: [[Vec3; 2]; 2],
+    dc: [[InPlane; 2]; 2],
 }
 
-fn skew_sq(c: &Vec3) -> Mat3 {
-    // [c]x' [c]x = |c|^2 I - c c'
-    Mat3::identity() * c.norm_squared() - c * c.transpose()
+/// A body-axis vector in the arm's plane: the joints turn about `e_y`, so `e_i`, their
+/// derivatives and `dc_i/dq_j` have a structural zero `y`, which is not stored. The
+/// operations below are nalgebra's on `(x, 0, z)` without the terms that multiply that zero
+/// (such a term can only change the sign of an exact zero); every other term is computed
+/// by the same operations in the same order, so the results are nalgebra's bits.
+#[derive(Debug, Clone, Copy, PartialEq)]
+struct InPlane {
+    x: f64,
+    z: f64,
+}
+
+impl InPlane {
+    const ZERO: InPlane = InPlane { x: 0.0, z: 0.0 };
+
+    /// `(x, 0, z)`: the `y` nalgebra's products of the zero give (`+0`, the factors being
+    /// positive lengths and masses).
+    fn vec(self) -> Vec3 {
+        Vec3::new(self.x, 0.0, self.z)
+    }
+
+    fn dot(self, v: &Vec3) -> f64 {
+        self.x * v.x + self.z * v.z
+    }
+
+    fn dot_in_plane(self, o: InPlane) -> f64 {
+        self.x * o.x + self.z * o.z
+    }
+
+    fn norm_squared(self) -> f64 {
+        self.x * self.x + self.z * self.z
+    }
+}
+
+impl Mul<f64> for InPlane {
+    type Output = InPlane;
+    fn mul(self, k: f64) -> InPlane {
+        InPlane {
+            x: self.x * k,
+            z: self.z * k,
+        }
+    }
+}
+
+impl Add for InPlane {
+    type Output = InPlane;
+    fn add(self, o: InPlane) -> InPlane {
+        InPlane {
+            x: self.x + o.x,
+            z: self.z + o.z,
+        }
+    }
+}
+
+impl Add<InPlane> for Vec3 {
+    type Output = Vec3;
+    fn add(self, o: InPlane) -> Vec3 {
+        Vec3::new(self.x + o.x, self.y, self.z + o.z)
+    }
+}
+
+impl Sub<InPlane> for Vec3 {
+    type Output = Vec3;
+    fn sub(self, o: InPlane) -> Vec3 {
+        Vec3::new(self.x - o.x, self.y, self.z - o.z)
+    }
+}
+
+/// `a x b` (nalgebra's `cross` on `b = (x, 0, z)`).
+fn cross_in_plane(a: &Vec3, b: InPlane) -> Vec3 {
+    Vec3::new(a.y * b.z, a.z * b.x - a.x * b.z, -(a.y * b.x))
+}
+
+// W = [[1, 0, -s_th], [0, c_ph, s_ph c_th], [0, -s_ph, c_ph c_th]]: column 0 is e_x, row 0
+// is e_x'. The products below leave out its structural zeros and ones and sum the other
+// terms in nalgebra's order (`A x`: `(a_i0 x_0 + a_i1 x_1) + a_i2 x_2`).
+
+/// `W v`.
+fn w_mul(w: &Mat3, v: &Vec3) -> Vec3 {
+    Vec3::new(
+        v.x + w[(0, 2)] * v.z,
+        w[(1, 1)] * v.y + w[(1, 2)] * v.z,
+        w[(2, 1)] * v.y + w[(2, 2)] * v.z,
+    )
+}
+
+/// `W' u`.
+fn wt_mul(w: &Mat3, u: &Vec3) -> Vec3 {
+    Vec3::new(
+        u.x,
+        w[(1, 1)] * u.y + w[(2, 1)] * u.z,
+        w[(0, 2)] * u.x + w[(1, 2)] * u.y + w[(2, 2)] * u.z,
+    )
 }
 
 impl Plant {
@@ -388,13 +479,13 @@ impl Plant {
     fn arm_at(&self, (s1, c1): (f64, f64), (s2, c2): (f64, f64)) -> ArmKinematics {
         let p = &self.params;
         // e = Ry(s) [0,0,-1]; de/ds = e_y x e.
-        let e1 = Vec3::new(-s1, 0.0, -c1);
-        let e2 = Vec3::new(-s2, 0.0, -c2);
-        let de1 = Vec3::new(-c1, 0.0, s1);
-        let de2 = Vec3::new(-c2, 0.0, s2);
-        let com1 = self.r_0 + e1 * (0.5 * p.l_1);
-        let com2 = self.r_0 + e1 * p.l_1 + e2 * self.c_2;
-        let dc1 = [de1 * (0.5 * p.l_1), Vec3::zeros()];
+        let e1 = InPlane { x: -s1, z: -c1 };
+        let e2 = InPlane { x: -s2, z: -c2 };
+        let de1 = InPlane { x: -c1, z: s1 };
+        let de2 = InPlane { x: -c2, z: s2 };
+        let com1 = self.r_0 + (e1 * (0.5 * p.l_1)).vec();
+        let com2 = self.r_0 + (e1 * p.l_1).vec() + (e2 * self.c_2).vec();
+        let dc1 = [de1 * (0.5 * p.l_1), InPlane::ZERO];
         let dc2 = [de1 * p.l_1 + de2 * self.c_2, de2 * self.c_2];
         ArmKinematics {
             e: [e1, e2],
@@ -416,6 +507,12 @@ impl Plant {
 
     /// [`Plant::dynamics`] at a state whose parameter-free kinematics are already computed:
     /// the same operations in the same order, so the same bits.
+    ///
+    /// The products with `W`'s structural zeros and ones and with the arm plane's `y = 0`
+    /// (`InPlane`) are written out by hand: every other term is computed as nalgebra's
+    /// generic expressions of docs/model.md §3.2 compute it, in the same order, so the bits
+    /// are theirs (`tests/plant.rs` pins this against those expressions); a left-out
+    /// `x * 0` can only decide the sign of an exact zero.
     pub fn dynamics_at(&self, pose: &Pose) -> Dynamics {
         let p = &self.params;
         let Pose {
@@ -428,56 +525,92 @@ impl Plant {
         } = *pose;
         let arm = self.arm_at(q_trig[0], q_trig[1]);
         let [c1, c2] = arm.c;
+        let [e1, e2] = arm.e;
         let [dc1, dc2] = arm.dc;
         let (m1, m2) = (p.m_1, self.m_2);
-        // Rod inertia about its CoM in body axes: J (I - e e').
-        let i1 = (Mat3::identity() - arm.e[0] * arm.e[0].transpose()) * self.j_1;
-        let i2 = (Mat3::identity() - arm.e[1] * arm.e[1].transpose()) * self.j_2;
-        let ey = Vec3::y();
-        // The rods are perpendicular to e_y, so I_i e_y = J_i e_y.
-        let i1y = ey * self.j_1;
-        let i2y = ey * self.j_2;
+        let (j1, j2) = (self.j_1, self.j_2);
         let cm = c1 * m1 + c2 * m2;
+        // W's entries that are not structural zeros or ones (see `w_mul`).
+        let (w11, w21) = (w[(1, 1)], w[(2, 1)]);
 
         let mut m = Mat8::zeros();
         // p-p: every body translates with the base.
-        m.fixed_view_mut::<3, 3>(0, 0)
-            .copy_from(&(Mat3::identity() * self.m_tot));
-        // p-eta: -R [cm]x W
-        // [cm]x W column by column: cm x w_j.
-        let cmx_w = Mat3::from_columns(&[
-            cm.cross(&w.column(0).into_owned()),
-            cm.cross(&w.column(1).into_owned()),
-            cm.cross(&w.column(2).into_owned()),
-        ]);
-        let pe = -(r * cmx_w);
-        m.fixed_view_mut::<3, 3>(0, 3).copy_from(&pe);
-        m.fixed_view_mut::<3, 3>(3, 0).copy_from(&pe.transpose());
-        // p-q
-        for j in 0..2 {
-            let col = r * (dc1[j] * m1 + dc2[j] * m2);
+        for k in 0..3 {
+            m[(k, k)] = self.m_tot;
+        }
+        // p-eta: -R [cm]x W, column j of [cm]x W being cm x w_j: cm x e_x = (0, cm_z, -cm_y)
+        // (so R's column 0 drops out), w_1 = (0, c_ph, -s_ph).
+        let pe = [
+            -(r.column(1) * cm.z + r.column(2) * -cm.y),
+            -(r * Vec3::new(cm.y * w21 - cm.z * w11, -(cm.x * w21), cm.x * w11)),
+            -(r * cm.cross(&w.column(2).into_owned())),
+        ];
+        for (j, col) in pe.iter().enumerate() {
+            m.fixed_view_mut::<3, 1>(0, 3 + j).copy_from(col);
+            m.fixed_view_mut::<1, 3>(3 + j, 0)
+                .copy_from(&col.transpose());
+        }
+        // p-q: R (m_1 dc_1/dq_j + m_2 dc_2/dq_j) (dc_1/dq_2 = 0; R's column 1 drops out).
+        let mdc = [dc1[0] * m1 + dc2[0] * m2, dc2[1] * m2];
+        for (j, v) in mdc.iter().enumerate() {
+            let col = r.column(0) * v.x + r.column(2) * v.z;
             m.fixed_view_mut::<3, 1>(0, 6 + j).copy_from(&col);
             m.fixed_view_mut::<1, 3>(6 + j, 0)
                 .copy_from(&col.transpose());
         }
-        // eta-eta: W' I_O W with I_O the composite inertia about the base origin.
-        let i_o = self.i_b + i1 + i2 + skew_sq(&c1) * m1 + skew_sq(&c2) * m2;
-        let wt = w.transpose();
-        m.fixed_view_mut::<3, 3>(3, 3).copy_from(&(wt * i_o * w));
-        // eta-q
-        let eq = [
-            wt * (c1.cross(&dc1[0]) * m1 + c2.cross(&dc2[0]) * m2 + i1y + i2y),
-            wt * (c2.cross(&dc2[1]) * m2 + i2y),
-        ];
+        // eta-eta: W' I_O W with I_O = I_b + I_1 + I_2 + m_1 [c_1]x'[c_1]x + m_2 [c_2]x'[c_2]x
+        // the composite inertia about the base origin (symmetric), summed entry by entry in
+        // this order. I_b is diagonal; the rods' I_i = J_i (I - e_i e_i') have e_y = 0: J_i on
+        // (1, 1), nothing else on row/column 1; [c]x'[c]x = |c|^2 I - c c'. Off the diagonal
+        // `0 - x` is kept: it is never `-0`, so the `+0`s left out (I_b's, the rods') would
+        // not change it.
+        let ib = Vec3::from(p.i_b);
+        let (nc1, nc2) = (c1.norm_squared(), c2.norm_squared());
+        let io00 = ib.x
+            + (1.0 - e1.x * e1.x) * j1
+            + (1.0 - e2.x * e2.x) * j2
+            + (nc1 - c1.x * c1.x) * m1
+            + (nc2 - c2.x * c2.x) * m2;
+        let io11 = ib.y + j1 + j2 + (nc1 - c1.y * c1.y) * m1 + (nc2 - c2.y * c2.y) * m2;
+        let io22 = ib.z
+            + (1.0 - e1.z * e1.z) * j1
+            + (1.0 - e2.z * e2.z) * j2
+            + (nc1 - c1.z * c1.z) * m1
+            + (nc2 - c2.z * c2.z) * m2;
+        let io01 = (0.0 - c1.x * c1.y) * m1 + (0.0 - c2.x * c2.y) * m2;
+        let io02 = (0.0 - e1.x * e1.z) * j1
+            + (0.0 - e2.x * e2.z) * j2
+            + (0.0 - c1.x * c1.z) * m1
+            + (0.0 - c2.x * c2.z) * m2;
+        let io12 = (0.0 - c1.y * c1.z) * m1 + (0.0 - c2.y * c2.z) * m2;
+        // (W' I_O) column by column, then (W' I_O) W row by row: row i is (W' (W' I_O)_i.')'.
+        let wt_io = Mat3::from_columns(&[
+            wt_mul(&w, &Vec3::new(io00, io01, io02)),
+            wt_mul(&w, &Vec3::new(io01, io11, io12)),
+            wt_mul(&w, &Vec3::new(io02, io12, io22)),
+        ]);
+        for i in 0..3 {
+            let row = wt_mul(&w, &wt_io.row(i).transpose());
+            m.fixed_view_mut::<1, 3>(3 + i, 3)
+                .copy_from(&row.transpose());
+        }
+        // eta-q: W' (m_1 c_1 x dc_1/dq1 + m_2 c_2 x dc_2/dq1 + (J_1 + J_2) e_y) and
+        // W' (m_2 c_2 x dc_2/dq2 + J_2 e_y). `J e_y` adds `+0` (`0 J`) to x and z: kept, it
+        // makes the zeros of `c_y = 0` positive.
+        let add_jey = |u: Vec3, j: f64| Vec3::new(u.x + 0.0, u.y + j, u.z + 0.0);
+        let u1 = cross_in_plane(&c1, dc1[0]) * m1 + cross_in_plane(&c2, dc2[0]) * m2;
+        let u1 = add_jey(add_jey(u1, j1), j2);
+        let u2 = add_jey(cross_in_plane(&c2, dc2[1]) * m2, j2);
+        let eq = [wt_mul(&w, &u1), wt_mul(&w, &u2)];
         for (j, col) in eq.iter().enumerate() {
             m.fixed_view_mut::<3, 1>(3, 6 + j).copy_from(col);
             m.fixed_view_mut::<1, 3>(6 + j, 3)
                 .copy_from(&col.transpose());
         }
         // q-q (e_y' I_i e_y = J_i since the rods are perpendicular to e_y)
-        let m66 = m1 * dc1[0].norm_squared() + m2 * dc2[0].norm_squared() + self.j_1 + self.j_2;
-        let m67 = m2 * dc2[0].dot(&dc2[1]) + self.j_2;
-        let m77 = m2 * dc2[1].norm_squared() + self.j_2;
+        let m66 = m1 * dc1[0].norm_squared() + m2 * dc2[0].norm_squared() + j1 + j2;
+        let m67 = m2 * dc2[0].dot_in_plane(dc2[1]) + j2;
+        let m77 = m2 * dc2[1].norm_squared() + j2;
         m[(6, 6)] = m66;
         m[(6, 7)] = m67;
         m[(7, 6)] = m67;
@@ -488,27 +621,27 @@ impl Plant {
         let cdot1 = dc1[0] * xi_dot[6];
         let cdot2 = dc2[0] * xi_dot[6] + dc2[1] * xi_dot[7];
         // d/dt (de/ds) = -s_dot e
-        let cdd1 = arm.e[0] * (-0.5 * p.l_1 * ds1 * ds1);
-        let cdd2 = arm.e[0] * (-p.l_1 * ds1 * ds1) + arm.e[1] * (-self.c_2 * ds2 * ds2);
-        let acc = |c: &Vec3, cdot: &Vec3, cdd: &Vec3| {
-            omega.cross(&omega.cross(c)) + omega.cross(cdot) * 2.0 + alpha.cross(c) + cdd
+        let cdd1 = e1 * (-0.5 * p.l_1 * ds1 * ds1);
+        let cdd2 = e1 * (-p.l_1 * ds1 * ds1) + e2 * (-self.c_2 * ds2 * ds2);
+        let acc = |c: &Vec3, cdot: InPlane, cdd: InPlane| {
+            omega.cross(&omega.cross(c)) + cross_in_plane(&omega, cdot) * 2.0 + alpha.cross(c) + cdd
         };
-        let f1 = acc(&c1, &cdot1, &cdd1) * m1;
-        let f2 = acc(&c2, &cdot2, &cdd2) * m2;
-        let om1 = omega + ey * ds1;
-        let om2 = omega + ey * ds2;
-        let n0 = self.i_b * alpha + omega.cross(&(self.i_b * omega));
+        let f1 = acc(&c1, cdot1, cdd1) * m1;
+        let f2 = acc(&c2, cdot2, cdd2) * m2;
+        // Omega_i = omega + s_i_dot e_y, and alpha + omega x (s_i_dot e_y).
+        let om1 = Vec3::new(omega.x, omega.y + ds1, omega.z);
+        let om2 = Vec3::new(omega.x, omega.y + ds2, omega.z);
+        let spin = |ds: f64| Vec3::new(alpha.x - omega.z * ds, alpha.y, alpha.z + omega.x * ds);
+        // I_b is diagonal.
+        let n0 = ib.component_mul(&alpha) + omega.cross(&ib.component_mul(&omega));
         // Thin rod: I v = J (v - e (e . v)), cheaper than the 3x3 product.
-        let rod = |j: f64, e: &Vec3, v: Vec3| (v - e * e.dot(&v)) * j;
-        let [e1, e2] = arm.e;
-        let n1 = rod(self.j_1, &e1, alpha + omega.cross(&(ey * ds1)))
-            + om1.cross(&rod(self.j_1, &e1, om1));
-        let n2 = rod(self.j_2, &e2, alpha + omega.cross(&(ey * ds2)))
-            + om2.cross(&rod(self.j_2, &e2, om2));
+        let rod = |j: f64, e: InPlane, v: Vec3| (v - e * e.dot(&v)) * j;
+        let n1 = rod(j1, e1, spin(ds1)) + om1.cross(&rod(j1, e1, om1));
+        let n2 = rod(j2, e2, spin(ds2)) + om2.cross(&rod(j2, e2, om2));
         let mut h = Vec8::zeros();
         h.fixed_rows_mut::<3>(0).copy_from(&(r * (f1 + f2)));
         h.fixed_rows_mut::<3>(3)
-            .copy_from(&(wt * (c1.cross(&f1) + c2.cross(&f2) + n0 + n1 + n2)));
+            .copy_from(&wt_mul(&w, &(c1.cross(&f1) + c2.cross(&f2) + n0 + n1 + n2)));
         h[6] = dc1[0].dot(&f1) + dc2[0].dot(&f2) + n1.y + n2.y;
         h[7] = dc2[1].dot(&f2) + n2.y;
 
@@ -516,9 +649,10 @@ impl Plant {
         let gb = r.row(2).transpose() * p.g;
         let mut g = Vec8::zeros();
         g[2] = self.m_tot * p.g;
-        g.fixed_rows_mut::<3>(3).copy_from(&(wt * cm.cross(&gb)));
-        g[6] = (dc1[0] * m1 + dc2[0] * m2).dot(&gb);
-        g[7] = (dc2[1] * m2).dot(&gb);
+        g.fixed_rows_mut::<3>(3)
+            .copy_from(&wt_mul(&w, &cm.cross(&gb)));
+        g[6] = mdc[0].dot(&gb);
+        g[7] = mdc[1].dot(&gb);
 
         Dynamics { m, h, g }
     }
@@ -537,11 +671,11 @@ impl Plant {
         let masses = [p.m_1, self.m_2];
         let js = [self.j_1, self.j_2];
         for i in 0..2 {
-            let cdot = arm.dc[i][0] * xi_dot[6] + arm.dc[i][1] * xi_dot[7];
+            let cdot = arm.dc[i][0].vec() * xi_dot[6] + arm.dc[i][1].vec() * xi_dot[7];
             let v = pdot_b + omega.cross(&arm.c[i]) + cdot;
             let om = omega + Vec3::y() * qd[i];
             // thin rod: J (|om|^2 - (om . e)^2)
-            let along = om.dot(&arm.e[i]);
+            let along = om.dot(&arm.e[i].vec());
             t += 0.5 * masses[i] * v.norm_squared()
                 + 0.5 * js[i] * (om.norm_squared() - along * along);
         }

@@ -405,3 +405,181 @@ fn cholesky_replica_is_bit_identical_to_nalgebra() {
     }
     check(Mat8::zeros(), Vec8::repeat(1.0));
 }
+
+// ------------------------------------------------------------------ the closed form's bits
+
+/// `Plant::dynamics` written as plain nalgebra expressions (docs/model.md §3.2), as the crate
+/// had it before the products with `W`'s and the arm plane's structural zeros were written
+/// out by hand. Plant's derived parameters as `Plant::new` computes them.
+fn reference_dynamics(p: &BodyParams, xi: &Vec8, xi_dot: &Vec8) -> (Mat8, Vec8, Vec8) {
+    type Mat3 = Matrix3<f64>;
+    type Vec3 = Vector3<f64>;
+    let (m2, l2, mt) = (p.m_2, p.l_2, p.m_tip);
+    let rod_j2 = m2 * l2 * l2 / 12.0;
+    let (m_2, c_2, j_2) = if mt == 0.0 {
+        (m2, 0.5 * l2, rod_j2)
+    } else {
+        let m = m2 + mt;
+        let c = (m2 * 0.5 * l2 + mt * l2) / m;
+        (
+            m,
+            c,
+            rod_j2 + m2 * (0.5 * l2 - c).powi(2) + mt * (l2 - c).powi(2),
+        )
+    };
+    let m_tot = p.m_u + p.m_1 + p.m_2 + mt;
+    let j_1 = p.m_1 * p.l_1 * p.l_1 / 12.0;
+    let i_b = Mat3::from_diagonal(&Vec3::from(p.i_b));
+    let r_0 = Vec3::from(p.r_0);
+
+    let (sph, cph) = xi[3].sin_cos();
+    let (sth, cth) = xi[4].sin_cos();
+    let (sps, cps) = xi[5].sin_cos();
+    let r = Mat3::new(
+        cps * cth,
+        cps * sth * sph - sps * cph,
+        cps * sth * cph + sps * sph,
+        sps * cth,
+        sps * sth * sph + cps * cph,
+        sps * sth * cph - cps * sph,
+        -sth,
+        cth * sph,
+        cth * cph,
+    );
+    let w = Mat3::new(1.0, 0.0, -sth, 0.0, cph, sph * cth, 0.0, -sph, cph * cth);
+    let (dph, dth, dps) = (xi_dot[3], xi_dot[4], xi_dot[5]);
+    let omega = w * Vec3::new(dph, dth, dps);
+    let alpha = Vec3::new(
+        -cth * dth * dps,
+        -sph * dph * dth + (cph * cth * dph - sph * sth * dth) * dps,
+        -cph * dph * dth + (-sph * cth * dph - cph * sth * dth) * dps,
+    );
+    let (s1, c1) = xi[6].sin_cos();
+    let (s2, c2) = (xi[6] + xi[7]).sin_cos();
+    let e1 = Vec3::new(-s1, 0.0, -c1);
+    let e2 = Vec3::new(-s2, 0.0, -c2);
+    let de1 = Vec3::new(-c1, 0.0, s1);
+    let de2 = Vec3::new(-c2, 0.0, s2);
+    let c1 = r_0 + e1 * (0.5 * p.l_1);
+    let c2 = r_0 + e1 * p.l_1 + e2 * c_2;
+    let dc1 = [de1 * (0.5 * p.l_1), Vec3::zeros()];
+    let dc2 = [de1 * p.l_1 + de2 * c_2, de2 * c_2];
+    let (m1, m2) = (p.m_1, m_2);
+    let skew_sq = |c: &Vec3| Mat3::identity() * c.norm_squared() - c * c.transpose();
+
+    let i1 = (Mat3::identity() - e1 * e1.transpose()) * j_1;
+    let i2 = (Mat3::identity() - e2 * e2.transpose()) * j_2;
+    let ey = Vec3::y();
+    let i1y = ey * j_1;
+    let i2y = ey * j_2;
+    let cm = c1 * m1 + c2 * m2;
+    let mut m = Mat8::zeros();
+    m.fixed_view_mut::<3, 3>(0, 0)
+        .copy_from(&(Mat3::identity() * m_tot));
+    let cmx_w = Mat3::from_columns(&[
+        cm.cross(&w.column(0).into_owned()),
+        cm.cross(&w.column(1).into_owned()),
+        cm.cross(&w.column(2).into_owned()),
+    ]);
+    let pe = -(r * cmx_w);
+    m.fixed_view_mut::<3, 3>(0, 3).copy_from(&pe);
+    m.fixed_view_mut::<3, 3>(3, 0).copy_from(&pe.transpose());
+    for j in 0..2 {
+        let col = r * (dc1[j] * m1 + dc2[j] * m2);
+        m.fixed_view_mut::<3, 1>(0, 6 + j).copy_from(&col);
+        m.fixed_view_mut::<1, 3>(6 + j, 0)
+            .copy_from(&col.transpose());
+    }
+    let i_o = i_b + i1 + i2 + skew_sq(&c1) * m1 + skew_sq(&c2) * m2;
+    let wt = w.transpose();
+    m.fixed_view_mut::<3, 3>(3, 3).copy_from(&(wt * i_o * w));
+    let eq = [
+        wt * (c1.cross(&dc1[0]) * m1 + c2.cross(&dc2[0]) * m2 + i1y + i2y),
+        wt * (c2.cross(&dc2[1]) * m2 + i2y),
+    ];
+    for (j, col) in eq.iter().enumerate() {
+        m.fixed_view_mut::<3, 1>(3, 6 + j).copy_from(col);
+        m.fixed_view_mut::<1, 3>(6 + j, 3)
+            .copy_from(&col.transpose());
+    }
+    let m66 = m1 * dc1[0].norm_squared() + m2 * dc2[0].norm_squared() + j_1 + j_2;
+    let m67 = m2 * dc2[0].dot(&dc2[1]) + j_2;
+    let m77 = m2 * dc2[1].norm_squared() + j_2;
+    m[(6, 6)] = m66;
+    m[(6, 7)] = m67;
+    m[(7, 6)] = m67;
+    m[(7, 7)] = m77;
+
+    let (ds1, ds2) = (xi_dot[6], xi_dot[6] + xi_dot[7]);
+    let cdot1 = dc1[0] * xi_dot[6];
+    let cdot2 = dc2[0] * xi_dot[6] + dc2[1] * xi_dot[7];
+    let cdd1 = e1 * (-0.5 * p.l_1 * ds1 * ds1);
+    let cdd2 = e1 * (-p.l_1 * ds1 * ds1) + e2 * (-c_2 * ds2 * ds2);
+    let acc = |c: &Vec3, cdot: &Vec3, cdd: &Vec3| {
+        omega.cross(&omega.cross(c)) + omega.cross(cdot) * 2.0 + alpha.cross(c) + cdd
+    };
+    let f1 = acc(&c1, &cdot1, &cdd1) * m1;
+    let f2 = acc(&c2, &cdot2, &cdd2) * m2;
+    let om1 = omega + ey * ds1;
+    let om2 = omega + ey * ds2;
+    let n0 = i_b * alpha + omega.cross(&(i_b * omega));
+    let rod = |j: f64, e: &Vec3, v: Vec3| (v - e * e.dot(&v)) * j;
+    let n1 = rod(j_1, &e1, alpha + omega.cross(&(ey * ds1))) + om1.cross(&rod(j_1, &e1, om1));
+    let n2 = rod(j_2, &e2, alpha + omega.cross(&(ey * ds2))) + om2.cross(&rod(j_2, &e2, om2));
+    let mut h = Vec8::zeros();
+    h.fixed_rows_mut::<3>(0).copy_from(&(r * (f1 + f2)));
+    h.fixed_rows_mut::<3>(3)
+        .copy_from(&(wt * (c1.cross(&f1) + c2.cross(&f2) + n0 + n1 + n2)));
+    h[6] = dc1[0].dot(&f1) + dc2[0].dot(&f2) + n1.y + n2.y;
+    h[7] = dc2[1].dot(&f2) + n2.y;
+
+    let gb = r.row(2).transpose() * p.g;
+    let mut g = Vec8::zeros();
+    g[2] = m_tot * p.g;
+    g.fixed_rows_mut::<3>(3).copy_from(&(wt * cm.cross(&gb)));
+    g[6] = (dc1[0] * m1 + dc2[0] * m2).dot(&gb);
+    g[7] = (dc2[1] * m2).dot(&gb);
+    (m, h, g)
+}
+
+/// The hand-written closed form gives the bits of the plain nalgebra expressions at generic
+/// states: the terms left out are products with structural zeros, every other operation is
+/// the same in the same order. At states with exact zeros (angles or rates exactly 0) those
+/// dropped `x * 0` terms may decide the sign of an exact zero, so there `-0 == +0` is allowed.
+#[test]
+fn closed_form_is_bit_identical_to_the_plain_nalgebra_expressions() {
+    let mut rng = ChaCha8Rng::seed_from_u64(2024);
+    let mut tip = unequal();
+    tip.m_tip = 0.08;
+    let planar_tip = BodyParams {
+        m_tip: 0.05,
+        ..BodyParams::default()
+    };
+    for p in [BodyParams::default(), unequal(), tip, planar_tip] {
+        let plant = Plant::new(p);
+        for i in 0..2000 {
+            let mut xi = Vec8::from_fn(|_, _| rng.gen_range(-3.0..3.0));
+            let mut xi_dot = Vec8::from_fn(|_, _| rng.gen_range(-10.0..10.0));
+            let with_zeros = i % 10 == 0;
+            if with_zeros {
+                for v in xi.iter_mut().chain(xi_dot.iter_mut()) {
+                    if rng.gen_bool(0.4) {
+                        *v = if rng.gen_bool(0.5) { 0.0 } else { -0.0 };
+                    }
+                }
+            }
+            let d = plant.dynamics(&xi, &xi_dot);
+            let (m, h, g) = reference_dynamics(&p, &xi, &xi_dot);
+            let pairs = d.m.iter().zip(m.iter());
+            let pairs = pairs.chain(d.h.iter().zip(h.iter()));
+            for (k, (a, e)) in pairs.chain(d.g.iter().zip(g.iter())).enumerate() {
+                let same = if with_zeros && *e == 0.0 {
+                    *a == 0.0
+                } else {
+                    a.to_bits() == e.to_bits()
+                };
+                assert!(same, "entry {k}: {a:e} vs {e:e} at {xi} {xi_dot} ({p:?})");
+            }
+        }
+    }
+}
