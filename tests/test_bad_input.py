@@ -78,6 +78,16 @@ NAN, INF = math.nan, math.inf
         ),
         (RES, {"disturbance": {"paper": "yes"}}, "disturbance.paper: invalid type: string"),
         (RES, {"scenario": {"sim": {"dt": -1}}}, "sim.dt = -1 is out of range: allowed (0, inf)"),
+        # Python's number conversions take True for 1: only a bool field takes a bool.
+        (RES, {"scenario": {"sim": {"dt": True}}}, "sim.dt: got True, a bool: allowed a number"),
+        (RES, {"scenario": {"controller": {"rho_1": True}}}, "controller.rho_1: got True, a bool"),
+        (RES, {"scenario": {"sim": {"control_divisor": True}}}, "sim.control_divisor: got True"),
+        (RES, {"authority": [1, 1, 1, False, 1, 1, 1, 1]}, "authority[3]: got False, a bool"),
+        (
+            RES,
+            {"disturbance": {"noise": {"std": [0.1] * 7 + [True]}}},
+            "disturbance.noise.std[7]: got True",
+        ),
         (RES, {"scenario": {"controller": {"t_a": "x"}}}, "controller.t_a: TypeError: must be"),
         (RES, {"scenario": {"simulation": {}}}, "simulation: unknown field `simulation`"),
         (RES, {"scenario": {"seed": -1}}, "seed: got -1: allowed an integer in [0, 2^64"),
@@ -94,6 +104,12 @@ def test_bad_keywords_raise_config_error_naming_the_field(env_id, kwargs, messag
     assert err.value.field == field
     # The location as data: the text form parses back to the tuple.
     assert all(isinstance(p, str | int) for p in err.value.loc)
+
+
+def test_a_bool_field_still_takes_a_bool():
+    env = gym.make(RES, disturbance={"paper": False}, scenario={"sim": {"duration": 1.0}})
+    env.reset(seed=0)
+    assert env.unwrapped.scenario()["disturbance"]["paper"] is False
 
 
 def test_bad_reset_options_raise_config_error():

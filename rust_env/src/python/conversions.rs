@@ -9,7 +9,7 @@ use std::collections::BTreeMap;
 use numpy::{PyArray1, PyArrayDyn, PyArrayMethods};
 use pyo3::exceptions::PyValueError;
 use pyo3::prelude::*;
-use pyo3::types::{PyBytes, PyDict, PyList, PyString, PyTuple};
+use pyo3::types::{PyBool, PyBytes, PyDict, PyList, PyString, PyTuple};
 use serde::de::DeserializeOwned;
 use serde::Serialize;
 
@@ -68,10 +68,63 @@ pub fn merge(base: &Bound<'_, PyDict>, over: &Bound<'_, PyDict>) -> PyResult<()>
 
 /// Reads a typed struct from a Python object (see the module docs); errors are located
 /// under `at` (e.g. `params`), as `uam_gym.ConfigError`.
-pub fn read<T: DeserializeOwned>(obj: &Bound<'_, PyAny>, at: &Loc) -> Result<T, ConfigError> {
+pub fn read<T: DeserializeOwned + Serialize>(
+    obj: &Bound<'_, PyAny>,
+    at: &Loc,
+) -> Result<T, ConfigError> {
     let obj = plain(obj).map_err(|e| ConfigError::parse(at.clone(), e.to_string()))?;
     let mut de = pythonize::Depythonizer::from_object(&obj);
-    serde_path_to_error::deserialize(&mut de).map_err(|e| path_error(e.path(), e.inner()).under(at))
+    let value: T = serde_path_to_error::deserialize(&mut de)
+        .map_err(|e| path_error(e.path(), e.inner()).under(at))?;
+    // pythonize extracts numbers with Python's own conversions, which take `True` for 1:
+    // a bool is only accepted where the struct has a bool.
+    let read_back =
+        serde_json::to_value(&value).map_err(|e| ConfigError::parse(at.clone(), e.to_string()))?;
+    reject_bools_read_as_numbers(&obj, Some(&read_back), at.clone())?;
+    Ok(value)
+}
+
+/// The first Python bool in `obj` whose place in `read_back` (the struct it was read into,
+/// serialised) holds anything but a bool, as an error at its location.
+fn reject_bools_read_as_numbers(
+    obj: &Bound<'_, PyAny>,
+    read_back: Option<&serde_json::Value>,
+    at: Loc,
+) -> Result<(), ConfigError> {
+    use serde_json::Value;
+    if obj.is_instance_of::<PyBool>() {
+        if matches!(read_back, Some(Value::Bool(_))) {
+            return Ok(());
+        }
+        let shown = if obj.is_truthy().unwrap_or(false) {
+            "True"
+        } else {
+            "False"
+        };
+        return Err(ConfigError::invalid(
+            at,
+            format!("got {shown}, a bool: allowed a number"),
+        ));
+    }
+    if let Ok(d) = obj.downcast::<PyDict>() {
+        for (k, v) in d.iter() {
+            let key = k.str().map(|s| s.to_string()).unwrap_or_default();
+            let inner = match read_back {
+                Some(Value::Object(m)) => m.get(&key),
+                _ => None,
+            };
+            reject_bools_read_as_numbers(&v, inner, at.clone().key(key))?;
+        }
+    } else if let Ok(l) = obj.downcast::<PyList>() {
+        for (i, v) in l.iter().enumerate() {
+            let inner = match read_back {
+                Some(Value::Array(a)) => a.get(i),
+                _ => None,
+            };
+            reject_bools_read_as_numbers(&v, inner, at.clone().index(i))?;
+        }
+    }
+    Ok(())
 }
 
 /// A typed struct as Python objects (dicts, lists, floats; fixed-size arrays as lists too,
