@@ -37,9 +37,10 @@ impl PostTa {
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
 pub struct ControllerConfig {
-    /// `rho_1 >= 1` of E14/E17 (virtual-control gain).
+    /// `rho_1` of E14/E17 (virtual-control gain), `> 0`. The paper's analysis takes
+    /// `rho_1 >= 1`; smaller values run (the gains action reaches `0.3 rho_1` on the suite).
     pub rho_1: f64,
-    /// `rho_2 >= 1` of E17 (`delta` gain).
+    /// `rho_2` of E17 (`delta` gain), `> 0`; as `rho_1`, the paper's analysis takes `>= 1`.
     pub rho_2: f64,
     /// Initial time `t_0`, s.
     pub t_0: f64,

@@ -126,8 +126,9 @@ pub struct InitialConfig {
 }
 
 impl InitialConfig {
-    /// Checks ranges.
-    pub fn validate(&self, prefix: &str) -> Result<(), ConfigError> {
+    /// Checks ranges; `max_abs_theta` is the episode's attitude bound (`sim.max_abs_theta`),
+    /// which every initial pitch must lie strictly inside.
+    pub fn validate(&self, prefix: &str, max_abs_theta: f64) -> Result<(), ConfigError> {
         for k in 0..8 {
             check::finite(&format!("{prefix}.xi[{k}]"), self.xi[k])?;
             check::finite(&format!("{prefix}.xi_dot[{k}]"), self.xi_dot[k])?;
@@ -137,11 +138,11 @@ impl InitialConfig {
                 self.xi_dot_offset[k],
             )?;
         }
-        if self.xi[4].abs() + self.xi_offset[4] >= 1.4 {
+        if self.xi[4].abs() + self.xi_offset[4] >= max_abs_theta {
             return Err(ConfigError::out_of_range(
                 format!("{prefix}.xi[4]"),
                 self.xi[4],
-                "|theta(0)| + xi_offset[4] < 1.4",
+                format!("|theta(0)| + xi_offset[4] < sim.max_abs_theta = {max_abs_theta}"),
             ));
         }
         Ok(())
@@ -408,7 +409,7 @@ impl Scenario {
     pub fn validate(&self) -> Result<(), ConfigError> {
         self.sim.validate("sim")?;
         self.model.validate("model")?;
-        self.initial.validate("initial")?;
+        self.initial.validate("initial", self.sim.max_abs_theta)?;
         self.reference.validate("reference")?;
         self.disturbance.validate("disturbance")?;
         self.controller.validate("controller")?;

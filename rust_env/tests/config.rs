@@ -130,3 +130,22 @@ fn the_presets_are_valid() {
         sc.validate().unwrap();
     }
 }
+
+#[test]
+fn the_initial_pitch_bound_is_the_episodes_attitude_bound() {
+    // theta(0) = 1.45 lies inside max_abs_theta = 1.5 (valid) and outside the default 1.4;
+    // theta(0) = 1.2 lies outside max_abs_theta = 1.0 (it would end the episode at once).
+    let ok = Scenario::from_json_str(
+        r#"{"sim": {"max_abs_theta": 1.5}, "initial": {"xi": [0, 0, 0, 0, 1.45, 0, 0, 0]}}"#,
+    );
+    assert!(ok.is_ok(), "{ok:?}");
+    for text in [
+        r#"{"initial": {"xi": [0, 0, 0, 0, 1.45, 0, 0, 0]}}"#,
+        r#"{"sim": {"max_abs_theta": 1.0}, "initial": {"xi": [0, 0, 0, 0, 1.2, 0, 0, 0]}}"#,
+        r#"{"sim": {"max_abs_theta": 1.0}, "initial": {"xi": [0, 0, 0, 0, 0.9, 0, 0, 0], "xi_offset": [0, 0, 0, 0, 0.1, 0, 0, 0]}}"#,
+    ] {
+        let err = Scenario::from_json_str(text).unwrap_err();
+        assert_eq!(err.loc(), &loc(&[&k("initial"), &k("xi"), &i(4)]), "{text}");
+        assert!(err.to_string().contains("sim.max_abs_theta"), "{err}");
+    }
+}
