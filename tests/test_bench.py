@@ -22,4 +22,7 @@ def test_bench_reports_single_vector_and_overhead(tmp_path, capsys):
     # the two ratios, from the same run's figures
     assert "Pendulum-v1 through gym.make" in text and res["pendulum_gym_make"] > 0
     assert res["pendulum_over_gym_make"] == res["pendulum_gym_make"] / res["single"]["gym_make"]
-    assert res["make_vec_over_single"] == res["vector"]["4"]["vector"] / res["single"]["gym_make"]
+    # make_vec against the single env over the same first steps of the same episodes
+    assert res["single_same_steps"] > 0
+    assert res["make_vec_over_single"] == res["vector"]["4"]["vector"] / res["single_same_steps"]
+    assert f"over the same {res['vector']['4']['steps_per_env']} steps" in text

@@ -13,7 +13,11 @@ default) for
   classic-control step: the ratio of its rate to ours is what a user feels per step.
 
 Every run starts from ``reset(seed=0)`` with the zero action (the paper's controller) on the
-chosen scenario (default ``randomized``), so the rule base grows as in training.
+chosen scenario (default ``randomized``), so the rule base grows as in training. That first
+reset is not timed, in any row: the vector rows run about 100 steps per member against the
+single rows' 4000, so timing it charged them one episode start per 100 steps (7 % at
+N = 1024) and the single rows one per 4000; episode starts that episodes' ends cause are
+timed, as in training.
 """
 
 from __future__ import annotations
@@ -35,30 +39,35 @@ import uam_gym
 from uam_gym import _config, _core
 from uam_gym.vector import Buffers, SeedStreams
 
+#: A timed run: ``(start, steps)``, ``start`` (untimed) puts the environment at its first
+#: state, ``steps`` (timed) runs the steps.
+Run = tuple[Callable[[], None], Callable[[], None]]
 
-def _rate(steps: int, fn: Callable[[], None], repeat: int = 1) -> float:
-    """Steps per second of ``fn``, the best of ``repeat`` runs (a shared machine only ever
-    slows a run down)."""
+
+def _rate(steps: int, run: Run, repeat: int = 1) -> float:
+    """Steps per second of ``run``'s steps, the best of ``repeat`` runs (a shared machine only
+    ever slows a run down), each after its untimed start."""
+    start, fn = run
     best = 0.0
     for _ in range(max(1, repeat)):
+        start()
         t0 = time.perf_counter()
         fn()
         best = max(best, steps / (time.perf_counter() - t0))
     return best
 
 
-def _episodes(env: gym.Env, steps: int) -> Callable[[], None]:
+def _episodes(env: gym.Env, steps: int) -> Run:
     """``steps`` zero-action steps of ``env`` from ``reset(seed=0)``, resetting when done."""
     zero = np.zeros(env.action_space.shape, np.float32)
 
     def loop() -> None:
-        env.reset(seed=0)
         for _ in range(steps):
             _, _, term, trunc, _ = env.step(zero)
             if term or trunc:
                 env.reset()
 
-    return loop
+    return (lambda: env.reset(seed=0)), loop
 
 
 def bench_single(
@@ -75,28 +84,53 @@ def bench_single(
     streams = SeedStreams(1)
     streams.seed(0, 0)
 
-    def bare() -> None:
+    def bare_start() -> None:
+        streams.seed(0, 0)
         core.reset(streams.draw(0))
+
+    def bare() -> None:
         for _ in range(steps):
             _, _, term, trunc, _ = core.step(zero)
             if term or trunc:
                 core.reset(streams.draw(0))
 
-    def bare_from_start() -> None:
-        streams.seed(0, 0)
-        bare()
-
-    wrapped()  # warm caches (imports, allocator)
+    wrapped[0]()  # warm caches (imports, allocator)
+    wrapped[1]()
     r_wrapped = _rate(steps, wrapped, repeat)
-    r_bare = _rate(steps, bare_from_start, repeat)
+    r_bare = _rate(steps, (bare_start, bare), repeat)
     return {"gym_make": r_wrapped, "bare_core": r_bare}
+
+
+def bench_single_prefix(
+    env_id: str, steps: int, total: int, kwargs: dict[str, Any], repeat: int = 1
+) -> float:
+    """Agent steps per second of ``gym.make``'s env over its first ``steps`` steps from an
+    untimed ``reset(seed=0)``, repeated until about ``total`` steps are timed: the work one
+    member of a vector run of ``steps`` steps per member does."""
+    env = gym.make(env_id, **kwargs)
+    zero = np.zeros(env.action_space.shape, np.float32)
+    reps = max(1, total // max(1, steps))
+    best = 0.0
+    for _ in range(max(1, repeat)):
+        elapsed = 0.0
+        for _ in range(reps):
+            env.reset(seed=0)
+            t0 = time.perf_counter()
+            for _ in range(steps):
+                _, _, term, trunc, _ = env.step(zero)
+                if term or trunc:
+                    env.reset()
+            elapsed += time.perf_counter() - t0
+        best = max(best, steps * reps / elapsed)
+    return best
 
 
 def bench_pendulum(steps: int, repeat: int = 1) -> float:
     """Agent steps per second of Gymnasium's ``Pendulum-v1`` through ``gym.make`` (its own
     wrappers; episodes of 200 steps, reset on truncation), the zero action."""
     loop = _episodes(gym.make("Pendulum-v1"), steps)
-    loop()  # warm
+    loop[0]()  # warm
+    loop[1]()
     return _rate(steps, loop, repeat)
 
 
@@ -111,7 +145,6 @@ def bench_vector(
     zeros = np.zeros(venv.action_space.shape, np.float32)
 
     def vector() -> None:
-        venv.reset(seed=0)
         for _ in range(steps):
             venv.step(zeros)
 
@@ -124,8 +157,10 @@ def bench_vector(
         buf.seeds[k] = streams.draw(k)
     no_reset = np.zeros(n, np.bool_)
 
-    def bare() -> None:
+    def bare_start() -> None:
         batch.reset(buf.seeds, None, None, *buf.outputs())
+
+    def bare() -> None:
         for _ in range(steps):
             batch.step(zeros, buf.seeds, no_reset, *buf.outputs())
             done = buf.terminated | buf.truncated
@@ -133,8 +168,8 @@ def bench_vector(
                 batch.reset(buf.seeds, done, None, *buf.outputs())
 
     out = {
-        "vector": _rate(n * steps, vector, repeat),
-        "bare_batch": _rate(n * steps, bare, repeat),
+        "vector": _rate(n * steps, (lambda: venv.reset(seed=0), vector), repeat),
+        "bare_batch": _rate(n * steps, (bare_start, bare), repeat),
     }
     try:
         from uam_gym.sb3 import UAMSB3VecEnv
@@ -143,11 +178,10 @@ def bench_vector(
     sb3 = UAMSB3VecEnv(env_id, n, seed=0, **kwargs)
 
     def sb3_loop() -> None:
-        sb3.reset()
         for _ in range(steps):
             sb3.step(zeros)
 
-    out["sb3"] = _rate(n * steps, sb3_loop, repeat)
+    out["sb3"] = _rate(n * steps, (sb3.reset, sb3_loop), repeat)
     return out
 
 
@@ -202,7 +236,7 @@ def main(argv: Sequence[str] | None = None) -> int:
         f"# {platform.processor() or platform.machine()}, {os.cpu_count()} cores, "
         f"python {platform.python_version()}, {args.env}, scenario {args.scenario}, "
         f"estimator {args.estimator}; 1 agent step = 10 physics steps (1 ms RK4); "
-        f"best of {repeat} runs, each from reset(seed=0) with the zero action"
+        f"best of {repeat} runs, each from an untimed reset(seed=0) with the zero action"
     )
     results: dict[str, Any] = {"command": command, "env": args.env, "scenario": args.scenario}
 
@@ -235,9 +269,17 @@ def main(argv: Sequence[str] | None = None) -> int:
         print(f"{n:>6} {v['vector']:>12,.0f} {v['bare_batch']:>12,.0f} {ov:>9.1%} {sb3}")
     if sizes:
         n = max(sizes)
-        gain = results["vector"][n]["vector"] / single["gym_make"]
+        # Against the single env over the same steps of the same episodes (a vector run covers
+        # only its members' first steps, which cost a few % less than a whole episode's).
+        steps = results["vector"][n]["steps_per_env"]
+        same = bench_single_prefix(args.env, steps, single_steps, kwargs, repeat)
+        results["single_same_steps"] = same
+        gain = results["vector"][n]["vector"] / same
         results["make_vec_over_single"] = gain
-        print(f"make_vec N = {n} / single gym.make: {gain:.2f}x ({os.cpu_count()} cores)")
+        print(
+            f"make_vec N = {n} / single gym.make over the same {steps} steps from "
+            f"reset(seed=0) ({same:,.0f} steps/s): {gain:.2f}x ({os.cpu_count()} cores)"
+        )
     if args.json:
         with open(args.json, "w") as f:
             json.dump(results, f, indent=2)
