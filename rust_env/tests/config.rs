@@ -149,3 +149,22 @@ fn the_initial_pitch_bound_is_the_episodes_attitude_bound() {
         assert!(err.to_string().contains("sim.max_abs_theta"), "{err}");
     }
 }
+
+#[test]
+fn json_numbers_are_read_to_the_nearest_double_as_python_and_toml_read_them() {
+    // serde_json's default float parser is best-effort (off by an ulp on some long
+    // decimals); with `float_roundtrip` a JSON scenario gets the same bits as the same
+    // numbers written in TOML or passed from Python. 17-significant-digit decimals of
+    // random doubles, and their shortest round-trip forms.
+    use rand::{Rng, SeedableRng};
+    let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(11);
+    for _ in 0..20_000 {
+        let x: f64 = rng.gen_range(1.0..6.0) * 10f64.powi(rng.gen_range(-6..3));
+        for text in [format!("{x:.16e}"), format!("{x}"), format!("{:.20}", x)] {
+            let want: f64 = text.parse().unwrap();
+            let sc = Scenario::from_json_str(&format!(r#"{{"controller": {{"rho_1": {text}}}}}"#))
+                .unwrap();
+            assert_eq!(sc.controller.rho_1.to_bits(), want.to_bits(), "{text}");
+        }
+    }
+}
