@@ -363,3 +363,39 @@ def test_make_vec_env_with_subproc_vec_env_and_the_module_prefixed_id():
         assert ended == 2
     finally:
         sub.close()
+
+
+def test_episode_end_infos_are_gymnasiums_add_info_member_by_member():
+    # The vector env fills the arrays Gymnasium's VectorEnv._add_info made for the first
+    # ended member; the result must be _add_info's, member by member: the same keys, dtypes,
+    # values and masks, for nested dicts, optional keys and mixed types.
+    from uam_gym.vector import _fill_info
+
+    venv = gym.make_vec(RESIDUAL, 5, vectorization_mode="vector_entry_point")
+    rng = np.random.default_rng(0)
+    for _ in range(20):
+        members = rng.permutation(5)[: rng.integers(1, 6)]
+        extras = []
+        for _ in members:
+            extra = {"metrics": {"t_end": float(rng.random()), "n": int(rng.integers(9)),
+                                 "rmse": {"x": float(rng.random()), "y": float(rng.random())}}}
+            if rng.random() < 0.5:
+                extra["terminated_reason"] = "error_bound"
+            if rng.random() < 0.3:
+                extra["metrics"]["extra_key"] = 1.5
+            extras.append(extra)
+        want: dict = {}
+        got: dict = {}
+        for k, extra in zip(members, extras, strict=True):
+            want = venv._add_info(want, extra, int(k))
+            if not _fill_info(got, extra, int(k)):
+                got = venv._add_info(got, extra, int(k))
+        assert_info_equal(got, want)
+        stack = [(got, want)]
+        while stack:
+            a, b = stack.pop()
+            for key in a:
+                if isinstance(a[key], dict):
+                    stack.append((a[key], b[key]))
+                else:
+                    assert a[key].dtype == b[key].dtype, key

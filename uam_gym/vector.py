@@ -34,6 +34,25 @@ def _draw(rng: np.random.Generator) -> int:
     return int(rng.integers(2**63))
 
 
+def _fill_info(infos: dict[str, Any], extra: dict[str, Any], k: int) -> bool:
+    """Member ``k``'s ``extra`` written into the arrays ``VectorEnv._add_info`` made for an
+    earlier member, as ``_add_info`` writes them (value at ``k``, mask ``_key`` at ``k``);
+    ``False`` if some key has no array yet (``_add_info`` must make it: what was written so far
+    it writes again, to the same values)."""
+    for key, value in extra.items():
+        mask = infos.get(f"_{key}")
+        if mask is None:
+            return False
+        if isinstance(value, dict):
+            sub = infos.get(key)
+            if not isinstance(sub, dict) or not _fill_info(sub, value, k):
+                return False
+        else:
+            infos[key][k] = value
+        mask[k] = True
+    return True
+
+
 class Buffers:
     """Preallocated outputs of the Rust batch (C-contiguous, reused every step)."""
 
@@ -398,7 +417,11 @@ class UAMVectorEnv(VectorEnv):
                 extra: dict[str, Any] = {"metrics": metrics}
                 if reason is not None:
                     extra["terminated_reason"] = reason
-                infos = self._add_info(infos, extra, int(k))
+                # Gymnasium's _add_info builds the arrays at the first member with a key;
+                # later members only fill their slots (its per-call cost, a fresh zero mask
+                # per key, was a tenth of a step on levels where episodes end every few steps).
+                if not _fill_info(infos, extra, int(k)):
+                    infos = self._add_info(infos, extra, int(k))
         if self.copy:
             return (
                 b.obs.copy(),
