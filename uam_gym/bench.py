@@ -107,19 +107,15 @@ def bench_single_prefix(
     """Agent steps per second of ``gym.make``'s env over its first ``steps`` steps from an
     untimed ``reset(seed=0)``, repeated until about ``total`` steps are timed: the work one
     member of a vector run of ``steps`` steps per member does."""
-    env = gym.make(env_id, **kwargs)
-    zero = np.zeros(env.action_space.shape, np.float32)
+    start, loop = _episodes(gym.make(env_id, **kwargs), steps)
     reps = max(1, total // max(1, steps))
     best = 0.0
     for _ in range(max(1, repeat)):
         elapsed = 0.0
         for _ in range(reps):
-            env.reset(seed=0)
+            start()
             t0 = time.perf_counter()
-            for _ in range(steps):
-                _, _, term, trunc, _ = env.step(zero)
-                if term or trunc:
-                    env.reset()
+            loop()
             elapsed += time.perf_counter() - t0
         best = max(best, steps * reps / elapsed)
     return best

@@ -137,10 +137,7 @@ pub const SINE_GRID_TOLERANCE: f64 = 1e-12;
 /// One component on the grid: its sine and the phasor rotation by half a step.
 #[derive(Debug, Clone, Copy)]
 struct GridSine {
-    channel: usize,
-    amplitude: f64,
-    omega: f64,
-    phase: f64,
+    sine: SineComponent,
     /// `(sin, cos)` of `omega dt / 2`.
     half: (f64, f64),
     /// `(sin, cos)` of the phase at `t_n` and at `t_n + dt`.
@@ -177,12 +174,9 @@ impl SineGrid {
     pub fn new(components: &[SineComponent], dt: f64) -> Self {
         let sines = components
             .iter()
-            .map(|c| GridSine {
-                channel: c.channel,
-                amplitude: c.amplitude,
-                omega: c.omega,
-                phase: c.phase,
-                half: (0.5 * dt * c.omega).sin_cos(),
+            .map(|&sine| GridSine {
+                sine,
+                half: (0.5 * dt * sine.omega).sin_cos(),
                 now: (0.0, 1.0),
                 end: (0.0, 1.0),
             })
@@ -230,7 +224,7 @@ impl SineGrid {
         } else {
             let mut d = Vec8::zeros();
             for s in &self.sines {
-                d[s.channel] += s.amplitude * (s.omega * t + s.phase).sin();
+                d[s.sine.channel] += s.sine.eval(t);
             }
             d
         }
@@ -242,16 +236,23 @@ impl SineGrid {
         let t_n = self.step as f64 * self.dt;
         let mut sums = [Vec8::zeros(); 3];
         for s in &mut self.sines {
+            let SineComponent {
+                channel,
+                amplitude,
+                omega,
+                phase,
+                ..
+            } = s.sine;
             s.now = if anchor {
-                (s.omega * t_n + s.phase).sin_cos()
+                (omega * t_n + phase).sin_cos()
             } else {
                 s.end
             };
             let mid = rotate(s.now, s.half);
             s.end = rotate(mid, s.half);
-            sums[0][s.channel] += s.amplitude * s.now.0;
-            sums[1][s.channel] += s.amplitude * mid.0;
-            sums[2][s.channel] += s.amplitude * s.end.0;
+            sums[0][channel] += amplitude * s.now.0;
+            sums[1][channel] += amplitude * mid.0;
+            sums[2][channel] += amplitude * s.end.0;
         }
         self.sums = sums;
     }

@@ -2,9 +2,9 @@
 //!
 //! Generation is spectral synthesis: on a grid of `N` knots (a power of two) spanning a period
 //! `T_p >= duration`, every DFT bin `k` with `f_lo <= k / T_p <= f_hi` gets an independent
-//! complex Gaussian coefficient, every other bin zero, and one inverse FFT gives the signal
-//! and (by the same FFT, RustFFT's, spectral differentiation packed in the imaginary part) its exact
-//! time derivative at the knots. Each channel is then scaled so that its RMS over the period
+//! complex Gaussian coefficient, every other bin zero, and one inverse FFT (RustFFT's) gives
+//! the signal and (by the same FFT, spectral differentiation packed in the imaginary part) its
+//! exact time derivative at the knots. Each channel is then scaled so that its RMS over the period
 //! is exactly the requested standard deviation (its mean over the period is exactly 0: the DC
 //! bin is out of band). Between knots the signal is a cubic Hermite interpolant of the values
 //! and exact derivatives, so evaluation is O(1) in `t` and C1-continuous.
