@@ -220,7 +220,8 @@ def test_the_table_of_a_tiny_run_by_hand(tmp_path):
         ("two", "s0"), ("two", "s0"), ("two", "s1"), ("two", "s1")]
     summary = ev.summarize(rows, "paper", seed=0)
     paths = ev.write(tmp_path, rows, summary, "cmd")
-    assert {p.name for p in paths} >= {"table.md", "table.csv", "table.json", "profiles.png"}
+    assert {p.name for p in paths} >= {"table.md", "table.csv", "table.json", "profiles.png",
+                                       "survival.png"}
 
     def score(name, key):
         return [math.inf if r["terminated"] else r[key] for r in rows

@@ -643,6 +643,11 @@ def _scores(rows: Sequence[Mapping[str, Any]], controller: str, scenario: str, k
     return np.where(term == 1, math.inf, v)
 
 
+def _ran(*mats: np.ndarray) -> np.ndarray:
+    """The seeds (columns) on which every row of every matrix has an episode (NaN: none)."""
+    return np.logical_and.reduce([~np.isnan(m).any(axis=0) for m in mats])
+
+
 def _per_seed(m: np.ndarray) -> np.ndarray:
     """The mean over members (rows) of the finite values per seed; NaN where none is."""
     ok = np.isfinite(m)
@@ -715,12 +720,15 @@ def summarize(rows: Sequence[Mapping[str, Any]], reference: str, seed: int = 0) 
             proto: dict[str, Any] = {"iqm": {}, "iqm_per_member": {}, "poi_vs_reference": {}}
             for key, _, _ in PROTOCOL_KEYS:
                 x = _scores(groups[name, sc], name, sc, key, seeds)
-                proto["iqm"][key] = stats.iqm_ci(x, seed=seed).as_dict()
-                proto["iqm_per_member"][key] = dict(zip(members, (stats.iqm(r) for r in x),
-                                                        strict=True))
+                # the protocol's strata share their test episodes: the seeds every member ran
+                proto["iqm"][key] = stats.iqm_ci(x[:, _ran(x)], seed=seed).as_dict()
+                proto["iqm_per_member"][key] = dict(zip(
+                    members, (stats.iqm(r[~np.isnan(r)]) for r in x), strict=True))
                 if name != reference:
                     y = _scores(groups[reference, sc], reference, sc, key, seeds)
-                    proto["poi_vs_reference"][key] = stats.poi_ci(x, y, seed=seed).as_dict()
+                    both = _ran(x, y)
+                    proto["poi_vs_reference"][key] = stats.poi_ci(x[:, both], y[:, both],
+                                                                  seed=seed).as_dict()
             for key, _, _ in ACTUATION_KEYS:
                 proto[key] = stats.mean_ci(col(key)).as_dict()
             # How long the episodes lasted: where every controller terminates (P(better)
@@ -735,7 +743,9 @@ def summarize(rows: Sequence[Mapping[str, Any]], reference: str, seed: int = 0) 
                 # The paired ranking by time lasted (the longer, the better: scores -t_end).
                 _, x = _matrix(groups[name, sc], name, sc, "t_end", seeds)
                 _, y = _matrix(groups[reference, sc], reference, sc, "t_end", seeds)
-                proto["poi_lasted_vs_reference"] = stats.poi_ci(-x, -y, seed=seed).as_dict()
+                both = _ran(x, y)
+                proto["poi_lasted_vs_reference"] = stats.poi_ci(-x[:, both], -y[:, both],
+                                                                seed=seed).as_dict()
             entry["protocol"] = proto
             per[name] = entry
         out["scenarios"][sc] = {"seeds": seeds, "controllers": per}
@@ -999,4 +1009,5 @@ def write(out: str | Path, rows: Sequence[Mapping[str, Any]], summary: Mapping[s
 
         paths.append(figures.fig_rmse_bars(summary, out / "rmse.png"))
         paths.append(figures.fig_performance_profiles(rows, out / "profiles.png"))
+        paths.append(figures.fig_survival(rows, out / "survival.png"))
     return paths

@@ -84,6 +84,35 @@ def _save(fig, path: str | Path, rect: tuple[float, float, float, float] | None 
     return path
 
 
+def controller_colours(names) -> dict[str, str]:
+    """One colour per controller, the same in every panel and figure of an evaluation: the
+    reference palette (tab10, then tab20's light shades) in order of first appearance."""
+    palette = [f"C{k}" for k in range(10)] + [plt.get_cmap("tab20")(2 * k + 1)
+                                               for k in range(10)]
+    return {n: palette[k % len(palette)] for k, n in enumerate(dict.fromkeys(names))}
+
+
+def _log_axis(ax, axis: str = "x") -> None:
+    """A log axis whose labels do not collide, after the data is drawn: decades only over a
+    wide range, 1-2-5 over one or two decades, a few plain ticks within one; labels ``:g``,
+    minor ticks unlabelled (matplotlib labels minors on a short range, and they overlap as
+    ``7×10⁻² 8×10⁻²…``)."""
+    from matplotlib.ticker import FuncFormatter, LogLocator, MaxNLocator, NullFormatter
+
+    a = ax.xaxis if axis == "x" else ax.yaxis
+    (ax.set_xscale if axis == "x" else ax.set_yscale)("log")
+    lo, hi = sorted(ax.get_xlim() if axis == "x" else ax.get_ylim())
+    decades = np.log10(hi / lo) if lo > 0 else np.inf
+    if decades > 1.8:
+        a.set_major_locator(LogLocator(base=10, numticks=12))
+    elif decades > 0.8:
+        a.set_major_locator(LogLocator(base=10, subs=(1.0, 2.0, 5.0), numticks=12))
+    else:
+        a.set_major_locator(MaxNLocator(4))
+    a.set_major_formatter(FuncFormatter(lambda v, _: f"{v:g}"))
+    a.set_minor_formatter(NullFormatter())
+
+
 def _finish(fig, axes, path: Path, title: str) -> Path:
     """Grid, one legend for the figure under its title, layout, PNG."""
     for ax in np.ravel(axes):
@@ -210,6 +239,7 @@ def fig_rmse_bars(summary: Mapping, path: str | Path) -> Path:
     """Mean steady-state position and joint RMSE per controller, with 95 % intervals, one row
     per scenario of an evaluation summary (``uam_gym.evaluation.summarize``)."""
     scen = summary["scenarios"]
+    colour = controller_colours(n for b in scen.values() for n in b["controllers"])
     keys = (("pos_rmse_cm", "position RMSE (cm)"), ("joint_rmse_rad", "joint RMSE (rad)"),
             ("att_rmse_rad", "attitude RMSE (rad)"))
     fig, axes = plt.subplots(len(scen), len(keys), figsize=(4.2 * len(keys), 0.6 + 2.8 * len(scen)),
@@ -232,7 +262,8 @@ def fig_rmse_bars(summary: Mapping, path: str | Path) -> Path:
             y = np.arange(len(names))
             for k in y:
                 if np.isfinite(est[k]) and est[k] > 0:
-                    ax.errorbar(est[k], k, xerr=err[:, k : k + 1], fmt="o", color=f"C{k}",
+                    ax.errorbar(est[k], k, xerr=err[:, k : k + 1], fmt="o",
+                                color=colour[names[k]],
                                 capsize=3, ms=5)
                     # every (training seed, test seed) episode of the controller
                     n_k, total = m[k]["n"], block["controllers"][names[k]]["n"]
@@ -242,18 +273,17 @@ def fig_rmse_bars(summary: Mapping, path: str | Path) -> Path:
                 else:
                     ax.text(0.02, k, "all terminated", va="center", fontsize=7,
                             transform=ax.get_yaxis_transform())
-            ax.set_xscale("log")
+            _log_axis(ax)
             ax.set_ylim(len(names) - 0.5, -0.5)
             ax.set_yticks(y, names if col == 0 else [""] * len(names), fontsize=8)
             ax.set_xlabel(label, fontsize=9)
             ax.grid(True, axis="x", lw=0.3, alpha=0.6)
-            if col == 0:
-                n = len(block["seeds"])
-                ax.set_title(f"scenario {sc} ({n} episode{'s' if n != 1 else ''})", fontsize=9,
-                             loc="left")
+            n = len(block["seeds"])
+            ax.set_title(f"level {sc} ({n} episode{'s' if n != 1 else ''})", fontsize=9,
+                         loc="left")
     fig.suptitle("Steady-state tracking error over [t_a, T], mean with 95 % interval",
                  fontsize=10)
-    return _save(fig, path)
+    return _save(fig, path, (0, 0, 1, 1 - 0.35 / fig.get_figheight()))
 
 
 def fig_performance_profiles(rows, path: str | Path, n_thresholds: int = 400) -> Path:
@@ -266,6 +296,7 @@ def fig_performance_profiles(rows, path: str | Path, n_thresholds: int = 400) ->
 
     keys = (("pos_rmse_cm", "position RMSE τ (cm)"), ("joint_rmse_rad", "joint RMSE τ (rad)"))
     levels = list(dict.fromkeys(r["scenario"] for r in rows))
+    colour = controller_colours(r["controller"] for r in rows)
     fig, axes = plt.subplots(len(levels), len(keys), figsize=(5.2 * len(keys),
                                                                0.8 + 3.0 * len(levels)),
                              squeeze=False)
@@ -277,25 +308,84 @@ def fig_performance_profiles(rows, path: str | Path, n_thresholds: int = 400) ->
             score = {n: np.array([np.inf if r["terminated"] else r[key] for r in mine
                                   if r["controller"] == n], dtype=float) for n in names}
             finite = np.concatenate([v[np.isfinite(v) & (v > 0)] for v in score.values()])
+            ax.set_title(f"level {level}", fontsize=9, loc="left")
             if finite.size == 0:
                 ax.text(0.5, 0.5, "every episode terminated", ha="center",
                         transform=ax.transAxes, fontsize=8)
                 continue
             lo, hi = finite.min() / 1.5, finite.max() * 1.5
             taus = np.geomspace(lo, hi, n_thresholds)
-            for k, n in enumerate(names):
+            for n in names:
                 prof = stats.performance_profile(score[n], taus)
-                ax.step(taus, prof, where="post", color=f"C{k % 10}",
-                        ls="-" if k < 10 else "--", lw=1.1, label=f"{n} (n={score[n].size})")
-            ax.set_xscale("log")
+                ax.step(taus, prof, where="post", color=colour[n], lw=1.1,
+                        label=f"{n} (n={score[n].size})")
+            _log_axis(ax)
             ax.set_ylim(-0.02, 1.02)
             ax.set_xlabel(label, fontsize=9)
             if j == 0:
                 ax.set_ylabel("fraction of episodes ≤ τ", fontsize=9)
-                ax.set_title(f"level {level}", fontsize=9, loc="left")
             ax.grid(True, lw=0.3, alpha=0.6)
             if j == len(keys) - 1:
                 ax.legend(fontsize=7, loc="lower right")
     fig.suptitle("Performance profiles (terminated episodes never count as below τ)",
                  fontsize=10)
-    return _save(fig, path)
+    return _save(fig, path, (0, 0, 1, 1 - 0.35 / fig.get_figheight()))
+
+
+def survival(t_end: np.ndarray, terminated: np.ndarray):
+    """The Kaplan–Meier estimate of the fraction of episodes still flying against time
+    (``scipy.stats.ecdf`` on right-censored data: an episode that ran to its end is censored
+    there, a terminated one is an event at ``t_end``). Returns ``(t, S(t))`` as a step function
+    starting at ``(0, 1)``."""
+    from scipy import stats as st
+
+    t_end = np.asarray(t_end, dtype=float)
+    term = np.asarray(terminated, dtype=bool)
+    if not term.any():
+        return np.array([0.0, t_end.max()]), np.array([1.0, 1.0])
+    data = st.CensoredData(uncensored=t_end[term], right=t_end[~term])
+    sf = st.ecdf(data).sf
+    t = np.concatenate([[0.0], sf.quantiles, [t_end.max()]])
+    s_t = np.concatenate([[1.0], sf.probabilities, [sf.probabilities[-1]]])
+    return t, s_t
+
+
+T0 = 0.01
+"""Left end of the survival figure's log time axis, s."""
+
+
+def fig_survival(rows, path: str | Path) -> Path:
+    """Survival per level (one panel each): the fraction of a controller's episodes — every
+    training seed × test episode — still flying at time t (:func:`survival`), the picture of
+    *when* episodes end on levels where they do. A curve that stays at 1 ran every episode to
+    the end."""
+    levels = list(dict.fromkeys(r["scenario"] for r in rows))
+    colour = controller_colours(r["controller"] for r in rows)
+    horizon = max(r["t_end"] for r in rows)  # the episodes' duration (one ran to its end)
+    ncol = min(len(levels), 3)
+    nrow = -(-len(levels) // ncol)
+    fig, axes = plt.subplots(nrow, ncol, figsize=(4.6 * ncol, 0.8 + 3.0 * nrow),
+                             squeeze=False)
+    for ax in np.ravel(axes)[len(levels):]:
+        ax.set_visible(False)
+    for ax, level in zip(np.ravel(axes), levels, strict=False):
+        mine = [r for r in rows if r["scenario"] == level]
+        names = list(dict.fromkeys(r["controller"] for r in mine))
+        for n in names:
+            t_end = np.array([r["t_end"] for r in mine if r["controller"] == n], dtype=float)
+            term = np.array([bool(r["terminated"]) for r in mine if r["controller"] == n])
+            t, s_t = survival(t_end, term)
+            # the log axis starts at T0 (no episode here ends before its first control update)
+            ax.step(np.maximum(t, T0), s_t, where="post", color=colour[n], lw=1.1,
+                    label=f"{n} ({int((~term).sum())}/{term.size} to the end)")
+        ax.set_xlim(T0, horizon)
+        _log_axis(ax)
+        ax.set_ylim(-0.02, 1.02)
+        ax.set_xlabel("t (s)", fontsize=9)
+        ax.set_ylabel("fraction still flying", fontsize=9)
+        ax.set_title(f"level {level}", fontsize=9, loc="left")
+        ax.grid(True, lw=0.3, alpha=0.6)
+        ax.legend(fontsize=6.5, loc="lower left", framealpha=0.6)
+    fig.suptitle("Survival: episodes still flying against time (Kaplan-Meier; log time axis)",
+                 fontsize=10)
+    return _save(fig, path, (0, 0, 1, 1 - 0.35 / fig.get_figheight()))
