@@ -26,3 +26,28 @@ def test_the_quickstart_runs_and_ppo_logs_ep_rew_mean(capsys):
     assert re.search(r"ep_rew_mean\s*\|\s*-?\d", out)
     assert re.search(r"total_timesteps\s*\|\s*10240\b", out)
     print(f"quickstart: {elapsed:.1f} s")
+
+
+def _table(text: str, first_header: str) -> tuple[list[str], list[list[str]]]:
+    """The markdown table whose header row starts with `first_header`: its header and rows."""
+    lines = text.splitlines()
+    start = next(i for i, line in enumerate(lines) if line.startswith(f"| {first_header} |"))
+    cells = [[c.strip() for c in line.strip().strip("|").split("|")]
+             for line in lines[start:] if line.startswith("|")]
+    end = next((i for i, line in enumerate(lines[start:]) if not line.startswith("|")), None)
+    cells = cells[: end] if end is not None else cells
+    return cells[0], cells[2:]
+
+
+def test_the_readme_results_are_rows_of_the_generated_table():
+    """The README quotes docs/results/evaluate/table.md, never edits it: each headline row is that
+    table's row (same level and controller) in the columns the README keeps."""
+    generated = (README.parent / "docs" / "results" / "evaluate" / "table.md").read_text()
+    gen_header, gen_rows = _table(generated, "level")
+    header, rows = _table(README.read_text()[README.read_text().index("## Results"):], "level")
+    by_key = {(r[0], r[1]): dict(zip(gen_header, r)) for r in gen_rows}
+    assert rows, "the README's results table is empty"
+    for row in rows:
+        assert (row[0], row[1]) in by_key, f"{row[0]} {row[1]} is no row of table.md"
+        want = [by_key[(row[0], row[1])][h] for h in header]
+        assert row == want, f"README row {row} differs from table.md's {want}"
