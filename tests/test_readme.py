@@ -1,4 +1,5 @@
-"""The README's Quickstart runs as printed (its PPO line included) and logs episode stats."""
+"""The README's Quickstart runs as printed (its PPO line included) and logs episode stats; its
+headline results are quoted from the generated table."""
 
 from __future__ import annotations
 
