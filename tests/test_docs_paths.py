@@ -147,11 +147,12 @@ def test_every_anchor_names_a_heading_of_its_target():
 
 
 def test_slugs_follow_githubs_rule():
-    assert slug("5. Arbitrary-time backstepping controller (E13–E17)") == (
+    assert slug("5. Arbitrary-time backstepping controller (E13\u2013E17)") == (
         "5-arbitrary-time-backstepping-controller-e13e17")
     assert slug("Actuation and sensing (scenario `actuation`, `sensing`)") == (
         "actuation-and-sensing-scenario-actuation-sensing")
     assert slug("The literal post-t_a law (the paper as printed)") == (
         "the-literal-post-t_a-law-the-paper-as-printed")
-    assert expand("uam_gym/envs/{single,sb3}.py") == ["uam_gym/envs/single.py", "uam_gym/envs/sb3.py"]
+    assert expand("uam_gym/envs/{single,sb3}.py") == [
+        "uam_gym/envs/single.py", "uam_gym/envs/sb3.py"]
     assert expand("levels/<level>/s<seed>.zip") == ["levels/*/s*.zip"]

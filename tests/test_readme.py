@@ -45,8 +45,9 @@ def test_the_readme_results_are_rows_of_the_generated_table():
     table's row (same level and controller) in the columns the README keeps."""
     generated = (README.parent / "docs" / "results" / "evaluate" / "table.md").read_text()
     gen_header, gen_rows = _table(generated, "level")
-    header, rows = _table(README.read_text()[README.read_text().index("## Results"):], "level")
-    by_key = {(r[0], r[1]): dict(zip(gen_header, r)) for r in gen_rows}
+    text = README.read_text()
+    header, rows = _table(text[text.index("## Results"):], "level")
+    by_key = {(r[0], r[1]): dict(zip(gen_header, r, strict=True)) for r in gen_rows}
     assert rows, "the README's results table is empty"
     for row in rows:
         assert (row[0], row[1]) in by_key, f"{row[0]} {row[1]} is no row of table.md"
