@@ -9,8 +9,8 @@ from pathlib import Path
 import pytest
 
 import uam_gym
-from uam_gym import baselines
-from uam_gym import evaluation as ev
+from uam_gym import _config, baselines
+from uam_gym.evaluation import controllers as ev
 
 PACKAGE = Path(uam_gym.__file__).resolve().parent
 
@@ -42,11 +42,11 @@ def test_the_shipped_files_are_what_their_names_say():
 
 
 def test_the_default_training_configs_are_the_shipped_ones():
-    from uam_gym import train
+    from uam_gym.training import train
 
     for algo in train.ALGOS:
         assert train.default_config(algo) == baselines.config(algo)
-        for env, env_id in train.ENV_IDS.items():
+        for env, env_id in _config.MODE_IDS.items():
             hp = train.read_config(baselines.config(algo), env_id)
             assert hp["env_kwargs"]["scenario"] == "randomized"
             p = train.plan(env, algo)

@@ -4,14 +4,14 @@ from __future__ import annotations
 
 import json
 
-from uam_gym import bench
+from uam_gym import cli
 
 
 def test_bench_reports_single_vector_and_overhead(tmp_path, capsys):
     out = tmp_path / "bench.json"
     argv = ["--quick", "--repeat", "1", "--sizes", "1,4", "--vector-agent-steps", "400"]
     argv += ["--json", str(out)]
-    assert bench.main(argv) == 0
+    assert cli.main(["bench", *argv], prog="python -m uam_gym.bench") == 0
     text = capsys.readouterr().out
     assert text.startswith("# python -m uam_gym.bench --quick")
     assert "single env" in text and "Python layer" in text and "bare batch" in text

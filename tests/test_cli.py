@@ -12,7 +12,8 @@ import numpy as np
 import pytest
 
 import uam_gym
-from uam_gym import cli, figures
+from uam_gym import _config, cli
+from uam_gym.evaluation import figures
 
 
 def _synthetic_trace(path, n=50, rules_from=25):
@@ -20,7 +21,7 @@ def _synthetic_trace(path, n=50, rules_from=25):
     cols = ["t"]
     data = [t]
     for group in ("xi", "xi_d", "d", "d_hat", "tau"):
-        for k, s in enumerate(figures.STATES):
+        for k, s in enumerate(_config.STATES):
             cols.append(f"{group}_{s}")
             data.append(np.sin(t + k) * (0.1 if group != "xi_d" else 0.2))
     cols.append("rules")
@@ -58,7 +59,7 @@ def test_reproduce_a_few_seconds(tmp_path, capsys):
     for est in ("kfri", "tsk"):
         m = summary[est]
         assert m["t_end"] == pytest.approx(3.5, abs=2e-3)
-        assert set(m["steady_state_rmse"]) == set(figures.STATES)
+        assert set(m["steady_state_rmse"]) == set(_config.STATES)
     assert "K-FRI RMSE (paper)" in (out / "table_i.md").read_text()
     for name in ("fig2_estimation_errors", "fig3_position_attitude", "fig4_joints",
                  "fig5_rule_count"):
@@ -90,7 +91,7 @@ def test_evaluate_rejects_an_unknown_controller(tmp_path, capsys):
 
 TINY = {
     "ppo": "n_envs: 2\n  n_timesteps: 256\n  policy: MlpPolicy\n  n_steps: 64\n  batch_size: 64\n"
-           "  n_epochs: 1\n  vec_env_wrapper:\n    - uam_gym.train.SteadyStateReward:\n"
+           "  n_epochs: 1\n  vec_env_wrapper:\n    - uam_gym.training.train.SteadyStateReward:\n"
            "        transient_weight: 0.05\n"
            "  normalize: \"dict(norm_obs=False, norm_reward=True)\"\n"
            "  policy_kwargs: \"dict(net_arch=[16], activation_fn=nn.Tanh)\"\n",
@@ -105,7 +106,7 @@ TINY = {
 @pytest.mark.parametrize(("algo", "env"), [("ppo", "residual"), ("sac", "gains"),
                                            ("td3", "residual")])
 def test_train_a_few_hundred_steps(tmp_path, algo, env):
-    from uam_gym.evaluation import load_sb3
+    from uam_gym.evaluation.controllers import load_sb3
 
     env_id = {"residual": "uam_gym/UAMResidual-v0", "gains": "uam_gym/UAMGains-v0"}[env]
     cfg = tmp_path / f"{algo}.yml"

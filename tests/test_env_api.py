@@ -34,8 +34,8 @@ def test_sb3_env_checker_passes_without_warnings(env_id):
 @pytest.mark.parametrize("env_id", ENV_IDS)
 def test_registered_with_entry_point_and_vector_entry_point(env_id):
     spec = gym.spec(env_id)
-    assert spec.entry_point.startswith("uam_gym.envs:")
-    assert spec.vector_entry_point.startswith("uam_gym.vector:")
+    assert spec.entry_point.startswith("uam_gym.envs.single:")
+    assert spec.vector_entry_point.startswith("uam_gym.envs.vector:")
     env = gym.make(env_id)
     assert env.action_space == gym.spaces.Box(-1, 1, (ACT_DIM[env_id],), np.float32)
     assert env.observation_space == gym.spaces.Box(-10, 10, (36,), np.float32)

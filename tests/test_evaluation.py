@@ -8,9 +8,11 @@ import math
 import numpy as np
 import pytest
 
+from uam_gym import _config
 from uam_gym import evaluation as ev
+from uam_gym.evaluation import controllers
 
-STATES = ev.STATES
+STATES = _config.STATES
 
 
 def _metrics(rmse, peak, effort, conv=None, term=None, est=None, t_end=40.0):
@@ -71,7 +73,8 @@ def test_a_terminated_episode_counts_as_terminated_not_as_an_rmse():
 
 def test_controller_specs():
     c = ev.parse_controller("paper")
-    assert (c.estimator, c.post_ta, c.env_id, c.policy) == ("kfri", "hold", ev.RESIDUAL_ID, None)
+    assert (c.estimator, c.post_ta, c.env_id, c.policy) == ("kfri", "hold", _config.RESIDUAL_ID,
+                                                            None)
     c = ev.parse_controller("ref=paper:tsk:literal")
     assert (c.name, c.estimator, c.post_ta) == ("ref", "tsk", "literal")
     assert ev.parse_controller("paper:literal").post_ta == "literal"
@@ -144,7 +147,7 @@ def test_shipped_policies_act_on_raw_observations():
     import uam_gym  # noqa: F401
     from uam_gym import baselines
 
-    for name, env_id in (("residual-ppo", ev.RESIDUAL_ID), ("gains-ppo", ev.GAINS_ID)):
+    for name, env_id in (("residual-ppo", _config.RESIDUAL_ID), ("gains-ppo", _config.GAINS_ID)):
         model = PPO.load(baselines.path(name), device="cpu")
         env = gym.make(env_id, scenario="randomized")
         obs, _ = env.reset(seed=2000)
@@ -171,12 +174,12 @@ def test_shipped_names_are_controllers(tmp_path):
     path = tmp_path / "best.json"
     path.write_text(json.dumps({"rho_1": 5.0, "rho_2": 2.0, "s_hold": 0.3, "gamma_scale": 2.0}))
     assert ev.parse_controller(f"tuned:{path}").gains["rho_1"] == 5.0
-    for name, env_id in (("residual-ppo", ev.RESIDUAL_ID), ("gains-ppo", ev.GAINS_ID)):
+    for name, env_id in (("residual-ppo", _config.RESIDUAL_ID), ("gains-ppo", _config.GAINS_ID)):
         c = ev.parse_controller(name)
         assert (c.name, c.env_id) == (name, env_id) and c.policy is not None
         assert c.policy(np.zeros((2, 36), np.float32)).shape == (2, 8 if "res" in name else 3)
     c = ev.parse_controller(f"mine=ppo:{baselines.path('gains-ppo')}")
-    assert (c.name, c.env_id) == ("mine", ev.GAINS_ID)
+    assert (c.name, c.env_id) == ("mine", _config.GAINS_ID)
 
 
 def test_bad_policy_files_are_named(tmp_path):
@@ -206,7 +209,7 @@ SHORT = 500  # 5-s episodes: past t_a = 3 s, so each has a steady state over [3,
 
 
 def test_the_table_of_a_tiny_run_by_hand(tmp_path):
-    from uam_gym import stats
+    from uam_gym.evaluation import stats
 
     # A "method" of two training seeds (members; here two estimators stand in for two
     # policies) beside the paper's controller and the estimator-free one, which terminates.
@@ -381,7 +384,7 @@ def test_the_table_command_on_every_level(tmp_path):
     assert levels == list(_core.PRESETS)
     for level in levels:
         names = [r["controller"] for r in doc["rows"] if r["level"] == level]
-        assert names[:4] == list(ev.REFERENCES)
+        assert names[:4] == list(controllers.REFERENCES)
         want = 1 if level == "paper" else 2
         assert {r["episodes"] for r in doc["rows"] if r["level"] == level} >= {want}
     md = (out / "table.md").read_text().splitlines()
@@ -432,7 +435,7 @@ def test_a_policy_is_evaluated_with_the_action_meaning_it_was_trained_with(tmp_p
         "authority": [1.0] * 8}}}))
     assert ev.training_action_kwargs(run / "model.zip") == {"authority": [1.0] * 8}
     assert ev.training_action_kwargs(tmp_path / "none" / "x.zip") == {}
-    c = ev.Controller("g", "g", env_id=ev.GAINS_ID, action_kwargs=got)
+    c = ev.Controller("g", "g", env_id=_config.GAINS_ID, action_kwargs=got)
     kw = c.env_kwargs("realistic")
     assert kw["gain_range"] == got["gain_range"] and kw["scenario"] == "realistic"
     (tmp_path / "bad.json").write_text("{")

@@ -15,8 +15,9 @@ import sys
 import numpy as np
 import pytest
 
-from uam_gym import cli, distributed
+from uam_gym import bench, cli
 from uam_gym import evaluation as ev
+from uam_gym.evaluation import distributed
 
 FILES = ("episodes.csv", "episodes.json", "summary.json", "summary.md")
 
@@ -55,7 +56,9 @@ def ray_local():
 
 def test_nothing_imports_ray_without_the_flag(tmp_path):
     code = ("import sys\n"
-            "from uam_gym import cli, distributed, evaluation, rllib, tune\n"
+            "from uam_gym import cli, evaluation, rllib\n"
+            "from uam_gym.evaluation import distributed\n"
+            "from uam_gym.training import tune\n"
             "assert cli.main(['evaluate', '--controllers', 'paper', '--seeds', '3', "
             "'--scenarios', 'paper', '--no-progress', '--no-figure', '--out', sys.argv[1]]) "
             "== 0\n"
@@ -160,7 +163,7 @@ def test_rllib_trains_one_iteration_on_the_rust_batch(rllib_installed):
     import torch
 
     from uam_gym import rllib
-    from uam_gym.vector import UAMResidualVectorEnv
+    from uam_gym.envs.vector import UAMResidualVectorEnv
 
     cfg = rllib.ppo_config(overrides={
         "environment": {"env_config": {"scenario": "randomized", "transient_weight": 0.05,
@@ -218,7 +221,7 @@ def test_steady_state_reward_weights_the_transient_only():
 
 
 def test_the_bench_measures_overhead_and_projects(ray_local):
-    r = distributed.bench(episodes=4, chunk_size=2, cores=(1, 64), repeat=1)
+    r = bench.bench_ray(episodes=4, chunk_size=2, cores=(1, 64), repeat=1)
     assert r["throughput"].keys() == {"1", "2"}
     assert r["rayon_threads_in_task"] == "1"  # one core per task, not one thread per core
     assert r["per_core_rate"] > 1000 and r["overhead_per_chunk_s"] < r["chunk_s"]

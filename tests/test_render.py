@@ -14,7 +14,7 @@ from matplotlib.figure import Figure
 from matplotlib.ticker import MultipleLocator
 
 import uam_gym  # noqa: F401  (registers the ids)
-from uam_gym.render import VIEW_AZIM, VIEW_ELEV, render_frame
+from uam_gym.envs.render import VIEW_AZIM, VIEW_ELEV, render_frame
 
 T = np.linspace(0.0, 40.0, 4001)
 PATH = np.stack([np.sin(np.pi * T / 9.5), np.sin(np.pi * T / 9.5), T], axis=1)
@@ -142,7 +142,7 @@ def arm_points(xi, l_1=0.2, l_2=0.2, r_0=(0.0, 0.0, -0.05)):
 
 def mpl_axes(p, width=480, height=480, axis_off=False):
     """A matplotlib 3-D axes with the documented view: 2 m box centred on p, elev/azim of
-    uam_gym.render, grid every 0.5 m, the figure layout of the frame."""
+    uam_gym.envs.render, grid every 0.5 m, the figure layout of the frame."""
     fig = Figure(figsize=(width / 100, height / 100), dpi=100)
     FigureCanvasAgg(fig)
     ax = fig.add_subplot(projection="3d")

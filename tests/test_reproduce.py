@@ -18,7 +18,8 @@ import pytest
 from _uam import assert_releases_the_interpreter
 
 import uam_gym
-from uam_gym import _core, figures
+from uam_gym import _config, _core
+from uam_gym.evaluation import figures
 
 DURATION = 4.0  # past the paper's t_a = 3 s, so the steady-state figures are defined
 ROOT = Path(__file__).resolve().parents[1]
@@ -119,7 +120,7 @@ def test_written_files_are_the_returned_values(tmp_path, short):
     csv = figures.read_trace(out / "kfri.csv")
     tr = r["traces"]["kfri"]
     np.testing.assert_array_equal(csv["t"], tr["t"])
-    for k, s in enumerate(figures.STATES):
+    for k, s in enumerate(_config.STATES):
         np.testing.assert_allclose(csv[f"tau_{s}"], tr["tau"][:, k], rtol=1e-9, atol=0)
     np.testing.assert_array_equal(csv["rules"], tr["rules"])
 

@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 from scipy import stats as st
 
-from uam_gym.stats import (
+from uam_gym.evaluation.stats import (
     Interval,
     iqm,
     iqm_ci,

@@ -5,7 +5,7 @@ import math
 
 import pytest
 
-from uam_gym import tune
+from uam_gym.training import tune
 
 pytest.importorskip("optuna")
 

@@ -369,7 +369,7 @@ def test_episode_end_infos_are_gymnasiums_add_info_member_by_member():
     # The vector env fills the arrays Gymnasium's VectorEnv._add_info made for the first
     # ended member; the result must be _add_info's, member by member: the same keys, dtypes,
     # values and masks, for nested dicts, optional keys and mixed types.
-    from uam_gym.vector import _fill_info
+    from uam_gym.envs.vector import _fill_info
 
     venv = gym.make_vec(RESIDUAL, 5, vectorization_mode="vector_entry_point")
     rng = np.random.default_rng(0)

@@ -9,8 +9,10 @@ TSK/K-FRI disturbance estimator simulated by a Rust core.
 
 Both have a ``vector_entry_point`` (``gym.make_vec(id, num_envs=N,
 vectorization_mode="vector_entry_point")`` steps N environments in parallel in Rust);
-``uam_gym.sb3.UAMSB3VecEnv`` is the Stable-Baselines3 counterpart; ``uam_gym.baselines`` gives
-the shipped policies, tuned gains and training configs by name.
+``uam_gym.sb3.UAMSB3VecEnv`` is the Stable-Baselines3 counterpart (:mod:`uam_gym.envs.sb3`);
+``uam_gym.baselines`` gives the shipped policies, tuned gains and training configs by name.
+The package's rooms: :mod:`uam_gym.envs`, :mod:`uam_gym.evaluation`, :mod:`uam_gym.training`;
+the command line is :mod:`uam_gym.cli`.
 """
 
 from __future__ import annotations
@@ -18,10 +20,16 @@ from __future__ import annotations
 import gymnasium as gym
 
 from uam_gym import baselines, plant
-from uam_gym._config import default_scenario
+from uam_gym._config import ENV_IDS, GAINS_ID, RESIDUAL_ID, default_scenario
 from uam_gym._core import ConfigError
-from uam_gym.envs import UAMEnv, UAMGainsEnv, UAMResidualEnv
-from uam_gym.vector import UAMGainsVectorEnv, UAMResidualVectorEnv, UAMVectorEnv
+from uam_gym.envs import (
+    UAMEnv,
+    UAMGainsEnv,
+    UAMGainsVectorEnv,
+    UAMResidualEnv,
+    UAMResidualVectorEnv,
+    UAMVectorEnv,
+)
 
 __all__ = [
     "ENV_IDS",
@@ -38,15 +46,9 @@ __all__ = [
 ]
 __version__ = "0.1.0"
 
-#: The registered environment ids.
-ENV_IDS = ("uam_gym/UAMResidual-v0", "uam_gym/UAMGains-v0")
-
 _ENTRY_POINTS = {
-    "uam_gym/UAMResidual-v0": (
-        "uam_gym.envs:UAMResidualEnv",
-        "uam_gym.vector:UAMResidualVectorEnv",
-    ),
-    "uam_gym/UAMGains-v0": ("uam_gym.envs:UAMGainsEnv", "uam_gym.vector:UAMGainsVectorEnv"),
+    RESIDUAL_ID: ("uam_gym.envs.single:UAMResidualEnv", "uam_gym.envs.vector:UAMResidualVectorEnv"),
+    GAINS_ID: ("uam_gym.envs.single:UAMGainsEnv", "uam_gym.envs.vector:UAMGainsVectorEnv"),
 }
 
 for _id, (_entry, _vector) in _ENTRY_POINTS.items():

@@ -1,4 +1,10 @@
-"""Keyword routing: which environment keyword goes into which part of the scenario or the
+"""The package's names and defaults, and the keyword routing.
+
+Every name list and default the Python layer uses is here, read from ``_core`` where the core
+has it (the levels, estimators, post-``t_a`` modes, state names, action modes and their
+dimensions), so that nothing is typed twice.
+
+Keyword routing: which environment keyword goes into which part of the scenario or the
 agent configuration. The Rust core reads the result once into its typed structs and
 validates it once; its ``ConfigError`` (a ``ValueError``) carries ``.loc`` (a tuple such as
 ``("controller", "t_a")``) and ``.field`` (``"controller.t_a"``) and states the allowed range.
@@ -13,9 +19,40 @@ from typing import Any
 from uam_gym import _core
 from uam_gym._core import ConfigError
 
+#: The levels (scenario presets): the paper, its randomised family, the graded suite.
 SCENARIOS: tuple[str, ...] = tuple(_core.PRESETS)
+#: The levels ``uam-gym evaluate`` runs by default.
+DEFAULT_LEVELS: tuple[str, ...] = ("paper", "randomized")
 ESTIMATORS: tuple[str, ...] = tuple(_core.ESTIMATORS)
 POST_TA: tuple[str, ...] = tuple(_core.POST_TA)
+#: The generalised coordinates, in the order of every per-state array.
+STATES: tuple[str, ...] = tuple(_core.STATE_NAMES)
+
+RESIDUAL_ID = "uam_gym/UAMResidual-v0"
+GAINS_ID = "uam_gym/UAMGains-v0"
+#: The registered environment ids and the core's action mode of each.
+ENV_MODES: dict[str, str] = {RESIDUAL_ID: "residual", GAINS_ID: "gains"}
+ENV_IDS: tuple[str, ...] = tuple(ENV_MODES)
+#: The environment id of each action mode (``uam-gym train --env``).
+MODE_IDS: dict[str, str] = {m: i for i, m in ENV_MODES.items()}
+#: The environment whose action space has each dimension (an SB3 policy's env).
+ID_OF_ACTION_DIM: dict[int, str] = {int(_core.ACTION_DIMS[m]): i for i, m in ENV_MODES.items()}
+
+#: The Stable-Baselines3 algorithms of training and of the policies evaluated.
+ALGOS = ("ppo", "sac", "td3")
+
+#: Install commands of the optional extras, for the messages that name them.
+RL_EXTRA = "pip install 'uam-gym[rl]'"
+RAY_EXTRA = "pip install 'uam-gym[ray]'"
+RLLIB_EXTRA = "pip install 'uam-gym[rllib]'"
+
+
+class MissingExtra(RuntimeError):
+    """An optional dependency (Ray, RLlib) is not installed: the message names the extra to
+    install."""
+
+#: Samples of the desired path that the rendered frame draws.
+PATH_SAMPLES: int = _core.REFERENCE_PATH_SAMPLES
 
 #: Keywords every environment takes (besides ``render_mode``).
 COMMON_KEYWORDS = (
@@ -49,8 +86,13 @@ def check_keywords(given: Mapping[str, Any], allowed: Sequence[str]) -> None:
 
 
 def default_scenario(name: str) -> dict[str, Any]:
-    """A fresh dict of the named preset (``"paper"`` or ``"randomized"``)."""
+    """A fresh dict of the named preset (one of :data:`SCENARIOS`)."""
     return _core.Scenario(name).to_dict()
+
+
+def t_a(level: str) -> float:
+    """The controller's arbitrary time ``t_a`` (s) of a level."""
+    return float(_core.Scenario(level).to_dict()["controller"]["t_a"])
 
 
 def overlay(estimator: Any = None, post_ta: Any = None, disturbance: Any = None) -> dict[str, Any]:

@@ -14,6 +14,7 @@ __all__ = [
     "ACT_FLAGS",
     "ACT_INFO_LAYOUT",
     "ACT_INFO_LEN",
+    "BATCH_OUTPUTS",
     "DEFAULT_AGENT_CONFIG",
     "DEFAULT_AUTHORITY",
     "DEFAULT_GAIN_RANGE",
@@ -38,6 +39,7 @@ __all__ = [
     "PAPER_GAMMA",
     "POST_TA",
     "PRESETS",
+    "REFERENCE_PATH_SAMPLES",
     "STATE_NAMES",
     "AgentBatch",
     "AgentConfig",
@@ -80,6 +82,9 @@ DEFAULT_GAIN_RANGE: list[list[float]]
 DEFAULT_REWARD_WEIGHTS: dict[str, float]
 DEFAULT_AGENT_CONFIG: dict[str, Any]
 EPISODE_STEPS: int
+#: The batch's output buffers: (name, dtype, shape per environment, when lent).
+BATCH_OUTPUTS: list[tuple[str, str, list[int], str]]
+REFERENCE_PATH_SAMPLES: int
 ESTIMATORS: list[str]
 POST_TA: list[str]
 PRESETS: list[str]
@@ -161,11 +166,17 @@ class AgentConfig:
     def mode(self) -> str: ...
     @property
     def act_dim(self) -> int: ...
+    def substeps(self, scenario: _ScenarioLike) -> int: ...
+    def episode_steps(self, scenario: _ScenarioLike) -> int: ...
+    def episode_duration(self, scenario: _ScenarioLike, steps: int) -> float: ...
     def __reduce__(self) -> tuple[Any, ...]: ...
     def __eq__(self, value: object, /) -> bool: ...
 
 _ScenarioLike = Scenario | str | dict[str, Any]
 _ConfigLike = AgentConfig | dict[str, Any]
+# The batch's output buffers: an object with one attribute per entry of BATCH_OUTPUTS
+# (uam_gym.envs.batch.Buffers).
+_BatchBuffers = Any
 
 @final
 class AgentEnv:
@@ -192,7 +203,7 @@ class AgentEnv:
     def xi(self) -> npt.NDArray[np.float64]: ...
     def xi_dot(self) -> npt.NDArray[np.float64]: ...
     def body_params(self) -> dict[str, Any]: ...
-    def reference_path(self, n: int = 200) -> npt.NDArray[np.float64]: ...
+    def reference_path(self, n: int = ...) -> npt.NDArray[np.float64]: ...
     def scenario(self) -> Scenario: ...
     def __reduce__(self) -> tuple[Any, ...]: ...
     @staticmethod
@@ -222,29 +233,16 @@ class AgentBatch:
         seeds: npt.NDArray[np.uint64],
         mask: npt.NDArray[np.bool_] | None,
         scenario: _ScenarioLike | None,
-        obs: npt.NDArray[np.float32],
-        reward: npt.NDArray[np.float64],
-        terminated: npt.NDArray[np.bool_],
-        truncated: npt.NDArray[np.bool_],
-        info: npt.NDArray[np.float64],
-        rule_count: npt.NDArray[np.int64],
-        actuation: npt.NDArray[np.float64] | None = None,
-        actuation_flags: npt.NDArray[np.int64] | None = None,
+        out: _BatchBuffers,
+        actuation: bool = False,
     ) -> None: ...
     def step(
         self,
         actions: npt.ArrayLike,
         seeds: npt.NDArray[np.uint64],
         mask: npt.NDArray[np.bool_] | None,
-        obs: npt.NDArray[np.float32],
-        reward: npt.NDArray[np.float64],
-        terminated: npt.NDArray[np.bool_],
-        truncated: npt.NDArray[np.bool_],
-        info: npt.NDArray[np.float64],
-        rule_count: npt.NDArray[np.int64],
-        final_obs: npt.NDArray[np.float32] | None = None,
-        actuation: npt.NDArray[np.float64] | None = None,
-        actuation_flags: npt.NDArray[np.int64] | None = None,
+        out: _BatchBuffers,
+        actuation: bool = False,
     ) -> int: ...
     def take_end(self, k: int) -> tuple[str | None, dict[str, Any]] | None: ...
     def xi(self, k: int) -> npt.NDArray[np.float64]: ...

@@ -11,8 +11,9 @@ in ``baselines/README.md`` of the source tree).
 
 The names ``tuned``, ``residual-ppo`` and ``gains-ppo`` are also controller specs of
 ``uam-gym evaluate``; ``ALGO-config`` is the default ``--config`` of ``uam-gym train --algo
-ALGO`` and an rl-zoo3 ``--conf-file``; ``rllib-ppo-config`` is RLlib's PPO config
-(:func:`uam_gym.rllib.ppo_config`).
+ALGO``, which takes any shipped config by name (:func:`config_file`); rl-zoo3's
+``--conf-file`` takes them as ``uam_gym.training.zoo.NAME`` (:mod:`uam_gym.training.zoo`);
+``rllib-ppo-config`` is RLlib's PPO config (:func:`uam_gym.training.rllib.ppo_config`).
 
 **Per level.** A controller name of ``uam-gym evaluate`` is a *method* (``tuned``,
 ``residual-ppo``, ``gains-ppo``, ``sac-residual``, ...) resolved for the level (scenario
@@ -105,6 +106,26 @@ def for_level(level: str) -> dict[str, list[tuple[str, Path]]]:
 def config(algo: str) -> Path:
     """The default rl-zoo3 YAML of ``algo`` (``ppo``, ``sac``, ``td3``)."""
     return path(f"{algo}-config")
+
+
+def configs() -> tuple[str, ...]:
+    """The names of the shipped configs, as :func:`config_file` takes them (``ppo``,
+    ``ppo-suite``, ...; each also with its ``-config`` suffix)."""
+    return tuple(n.removesuffix("-config") for n in FILES if n.endswith("-config"))
+
+
+def config_file(name: str | Path) -> Path:
+    """A config by shipped name (``ppo-suite`` or ``ppo-suite-config``: :func:`configs`) or
+    by path: what ``uam-gym train --config`` takes. ``FileNotFoundError`` names both kinds."""
+    text = str(name)
+    for key in (text, f"{text}-config"):
+        if key.endswith("-config") and key in FILES:
+            return path(key)
+    p = Path(name)
+    if p.is_file():
+        return p
+    raise FileNotFoundError(f"config {text!r} not found: allowed a YAML file or a shipped "
+                            f"config ({', '.join(configs())})")
 
 
 def shipped() -> dict[str, Path]:

@@ -1,4 +1,8 @@
-"""Throughput of the environments: ``python -m uam_gym.bench`` (or ``uam-gym bench``).
+"""The benchmarks: throughput of the environments (``uam-gym bench``, or ``python -m
+uam_gym.bench``), the renderer's time per frame (``uam-gym bench-render``) and Ray's overhead
+and scaling (``uam-gym bench-ray``). The command-line parsing is :mod:`uam_gym.cli`'s.
+
+``uam-gym bench``
 
 Prints agent steps per second (one agent step = ``agent_period / dt`` = 10 physics steps by
 default) for
@@ -22,12 +26,10 @@ timed, as in training.
 
 from __future__ import annotations
 
-import argparse
 import json
 import os
 import platform
-import shlex
-import sys
+import statistics
 import time
 from collections.abc import Callable, Sequence
 from typing import Any
@@ -35,9 +37,8 @@ from typing import Any
 import gymnasium as gym
 import numpy as np
 
-import uam_gym
 from uam_gym import _config, _core
-from uam_gym.vector import Buffers, SeedStreams
+from uam_gym.envs.batch import Buffers, SeedStreams
 
 #: A timed run: ``(start, steps)``, ``start`` (untimed) puts the environment at its first
 #: state, ``steps`` (timed) runs the steps.
@@ -77,7 +78,7 @@ def bench_single(
     zero = np.zeros(env.action_space.shape, np.float32)
     wrapped = _episodes(env, steps)
 
-    settings = _config.settings(_config_mode(env_id), kwargs)
+    settings = _config.settings(_config.ENV_MODES[env_id], kwargs)
     core = _core.AgentEnv(settings.config, settings.scenario)
 
     # The episodes gym.make's env runs (seeded 0), so both loops do the same physics.
@@ -130,10 +131,6 @@ def bench_pendulum(steps: int, repeat: int = 1) -> float:
     return _rate(steps, loop, repeat)
 
 
-def _config_mode(env_id: str) -> str:
-    return {"uam_gym/UAMResidual-v0": "residual", "uam_gym/UAMGains-v0": "gains"}[env_id]
-
-
 def bench_vector(
     env_id: str, n: int, steps: int, kwargs: dict[str, Any], repeat: int = 1
 ) -> dict[str, float]:
@@ -144,31 +141,32 @@ def bench_vector(
         for _ in range(steps):
             venv.step(zeros)
 
-    settings = _config.settings(_config_mode(env_id), kwargs)
+    settings = _config.settings(_config.ENV_MODES[env_id], kwargs)
     batch = _core.AgentBatch(settings.config, settings.scenario, n)
-    buf = Buffers(n)
+    buf = Buffers.allocate(n)
     streams = SeedStreams(n)
     for k in range(n):  # the episodes make_vec's reset(seed=0) runs
         streams.seed(k, k)
-        buf.seeds[k] = streams.draw(k)
+        streams.draw(k)
+    seeds = streams.seeds
     no_reset = np.zeros(n, np.bool_)
 
     def bare_start() -> None:
-        batch.reset(buf.seeds, None, None, *buf.outputs())
+        batch.reset(seeds, None, None, buf)
 
     def bare() -> None:
         for _ in range(steps):
-            batch.step(zeros, buf.seeds, no_reset, *buf.outputs())
+            batch.step(zeros, seeds, no_reset, buf)
             done = buf.terminated | buf.truncated
             if done.any():
-                batch.reset(buf.seeds, done, None, *buf.outputs())
+                batch.reset(seeds, done, None, buf)
 
     out = {
         "vector": _rate(n * steps, (lambda: venv.reset(seed=0), vector), repeat),
         "bare_batch": _rate(n * steps, (bare_start, bare), repeat),
     }
     try:
-        from uam_gym.sb3 import UAMSB3VecEnv
+        from uam_gym.envs.sb3 import UAMSB3VecEnv
     except ImportError:  # SB3 is optional
         return out
     sb3 = UAMSB3VecEnv(env_id, n, seed=0, **kwargs)
@@ -202,31 +200,13 @@ def bench_physics(scenario: str, seconds: float, repeat: int = 1) -> float:
     return best
 
 
-def main(argv: Sequence[str] | None = None) -> int:
-    p = argparse.ArgumentParser(
-        prog="python -m uam_gym.bench",
-        description="Agent steps per second of the uam_gym environments.",
-    )
-    p.add_argument("--env", default="uam_gym/UAMResidual-v0", choices=uam_gym.ENV_IDS)
-    p.add_argument("--scenario", default="randomized", choices=_config.SCENARIOS)
-    p.add_argument("--estimator", default="kfri", choices=_config.ESTIMATORS)
-    p.add_argument("--single-steps", type=int, default=4000, help="agent steps (one episode)")
-    p.add_argument("--sizes", default="1,64,1024", help="comma-separated N of the vector runs")
-    p.add_argument(
-        "--vector-agent-steps",
-        type=int,
-        default=100_000,
-        help="agent steps per vector run (N x steps per env; at least 50 steps per env)",
-    )
-    p.add_argument("--repeat", type=int, default=3, help="runs per figure; the best is shown")
-    p.add_argument("--quick", action="store_true", help="a tenth of every count (smoke run)")
-    p.add_argument("--json", default=None, help="also write the figures to this JSON file")
-    args = p.parse_args(list(sys.argv[1:] if argv is None else argv))
+def run(args: Any, command: str) -> int:
+    """``uam-gym bench``: every figure above, printed (and written to ``args.json``), with
+    ``command``, the command line that reproduces it."""
     scale = 0.1 if args.quick else 1.0
     repeat = max(1, args.repeat)
     kwargs = {"scenario": args.scenario, "estimator": args.estimator}
-    sizes = [int(s) for s in args.sizes.split(",") if s]
-    command = "python -m uam_gym.bench " + shlex.join(list(sys.argv[1:] if argv is None else argv))
+    sizes = list(args.sizes)
     print(f"# {command}".rstrip())
     print(
         f"# {platform.processor() or platform.machine()}, {os.cpu_count()} cores, "
@@ -283,5 +263,169 @@ def main(argv: Sequence[str] | None = None) -> int:
     return 0
 
 
+# ---------------------------------------------------------------------------------------
+# uam-gym bench-render
+
+
+def bench_render(
+    frames: int = 200,
+    env_id: str = _config.RESIDUAL_ID,
+    seed: int = 0,
+    save: str | None = None,
+) -> tuple[float, float]:
+    """Median wall and CPU (this thread's) time of ``env.render()``, ms per frame, over
+    ``frames`` steps of a real episode (zero action) after one warm-up frame; the CPU time
+    is the steadier figure on a shared machine. ``save`` writes the last frame as PNG."""
+    import uam_gym  # noqa: F401  (registers the ids)
+
+    env = gym.make(env_id, render_mode="rgb_array")
+    env.reset(seed=seed)
+    action = np.zeros(env.action_space.shape, dtype=env.action_space.dtype)
+    env.render()
+    wall, cpu = [], []
+    img = None
+    for _ in range(frames):
+        env.step(action)
+        t0, c0 = time.perf_counter(), time.thread_time()
+        img = env.render()
+        cpu.append(time.thread_time() - c0)
+        wall.append(time.perf_counter() - t0)
+    env.close()
+    if save is not None and img is not None:
+        import matplotlib.image
+
+        matplotlib.image.imsave(save, img)
+    return 1e3 * statistics.median(wall), 1e3 * statistics.median(cpu)
+
+
+# ---------------------------------------------------------------------------------------
+# uam-gym bench-ray
+
+
+def _noop() -> None:
+    return None
+
+
+def _rayon_threads() -> str | None:
+    return os.environ.get("RAYON_NUM_THREADS")
+
+
+def _windowed(ray: Any, submit: Callable[[int], Any], n: int, window: int) -> list[Any]:
+    """Runs ``submit(i)`` for ``i < n`` with at most ``window`` tasks in flight (``window``
+    workers busy); returns the results in order."""
+    refs: dict[Any, int] = {}
+    out: list[Any] = [None] * n
+    nxt = 0
+    while nxt < n or refs:
+        while nxt < n and len(refs) < window:
+            refs[submit(nxt)] = nxt
+            nxt += 1
+        done, _ = ray.wait(list(refs), num_returns=1)
+        for ref in done:
+            out[refs.pop(ref)] = ray.get(ref)
+    return out
+
+
+def bench_ray(address: str | None = None, episodes: int = 16, chunk_size: int = 4,
+              workers: Sequence[int] = (1, 2), scenario: str = "randomized",
+              cores: Sequence[int] = (16, 64, 256, 1024), repeat: int = 3) -> dict[str, Any]:
+    """Measures the Ray task overhead per chunk and the throughput with each number of
+    ``workers`` (at most that many chunks in flight; the best of ``repeat`` runs), then
+    projects ``cores`` cores.
+
+    - ``per_core_rate``: agent steps/s inside a task (one rayon thread: one core), the median
+      over the chunks of the best run with the fewest workers;
+    - ``overhead_per_chunk_s``: a chunk's round trip seen by the driver (submit to result,
+      one at a time) minus its time inside the task: scheduling, arguments and the result's
+      transfer;
+    - ``dispatch_tasks_per_s``: empty tasks per second with every CPU busy (the one driver's
+      ceiling);
+    - ``local_one_batch``: the same episodes without Ray, one Rust batch on every core;
+    - projection: ``cores * per_core_rate * t_chunk / (t_chunk + overhead)``, capped at
+      ``dispatch_tasks_per_s * chunk steps``.
+    """
+    from uam_gym._core import EPISODE_STEPS
+    from uam_gym.evaluation.controllers import parse_controller
+    from uam_gym.evaluation.distributed import chunks, init, run_chunk
+    from uam_gym.evaluation.episodes import run_episodes as run
+
+    t0 = time.perf_counter()
+    ray = init(address)
+    t_init = time.perf_counter() - t0
+    cpus = float(ray.cluster_resources().get("CPU", 1.0))
+    c = parse_controller("paper")
+    ref = ray.put(c)
+    task = ray.remote(num_cpus=1)(run_chunk)
+    seeds = list(range(episodes))
+    parts = chunks(seeds, chunk_size)
+    steps = episodes * EPISODE_STEPS
+    # Warm every worker (imports, the core's first allocation) before timing.
+    _windowed(ray, lambda i: task.remote(run, ref, scenario, parts[i % len(parts)]),
+              max(2, int(cpus)), int(cpus))
+
+    # Overhead: one chunk at a time, round trip minus in-task time.
+    trips, inside = [], []
+    for part in parts:
+        t = time.perf_counter()
+        _, wall = ray.get(task.remote(run, ref, scenario, part))
+        trips.append(time.perf_counter() - t)
+        inside.append(wall)
+    overhead = float(np.median(np.array(trips) - np.array(inside)))
+    noop = ray.remote(num_cpus=1)(_noop)
+    n_noop = 200
+    t = time.perf_counter()
+    for _ in range(20):
+        ray.get(noop.remote())
+    noop_trip = (time.perf_counter() - t) / 20
+    t = time.perf_counter()
+    ray.get([noop.remote() for _ in range(n_noop)])
+    dispatch = n_noop / (time.perf_counter() - t)
+
+    through: dict[str, float] = {}
+    per_core = 0.0
+    for w in workers:
+        if w > cpus:
+            continue
+        for _ in range(repeat):  # the best run: a shared machine only ever slows one down
+            t = time.perf_counter()
+            res = _windowed(ray, lambda i: task.remote(run, ref, scenario, parts[i]), len(parts),
+                            w)
+            rate = steps / (time.perf_counter() - t)
+            if rate > through.get(str(w), 0.0):
+                through[str(w)] = rate
+                if w == min(workers):  # the fewest workers: the least contended cores
+                    per_core = float(np.median([len(p) * EPISODE_STEPS / wall for p, (_, wall)
+                                                in zip(parts, res, strict=True)]))
+    r1 = per_core
+    # The same episodes without Ray: one Rust batch in this process, rayon on every core.
+    local = 0.0
+    for _ in range(repeat):
+        t = time.perf_counter()
+        run(c, scenario, seeds)
+        local = max(local, steps / (time.perf_counter() - t))
+    t_chunk = chunk_size * EPISODE_STEPS / r1
+    proj = {str(n): min(n * r1 * t_chunk / (t_chunk + max(overhead, 0.0)),
+                        dispatch * chunk_size * EPISODE_STEPS) for n in cores}
+    return {
+        "ray": ray.__version__, "cpus": cpus, "init_s": t_init, "scenario": scenario,
+        "episodes": episodes, "chunk_size": chunk_size, "episode_steps": EPISODE_STEPS,
+        "per_core_rate": r1, "chunk_s": t_chunk, "overhead_per_chunk_s": overhead,
+        "noop_round_trip_s": noop_trip, "dispatch_tasks_per_s": dispatch,
+        "throughput": through, "local_one_batch": local, "projection": proj,
+        "load": os.getloadavg(), "repeat": repeat,
+        "rayon_threads_in_task": ray.get(ray.remote(num_cpus=1)(_rayon_threads).remote()),
+    }
+
+
+def report_ray(r: dict[str, Any]) -> None:
+    """Prints the figures of :func:`bench_ray`."""
+
+
+
 if __name__ == "__main__":
-    raise SystemExit(main())
+    # `python -m uam_gym.bench ARGS` is `uam-gym bench ARGS` under its own name.
+    import sys
+
+    from uam_gym.cli import main
+
+    raise SystemExit(main(["bench", *sys.argv[1:]], prog="python -m uam_gym.bench"))

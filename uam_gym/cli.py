@@ -1,8 +1,10 @@
-"""The ``uam-gym`` command: reproduce, train, evaluate, tune, bench.
+"""The ``uam-gym`` command, the package's one command-line entry: reproduce, train, evaluate,
+tune, bench, bench-render, bench-ray.
 
 Each subcommand is a thin argument parser over a module of the package (``reproduce``,
-``train``, ``evaluation``, ``tune``, ``bench``), imported only when the subcommand runs so that
-``uam-gym reproduce`` does not pay for importing torch.
+``training.train``, ``evaluation``, ``training.tune``, ``bench``), imported only when the
+subcommand runs so that ``uam-gym reproduce`` does not pay for importing torch. A mistake in
+the arguments is one line on stderr and exit status 2.
 """
 
 from __future__ import annotations
@@ -13,11 +15,16 @@ import shlex
 import sys
 from collections.abc import Sequence
 
-#: The core's presets (``uam_gym._core.PRESETS``; kept literal so that ``--help`` imports
-#: nothing, a test checks they agree): the paper, its randomised family, the graded suite.
-SCENARIOS = ("paper", "randomized", "actuated", "realistic", "underactuated", "hard")
-RL_EXTRA = "pip install 'uam-gym[rl]'"
-RAY_EXTRA = "pip install 'uam-gym[ray]'"
+from uam_gym._config import (
+    ALGOS,
+    ENV_IDS,
+    ESTIMATORS,
+    MODE_IDS,
+    POST_TA,
+    RAY_EXTRA,
+    RL_EXTRA,
+    SCENARIOS,
+)
 
 
 class UsageError(Exception):
@@ -100,16 +107,9 @@ def _specs(text: str) -> list[str]:
     return names
 
 
-def _presets() -> tuple[str, ...]:
-    """The levels (scenario presets) the core knows."""
-    from uam_gym import _core
-
-    return tuple(getattr(_core, "PRESETS", SCENARIOS))
-
-
 def _scenarios(text: str) -> list[str]:
     names = _names(text)
-    allowed = _presets()
+    allowed = SCENARIOS
     if names == ["all"]:
         return list(allowed)
     bad = [n for n in names if n not in allowed]
@@ -202,7 +202,7 @@ def _cmd_evaluate(args: argparse.Namespace) -> int:
             raise UsageError(f"--reference {reference!r} is not among the controllers of "
                              f"{level!r}: {names}")
     if args.ray is not None:
-        from uam_gym import distributed
+        from uam_gym.evaluation import distributed
 
         distributed.import_ray()  # the missing extra, before any work
     rows = evaluation.evaluate(controllers, args.seeds, args.scenarios,
@@ -219,7 +219,7 @@ def _cmd_evaluate(args: argparse.Namespace) -> int:
 def _cmd_train(args: argparse.Namespace) -> int:
     _require(["stable_baselines3", "torch", "tensorboard",
               *([] if args.no_progress else ["tqdm", "rich"])])
-    from uam_gym import train
+    from uam_gym.training import train
 
     plan = train.plan(args.env, args.algo, args.timesteps, config=args.config,
                       n_envs=args.n_envs, scenario=args.scenario)
@@ -233,10 +233,10 @@ def _cmd_train(args: argparse.Namespace) -> int:
 
 def _cmd_tune(args: argparse.Namespace) -> int:
     _require(["optuna"])
-    from uam_gym import tune
+    from uam_gym.training import tune
 
     if args.ray is not None:
-        from uam_gym import distributed
+        from uam_gym.evaluation import distributed
 
         distributed.import_ray()  # the missing extra, before any work
     res = tune.tune(args.trials, args.seeds, args.out, sampler_seed=args.sampler_seed,
@@ -258,6 +258,81 @@ def _ray_options(p: argparse.ArgumentParser, what: str) -> None:
                    f"results as without. Needs the ray extra ({RAY_EXTRA})")
 
 
+BENCH_DESCRIPTION = (
+    "Agent steps per second of the uam_gym environments: the core's physics alone, the "
+    "single environment through gym.make against the bare Rust AgentEnv, Gymnasium's "
+    "Pendulum-v1 as a yardstick, and the vector environment, the bare Rust batch and the SB3 "
+    "adapter at each N of --sizes (uam_gym.bench; also python -m uam_gym.bench).")
+
+
+def _sizes(text: str) -> list[int]:
+    try:
+        sizes = [int(p) for p in _names(text)]
+    except ValueError:
+        raise argparse.ArgumentTypeError(
+            f"{text!r} is not a list of integers (e.g. 1,64,1024)") from None
+    bad = [n for n in sizes if n < 1]
+    if bad:
+        raise argparse.ArgumentTypeError(f"N = {bad[0]} is out of range: allowed >= 1")
+    return sizes
+
+
+def _estimators(text: str) -> list[str]:
+    names = _names(text)
+    bad = [n for n in names if n not in ESTIMATORS]
+    if bad or not names:
+        raise argparse.ArgumentTypeError(
+            f"unknown estimator {', '.join(map(repr, bad)) or repr(text)}: allowed "
+            f"{', '.join(ESTIMATORS)}")
+    return names
+
+
+def _bench_options(p: argparse.ArgumentParser) -> None:
+    p.add_argument("--env", default=ENV_IDS[0], choices=ENV_IDS, help="environment id")
+    p.add_argument("--scenario", default="randomized", choices=SCENARIOS, help="level")
+    p.add_argument("--estimator", default="kfri", choices=ESTIMATORS, help="estimator")
+    p.add_argument("--single-steps", type=_positive, default=4000,
+                   help="agent steps of the single-environment runs (one episode)")
+    p.add_argument("--sizes", type=_sizes, default="1,64,1024",
+                   help="comma-separated N of the vector runs")
+    p.add_argument("--vector-agent-steps", type=_positive, default=100_000,
+                   help="agent steps per vector run (N x steps per env; at least 50 per env)")
+    p.add_argument("--repeat", type=_positive, default=3,
+                   help="runs per figure; the best is shown")
+    p.add_argument("--quick", action="store_true", help="a tenth of every count (smoke run)")
+    p.add_argument("--json", default=None, help="also write the figures to this JSON file")
+
+
+def _cmd_bench(args: argparse.Namespace) -> int:
+    from uam_gym import bench
+
+    return bench.run(args, f"{args.prog} " + shlex.join(args.argv_rest))
+
+
+def _cmd_bench_render(args: argparse.Namespace) -> int:
+    from uam_gym import bench
+
+    wall, cpu = bench.bench_render(args.frames, args.env, save=args.save)
+    print(f"render: median {wall:.2f} ms/frame wall, {cpu:.2f} ms/frame CPU, over "
+          f"{args.frames} frames of {args.env}")
+    return 0
+
+
+def _cmd_bench_ray(args: argparse.Namespace) -> int:
+    import json
+
+    from uam_gym import bench
+    from uam_gym.evaluation import distributed
+
+    distributed.import_ray()  # the missing extra, before any work
+    r = bench.bench_ray(args.address, args.episodes, args.chunk_size, repeat=args.repeat)
+    if args.json:
+        print(json.dumps(r, indent=1))
+    else:
+        bench.report_ray(r)
+    return 0
+
+
 def build_parser() -> argparse.ArgumentParser:
     p = _Parser(
         prog="uam-gym",
@@ -275,11 +350,11 @@ def build_parser() -> argparse.ArgumentParser:
         "DIR/table_i.md, DIR/<estimator>.csv, DIR/<estimator>_rules.json, DIR/fig*.png.",
     )
     r.add_argument("--out", default="out/reproduce", help="output directory")
-    r.add_argument("--estimators", type=_names, default=["kfri", "tsk", "none", "oracle"],
-                   help="comma-separated subset of kfri,tsk,none,oracle")
+    r.add_argument("--estimators", type=_estimators, default=",".join(ESTIMATORS),
+                   help=f"comma-separated subset of {','.join(ESTIMATORS)}")
     r.add_argument("--duration", type=float, default=None, help="flight time, s (paper: 40)")
     r.add_argument("--s-hold", type=float, default=None, help="post-t_a time to go, s")
-    r.add_argument("--post-ta", choices=["hold", "literal"], default=None)
+    r.add_argument("--post-ta", choices=POST_TA, default=None, help="post-t_a mode")
     r.add_argument("--scenario", default=None, help="scenario file (TOML or JSON)")
     r.set_defaults(func=_cmd_reproduce)
 
@@ -292,15 +367,16 @@ def build_parser() -> argparse.ArgumentParser:
         "DIR/checkpoints/, DIR/tb/ (tensorboard), DIR/config.yml and DIR/train.json. Needs "
         f"the rl extra ({RL_EXTRA}).",
     )
-    t.add_argument("--env", choices=["residual", "gains"], required=True,
+    t.add_argument("--env", choices=list(MODE_IDS), required=True,
                    help="the residual (UAMResidual-v0) or gain-schedule (UAMGains-v0) env")
-    t.add_argument("--algo", choices=["ppo", "sac", "td3"], default="ppo", help="algorithm")
+    t.add_argument("--algo", choices=ALGOS, default="ppo", help="algorithm")
     t.add_argument("--seed", type=_non_negative, default=0,
                    help="seed of the model and of env k (seed + k)")
     t.add_argument("--timesteps", type=_positive, default=None,
                    help="agent steps (default: the config's n_timesteps)")
     t.add_argument("--config", default=None,
-                   help="rl-zoo3 YAML (default: the shipped uam_gym/data/configs/ALGO.yml)")
+                   help="rl-zoo3 YAML file, or a shipped config by name (ppo, sac, td3, "
+                   "ppo-suite, sac-suite; default: ALGO's)")
     t.add_argument("--scenario", choices=SCENARIOS, default=None,
                    help="level to train on (default: the config's env_kwargs.scenario, "
                    "randomized in the shipped ones)")
@@ -358,7 +434,7 @@ def build_parser() -> argparse.ArgumentParser:
         "training seeds; the objective is the steady-state position and joint RMSE relative "
         "to the paper's gains on the same seeds, or (--objective absolute, for the levels "
         "where the paper's gains terminate) in fixed units with a terminated episode costing "
-        "more the earlier it ends (uam_gym.tune). Writes DIR/best.json (for "
+        "more the earlier it ends (uam_gym.training.tune). Writes DIR/best.json (for "
         "`uam-gym evaluate --controllers tuned:DIR/best.json`) and DIR/trials.csv. Needs "
         f"the rl extra ({RL_EXTRA}).",
     )
@@ -371,7 +447,7 @@ def build_parser() -> argparse.ArgumentParser:
     u.add_argument("--objective", choices=["relative", "absolute"], default="relative",
                    help="relative to the paper's gains (which must finish every tuning "
                    "episode) or absolute (fixed units; Gamma scale searched down to 0.001)")
-    u.add_argument("--estimator", choices=["kfri", "tsk", "none", "oracle"], default="kfri",
+    u.add_argument("--estimator", choices=ESTIMATORS, default="kfri",
                    help="disturbance estimator")
     u.add_argument("--out", default="out/tune", help="output directory")
     u.add_argument("--no-progress", action="store_true", help="no progress bar")
@@ -383,21 +459,55 @@ def build_parser() -> argparse.ArgumentParser:
                    help="with --ray: seeds per task (default: a trial's seeds in one task)")
     u.set_defaults(func=_cmd_tune)
 
-    # Listed for --help; main() hands `bench ...` to uam_gym.bench before parsing.
-    sub.add_parser("bench", help="steps/s of the environments (python -m uam_gym.bench), "
-                   "its arguments passed through", add_help=False)
+    b = sub.add_parser(
+        "bench",
+        help="agent steps/s of the environments (also python -m uam_gym.bench)",
+        description=BENCH_DESCRIPTION,
+    )
+    _bench_options(b)
+    b.set_defaults(func=_cmd_bench)
+
+    br = sub.add_parser(
+        "bench-render",
+        help="time per frame of render_mode='rgb_array'",
+        description="Median wall and CPU time of env.render() over the frames of a real "
+        "episode (zero action) after one warm-up frame.",
+    )
+    br.add_argument("--frames", type=_positive, default=200, help="frames timed")
+    br.add_argument("--env", choices=ENV_IDS, default=ENV_IDS[0], help="environment id")
+    br.add_argument("--save", default=None, help="write the last frame to this PNG")
+    br.set_defaults(func=_cmd_bench_render)
+
+    bray = sub.add_parser(
+        "bench-ray",
+        help="Ray's overhead per chunk, throughput and a cluster projection",
+        description="Ray task overhead per chunk, throughput with 1 and 2 workers, and a "
+        f"cluster projection (agent steps/s). Needs the ray extra ({RAY_EXTRA}).",
+    )
+    bray.add_argument("--address", default=None, help="Ray cluster (default: a local Ray)")
+    bray.add_argument("--episodes", type=_positive, default=16,
+                      help="40-s episodes per measurement")
+    bray.add_argument("--chunk-size", type=_positive, default=4, help="episodes per task")
+    bray.add_argument("--repeat", type=_positive, default=3,
+                      help="runs per worker count (the best)")
+    bray.add_argument("--json", action="store_true", help="print the raw figures as JSON")
+    bray.set_defaults(func=_cmd_bench_ray)
     return p
 
 
-def main(argv: Sequence[str] | None = None) -> int:
+def main(argv: Sequence[str] | None = None, prog: str = "uam-gym") -> int:
+    """Runs ``uam-gym ARGV``; ``prog`` names the command in messages (``python -m
+    uam_gym.bench`` runs ``bench`` under its own name)."""
     argv = list(sys.argv[1:] if argv is None else argv)
-    if argv[:1] == ["bench"]:
-        # Everything after `bench` is the bench's own (argparse's REMAINDER would refuse a
-        # leading option such as --help).
-        from uam_gym import bench
-
-        return int(bench.main(argv[1:]) or 0)
-    args = build_parser().parse_args(argv)
+    if prog != "uam-gym" and argv[:1] == ["bench"]:
+        p = _Parser(prog=prog, description=BENCH_DESCRIPTION)
+        _bench_options(p)
+        p.set_defaults(func=_cmd_bench, command="bench")
+        args = p.parse_args(argv[1:])
+        args.prog, args.argv_rest = prog, argv[1:]
+    else:
+        args = build_parser().parse_args(argv)
+        args.prog, args.argv_rest = f"uam-gym {args.command}", argv[1:]
     args.argv = argv
     try:
         return int(args.func(args) or 0)

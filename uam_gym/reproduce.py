@@ -13,7 +13,8 @@ from collections.abc import Mapping, Sequence
 from pathlib import Path
 from typing import Any
 
-from uam_gym import _core, figures
+from uam_gym import _core
+from uam_gym.evaluation import figures
 
 
 def run(

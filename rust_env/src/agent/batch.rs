@@ -7,12 +7,14 @@ use std::sync::atomic::{AtomicUsize, Ordering};
 use rayon::prelude::*;
 
 use super::env::{
-    AgentConfig, AgentEnv, AgentError, ACT_FLAGS, ACT_INFO_LEN, INFO_LEN, MAX_ACT_DIM, OBS_DIM,
+    AgentConfig, AgentEnv, AgentError, ACT_FLAGS, ACT_INFO_LEN, INFO_LEN, INFO_ROWS,
+    MAX_ACT_DIM, OBS_DIM,
 };
 use crate::actuation::ActuationModel;
 use crate::error::{ConfigError, Loc, Termination};
 use crate::metrics::Metrics;
 use crate::scenario::{Scenario, ValidScenario};
+use crate::types::NDOF;
 
 /// The end of an episode inside a batch step, kept for the caller (the environment may
 /// already have been reset).
@@ -24,7 +26,69 @@ pub struct EpisodeEnd {
     pub metrics: Metrics,
 }
 
-/// Output buffers of a batch step, one row per environment.
+/// When a batch call lends an output buffer.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Lent {
+    /// Every call.
+    Always,
+    /// A step with SB3's same-step autoreset ([`Autoreset::SameStep`]).
+    SameStep,
+    /// A call where some member can have rotors ([`AgentBatch::actuated`]).
+    Actuated,
+}
+
+impl Lent {
+    /// The name the bindings export.
+    pub fn as_str(self) -> &'static str {
+        match self {
+            Lent::Always => "always",
+            Lent::SameStep => "same_step",
+            Lent::Actuated => "actuated",
+        }
+    }
+}
+
+/// One output buffer of a batch call: its name (a [`BatchOut`] field, or an
+/// [`ActuationOut`] field prefixed `actuation`), element type (numpy's name), shape per
+/// environment and when it is lent.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct BufferSpec {
+    /// The field's name.
+    pub name: &'static str,
+    /// The element type, as numpy names it.
+    pub dtype: &'static str,
+    /// The shape of one environment's row (empty: a scalar per environment).
+    pub shape: &'static [usize],
+    /// When the buffer is lent.
+    pub lent: Lent,
+}
+
+/// The output buffers of a batch call, in [`BatchOut`]'s field order: the one declaration
+/// that the bindings read the caller's buffers by and that the Python layer allocates from.
+pub const BATCH_OUTPUTS: [BufferSpec; 9] = [
+    BufferSpec { name: "obs", dtype: "float32", shape: &[OBS_DIM], lent: Lent::Always },
+    BufferSpec { name: "reward", dtype: "float64", shape: &[], lent: Lent::Always },
+    BufferSpec { name: "terminated", dtype: "bool", shape: &[], lent: Lent::Always },
+    BufferSpec { name: "truncated", dtype: "bool", shape: &[], lent: Lent::Always },
+    BufferSpec { name: "info", dtype: "float64", shape: &[INFO_ROWS, NDOF], lent: Lent::Always },
+    BufferSpec { name: "rule_count", dtype: "int64", shape: &[], lent: Lent::Always },
+    BufferSpec { name: "final_obs", dtype: "float32", shape: &[OBS_DIM], lent: Lent::SameStep },
+    BufferSpec {
+        name: "actuation",
+        dtype: "float64",
+        shape: &[ACT_INFO_LEN],
+        lent: Lent::Actuated,
+    },
+    BufferSpec {
+        name: "actuation_flags",
+        dtype: "int64",
+        shape: &[ACT_FLAGS],
+        lent: Lent::Actuated,
+    },
+];
+
+/// Output buffers of a batch step, one row per environment ([`BATCH_OUTPUTS`] describes
+/// each).
 #[derive(Debug)]
 pub struct BatchOut<'a> {
     /// `N x OBS_DIM` observations.

@@ -40,5 +40,8 @@
 pub mod batch;
 pub mod env;
 
-pub use batch::{ActuationOut, AgentBatch, Autoreset, BatchBuffers, BatchOut, EpisodeEnd};
+pub use batch::{
+    ActuationOut, AgentBatch, Autoreset, BatchBuffers, BatchOut, BufferSpec, EpisodeEnd, Lent,
+    BATCH_OUTPUTS,
+};
 pub use env::*;

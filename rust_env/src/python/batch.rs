@@ -1,7 +1,7 @@
 //! N environments stepped in parallel (`_core.AgentBatch`), writing into caller-owned numpy
 //! buffers with the interpreter released.
 
-use numpy::{PyReadonlyArray1, PyReadwriteArray1, PyReadwriteArray2};
+use numpy::{PyReadonlyArray1, PyReadwriteArray1, PyReadwriteArray2, PyReadwriteArrayDyn};
 use pyo3::prelude::*;
 use pyo3::types::{PyDict, PyTuple};
 
@@ -10,15 +10,18 @@ use super::env::{config_arg, PyAgentConfig};
 use super::errors::{agent_err, config_err, guard, input_err, raise};
 use super::plant::body_params_dict;
 use super::scenario::{scenario_arg, PyScenario};
-use crate::agent::{ActuationOut, AgentBatch, AgentEnv, Autoreset, BatchOut};
+use crate::agent::{
+    ActuationOut, AgentBatch, AgentEnv, Autoreset, BatchOut, BufferSpec, BATCH_OUTPUTS,
+};
 use crate::error::{Category, ConfigError, Loc};
 
 /// N agent environments stepped in parallel with the interpreter released:
-/// `AgentBatch(config, scenario, num_envs)` (arguments as `AgentEnv`'s). Buffers are
-/// C-contiguous: `obs (N, OBS_DIM) float32`, `reward (N,) float64`, `terminated, truncated
-/// (N,) bool`, `info (N, INFO_ROWS, NDOF) float64`, `rule_count (N,) int64`, and, lent
-/// together when [`actuated`](PyAgentBatch::actuated) says so, `actuation (N, ACT_INFO_LEN)
-/// float64` and `actuation_flags (N, ACT_FLAGS) int64` (rows of the members written).
+/// `AgentBatch(config, scenario, num_envs)` (arguments as `AgentEnv`'s). `reset` and `step`
+/// write into the caller's buffers, one object `out` whose attributes are named as
+/// `_core.BATCH_OUTPUTS` declares them ([`BATCH_OUTPUTS`]: name, dtype, shape per
+/// environment, when lent), each C-contiguous of shape `(N, *shape)`; the actuation pair is
+/// lent when `actuation=True` (when [`actuated`](PyAgentBatch::actuated) says so) and
+/// `final_obs` on a same-step `step` (no `mask`).
 #[pyclass(module = "uam_gym._core", name = "AgentBatch")]
 pub struct PyAgentBatch {
     inner: AgentBatch,
@@ -32,25 +35,85 @@ fn contiguous<'a, T: numpy::Element>(
         .map_err(|_| input_err(name, "must be C-contiguous"))
 }
 
-/// The actuation buffers, both or neither.
-fn actuation_out<'a>(
-    info: &'a mut Option<PyReadwriteArray2<'_, f64>>,
-    flags: &'a mut Option<PyReadwriteArray2<'_, i64>>,
-) -> PyResult<Option<ActuationOut<'a>>> {
-    match (info.as_mut(), flags.as_mut()) {
-        (None, None) => Ok(None),
-        (Some(i), Some(f)) => Ok(Some(ActuationOut {
-            info: slice_mut(i, "actuation")?,
-            flags: slice_mut(f, "actuation_flags")?,
-        })),
-        (Some(_), None) => Err(input_err(
-            "actuation_flags",
-            "missing: allowed both actuation and actuation_flags, or neither",
-        )),
-        (None, Some(_)) => Err(input_err(
-            "actuation",
-            "missing: allowed both actuation and actuation_flags, or neither",
-        )),
+/// The caller's output buffers, borrowed by their [`BATCH_OUTPUTS`] names from one object.
+struct Borrowed<'py> {
+    obs: PyReadwriteArray2<'py, f32>,
+    reward: PyReadwriteArray1<'py, f64>,
+    terminated: PyReadwriteArray1<'py, bool>,
+    truncated: PyReadwriteArray1<'py, bool>,
+    info: PyReadwriteArrayDyn<'py, f64>,
+    rule_count: PyReadwriteArray1<'py, i64>,
+    final_obs: Option<PyReadwriteArray2<'py, f32>>,
+    actuation: Option<(PyReadwriteArray2<'py, f64>, PyReadwriteArray2<'py, i64>)>,
+}
+
+/// The buffer `spec` names, as a writable array of its dtype.
+fn buffer<'py, T: FromPyObject<'py>>(out: &Bound<'py, PyAny>, spec: &BufferSpec) -> PyResult<T> {
+    let shape = || {
+        let dims: Vec<String> = spec.shape.iter().map(|d| d.to_string()).collect();
+        format!("(N, {})", dims.join(", ")).replace(", )", ")")
+    };
+    let value = out.getattr(spec.name).map_err(|_| {
+        input_err(
+            "out",
+            format!(
+                "has no buffer {:?}: allowed an object with the attributes of \
+                 _core.BATCH_OUTPUTS (uam_gym.envs.batch.Buffers)",
+                spec.name
+            ),
+        )
+    })?;
+    value.extract().map_err(|_| {
+        input_err(
+            spec.name,
+            format!("must be a writable {} array of shape {}", spec.dtype, shape()),
+        )
+    })
+}
+
+impl<'py> Borrowed<'py> {
+    /// The buffers of `out` a call lends: `final_obs` on a same-step step, the actuation
+    /// pair with `actuation`.
+    fn from(out: &Bound<'py, PyAny>, same_step: bool, actuation: bool) -> PyResult<Self> {
+        let [obs, reward, terminated, truncated, info, rule_count, final_obs, act, flags] =
+            &BATCH_OUTPUTS;
+        Ok(Borrowed {
+            obs: buffer(out, obs)?,
+            reward: buffer(out, reward)?,
+            terminated: buffer(out, terminated)?,
+            truncated: buffer(out, truncated)?,
+            info: buffer(out, info)?,
+            rule_count: buffer(out, rule_count)?,
+            final_obs: same_step.then(|| buffer(out, final_obs)).transpose()?,
+            actuation: actuation
+                .then(|| Ok::<_, PyErr>((buffer(out, act)?, buffer(out, flags)?)))
+                .transpose()?,
+        })
+    }
+
+    /// The buffers as the core's [`BatchOut`].
+    fn out(&mut self) -> PyResult<BatchOut<'_>> {
+        let [obs, reward, terminated, truncated, info, rule_count, final_obs, act, flags] =
+            &BATCH_OUTPUTS;
+        Ok(BatchOut {
+            obs: slice_mut(&mut self.obs, obs.name)?,
+            reward: slice_mut(&mut self.reward, reward.name)?,
+            terminated: slice_mut(&mut self.terminated, terminated.name)?,
+            truncated: slice_mut(&mut self.truncated, truncated.name)?,
+            info: slice_mut(&mut self.info, info.name)?,
+            rule_count: slice_mut(&mut self.rule_count, rule_count.name)?,
+            final_obs: match self.final_obs.as_mut() {
+                Some(f) => Some(slice_mut(f, final_obs.name)?),
+                None => None,
+            },
+            actuation: match self.actuation.as_mut() {
+                Some((i, f)) => Some(ActuationOut {
+                    info: slice_mut(i, act.name)?,
+                    flags: slice_mut(f, flags.name)?,
+                }),
+                None => None,
+            },
+        })
     }
 }
 
@@ -112,39 +175,24 @@ impl PyAgentBatch {
     }
 
     /// Resets the environments with `mask[k]` (all if None) with `seeds[k]`, on `scenario`
-    /// (a `Scenario` or anything `Scenario()` takes) if given.
-    #[pyo3(signature = (seeds, mask, scenario, obs, reward, terminated, truncated, info, rule_count, actuation=None, actuation_flags=None))]
-    #[allow(clippy::too_many_arguments)]
+    /// (a `Scenario` or anything `Scenario()` takes) if given, writing into `out`.
+    #[pyo3(signature = (seeds, mask, scenario, out, actuation=false))]
     fn reset(
         &mut self,
         py: Python<'_>,
         seeds: PyReadonlyArray1<'_, u64>,
         mask: Option<PyReadonlyArray1<'_, bool>>,
         scenario: Option<&Bound<'_, PyAny>>,
-        mut obs: PyReadwriteArray2<'_, f32>,
-        mut reward: PyReadwriteArray1<'_, f64>,
-        mut terminated: PyReadwriteArray1<'_, bool>,
-        mut truncated: PyReadwriteArray1<'_, bool>,
-        mut info: numpy::PyReadwriteArrayDyn<'_, f64>,
-        mut rule_count: PyReadwriteArray1<'_, i64>,
-        mut actuation: Option<PyReadwriteArray2<'_, f64>>,
-        mut actuation_flags: Option<PyReadwriteArray2<'_, i64>>,
+        out: &Bound<'_, PyAny>,
+        actuation: bool,
     ) -> PyResult<()> {
         guard(|| {
             let sc = scenario
                 .filter(|s| !s.is_none())
                 .map(scenario_arg)
                 .transpose()?;
-            let out = BatchOut {
-                obs: slice_mut(&mut obs, "obs")?,
-                reward: slice_mut(&mut reward, "reward")?,
-                terminated: slice_mut(&mut terminated, "terminated")?,
-                truncated: slice_mut(&mut truncated, "truncated")?,
-                info: slice_mut(&mut info, "info")?,
-                rule_count: slice_mut(&mut rule_count, "rule_count")?,
-                final_obs: None,
-                actuation: actuation_out(&mut actuation, &mut actuation_flags)?,
-            };
+            let mut lent = Borrowed::from(out, false, actuation)?;
+            let out = lent.out()?;
             let seeds = contiguous(&seeds, "seeds")?;
             let mask = mask.as_ref().map(|m| contiguous(m, "mask")).transpose()?;
             let inner = &mut self.inner;
@@ -153,27 +201,20 @@ impl PyAgentBatch {
         })
     }
 
-    /// One agent step of every environment. With `mask` (Gymnasium `NEXT_STEP`): the masked
-    /// environments are reset with their seeds instead. Without it (SB3 same-step): an
-    /// environment whose episode ends writes its last observation to `final_obs` and is
-    /// reset with its seed at once. Returns how many episodes ended at this step.
-    #[pyo3(signature = (actions, seeds, mask, obs, reward, terminated, truncated, info, rule_count, final_obs=None, actuation=None, actuation_flags=None))]
-    #[allow(clippy::too_many_arguments)]
+    /// One agent step of every environment, writing into `out`. With `mask` (Gymnasium
+    /// `NEXT_STEP`): the masked environments are reset with their seeds instead. Without it
+    /// (SB3 same-step): an environment whose episode ends writes its last observation to
+    /// `out.final_obs` and is reset with its seed at once. Returns how many episodes ended
+    /// at this step.
+    #[pyo3(signature = (actions, seeds, mask, out, actuation=false))]
     fn step(
         &mut self,
         py: Python<'_>,
         actions: &Bound<'_, PyAny>,
         seeds: PyReadonlyArray1<'_, u64>,
         mask: Option<PyReadonlyArray1<'_, bool>>,
-        mut obs: PyReadwriteArray2<'_, f32>,
-        mut reward: PyReadwriteArray1<'_, f64>,
-        mut terminated: PyReadwriteArray1<'_, bool>,
-        mut truncated: PyReadwriteArray1<'_, bool>,
-        mut info: numpy::PyReadwriteArrayDyn<'_, f64>,
-        mut rule_count: PyReadwriteArray1<'_, i64>,
-        final_obs: Option<PyReadwriteArray2<'_, f32>>,
-        mut actuation: Option<PyReadwriteArray2<'_, f64>>,
-        mut actuation_flags: Option<PyReadwriteArray2<'_, i64>>,
+        out: &Bound<'_, PyAny>,
+        actuation: bool,
     ) -> PyResult<usize> {
         guard(|| {
             let (n, dim) = (self.inner.len(), self.inner.act_dim());
@@ -184,20 +225,8 @@ impl PyAgentBatch {
             }
             let seeds = contiguous(&seeds, "seeds")?;
             let mask = mask.as_ref().map(|m| contiguous(m, "mask")).transpose()?;
-            let mut final_obs = final_obs;
-            let out = BatchOut {
-                obs: slice_mut(&mut obs, "obs")?,
-                reward: slice_mut(&mut reward, "reward")?,
-                terminated: slice_mut(&mut terminated, "terminated")?,
-                truncated: slice_mut(&mut truncated, "truncated")?,
-                info: slice_mut(&mut info, "info")?,
-                rule_count: slice_mut(&mut rule_count, "rule_count")?,
-                final_obs: match final_obs.as_mut() {
-                    Some(f) => Some(slice_mut(f, "final_obs")?),
-                    None => None,
-                },
-                actuation: actuation_out(&mut actuation, &mut actuation_flags)?,
-            };
+            let mut lent = Borrowed::from(out, mask.is_none(), actuation)?;
+            let out = lent.out()?;
             let autoreset = match mask {
                 Some(mask) => Autoreset::NextStep { mask, seeds },
                 None => Autoreset::SameStep { seeds },
@@ -286,7 +315,13 @@ impl PyAgentBatch {
     }
 }
 
-/// Registers the batch class.
+/// Registers the batch class and `BATCH_OUTPUTS`: `(name, dtype, shape per environment,
+/// when lent)` of each output buffer, in order.
 pub fn register(m: &Bound<'_, PyModule>) -> PyResult<()> {
-    m.add_class::<PyAgentBatch>()
+    m.add_class::<PyAgentBatch>()?;
+    let outputs: Vec<(&str, &str, Vec<usize>, &str)> = BATCH_OUTPUTS
+        .iter()
+        .map(|b| (b.name, b.dtype, b.shape.to_vec(), b.lent.as_str()))
+        .collect();
+    m.add("BATCH_OUTPUTS", outputs)
 }

@@ -16,6 +16,10 @@ use crate::agent::{
 use crate::error::Loc;
 use crate::types::NDOF;
 
+/// Samples of the desired path `reference_path` gives by default (what a rendered frame
+/// draws).
+pub const REFERENCE_PATH_SAMPLES: usize = 400;
+
 /// The agent's settings: `AgentConfig(settings)` with `settings` a dict of
 /// `uam_env::agent::AgentConfig` fields (`mode`, `agent_period`, `authority`, `gain_range`,
 /// `reward_weights`; missing ones take their defaults). Read once here; checked against a
@@ -75,6 +79,34 @@ impl PyAgentConfig {
     #[getter]
     fn act_dim(&self) -> usize {
         self.inner.mode.act_dim()
+    }
+
+    /// Physics steps per agent step on `scenario` (`agent_period / sim.dt`); a
+    /// `ConfigError` if the period does not fit the scenario.
+    fn substeps(&self, scenario: &Bound<'_, PyAny>) -> PyResult<u64> {
+        guard(|| {
+            let sc = scenario_arg(scenario)?;
+            self.inner.validate(&sc).map_err(|e| config_err(&e))
+        })
+    }
+
+    /// Agent steps of an episode of `scenario` (the last one shorter if the period does not
+    /// divide the duration).
+    fn episode_steps(&self, scenario: &Bound<'_, PyAny>) -> PyResult<u64> {
+        guard(|| {
+            let sc = scenario_arg(scenario)?;
+            let n_sub = self.inner.validate(&sc).map_err(|e| config_err(&e))?;
+            Ok(sc.sim.n_steps().div_ceil(n_sub))
+        })
+    }
+
+    /// The `sim.duration` (s) of an episode of `steps` agent steps on `scenario`.
+    fn episode_duration(&self, scenario: &Bound<'_, PyAny>, steps: u64) -> PyResult<f64> {
+        guard(|| {
+            let sc = scenario_arg(scenario)?;
+            let n_sub = self.inner.validate(&sc).map_err(|e| config_err(&e))?;
+            Ok(steps as f64 * n_sub as f64 * sc.sim.dt)
+        })
     }
 
     fn __reduce__<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyTuple>> {
@@ -264,7 +296,7 @@ impl PyAgentEnv {
     }
 
     /// `n` samples of the desired position over the episode, shape `(n, 3)`.
-    #[pyo3(signature = (n=200))]
+    #[pyo3(signature = (n=REFERENCE_PATH_SAMPLES))]
     fn reference_path<'py>(
         &self,
         py: Python<'py>,
@@ -338,5 +370,6 @@ impl PyAgentEnv {
 pub fn register(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_class::<PyAgentConfig>()?;
     m.add_class::<PyAgentEnv>()?;
+    m.add("REFERENCE_PATH_SAMPLES", REFERENCE_PATH_SAMPLES)?;
     Ok(())
 }

@@ -34,6 +34,19 @@ fn preset_names() -> String {
         .join(", ")
 }
 
+/// A user's value as the message quotes it: a string in quotes (cut at 40 characters), else
+/// its type.
+fn shown(obj: &Bound<'_, PyAny>) -> String {
+    match obj.extract::<String>() {
+        Ok(name) => {
+            let cut: String = name.chars().take(40).collect();
+            let more = if cut.len() < name.len() { "..." } else { "" };
+            format!("'{cut}{more}'")
+        }
+        Err(_) => type_name(obj),
+    }
+}
+
 /// The scenario `spec` and `overlay` describe (see [`PyScenario`]), read and validated once.
 pub fn scenario_from(
     spec: &Bound<'_, PyAny>,
@@ -50,19 +63,34 @@ pub fn scenario_from(
         write(py, &*s.get().inner)?.downcast_into::<PyDict>()?
     } else if let Ok(name) = spec.extract::<String>() {
         let Some(preset) = Scenario::preset(&name) else {
-            let shown: String = name.chars().take(40).collect();
-            let more = if shown.len() < name.len() { "..." } else { "" };
             return Err(config_err(&ConfigError::invalid(
                 "scenario",
                 format!(
-                    "got '{shown}{more}': allowed {} or a scenario dict",
+                    "got {}: allowed {} or a scenario dict",
+                    shown(spec),
                     preset_names()
                 ),
             )));
         };
         write(py, &preset)?.downcast_into::<PyDict>()?
     } else if let Ok(d) = spec.downcast::<PyDict>() {
-        let name = d.get_item("name")?.and_then(|n| n.extract::<String>().ok());
+        let name = match d.get_item("name")? {
+            None => None,
+            Some(n) => match n.extract::<String>() {
+                Ok(n) if Scenario::preset(&n).is_some() => Some(n),
+                // A name the presets do not have would silently run the paper's scenario.
+                _ => {
+                    return Err(config_err(&ConfigError::invalid(
+                        "scenario.name",
+                        format!(
+                            "got {}: allowed {} (a dict without \"name\" is read over 'paper')",
+                            shown(&n),
+                            preset_names()
+                        ),
+                    )))
+                }
+            },
+        };
         let base = write(py, &Scenario::base_for(name.as_deref()))?.downcast_into::<PyDict>()?;
         merge(&base, plain(d.as_any())?.downcast::<PyDict>()?)?;
         base

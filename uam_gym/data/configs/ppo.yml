@@ -9,7 +9,7 @@
 #   controller; log_std_init -1.5 keeps the exploration noise (std 0.22 of the authority) from
 #   destabilising the arbitrary-time loop.
 # - SteadyStateReward weights the reward before t_a by 0.05: the benchmark scores [t_a, T],
-#   and without it the ~300 transient steps carry most of an episode's return (uam_gym.train).
+#   and without it the ~300 transient steps carry most of an episode's return (uam_gym.training.train).
 # - gamma 0.995 (a 2-s horizon at the 10-ms agent period): measured on validation seeds
 #   1000-1019, 64x64 with gamma 0.99 reached -22 % position / -48 % joint RMSE at 2M steps,
 #   128x128 with gamma 0.995 -25 % / -42 % at 3M; lowering the residual's action weight to
@@ -33,7 +33,7 @@ uam_gym/UAMResidual-v0:
   ent_coef: 0.0
   max_grad_norm: 0.5
   vec_env_wrapper:
-    - uam_gym.train.SteadyStateReward:
+    - uam_gym.training.train.SteadyStateReward:
         transient_weight: 0.05
   normalize: "dict(norm_obs=False, norm_reward=True)"
   policy_kwargs: "dict(net_arch=dict(pi=[128, 128], vf=[128, 128]), log_std_init=-1.5, activation_fn=nn.Tanh)"
@@ -54,7 +54,7 @@ uam_gym/UAMGains-v0:
   ent_coef: 0.0
   max_grad_norm: 0.5
   vec_env_wrapper:
-    - uam_gym.train.SteadyStateReward:
+    - uam_gym.training.train.SteadyStateReward:
         transient_weight: 0.05
   normalize: "dict(norm_obs=False, norm_reward=True)"
   policy_kwargs: "dict(net_arch=dict(pi=[128, 128], vf=[128, 128]), log_std_init=-1.5, activation_fn=nn.Tanh)"

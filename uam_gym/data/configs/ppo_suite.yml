@@ -26,7 +26,7 @@ uam_gym/UAMResidual-v0:
   ent_coef: 0.0
   max_grad_norm: 0.5
   vec_env_wrapper:
-    - uam_gym.train.SteadyStateReward:
+    - uam_gym.training.train.SteadyStateReward:
         transient_weight: 0.05
   normalize: "dict(norm_obs=False, norm_reward=True)"
   policy_kwargs: "dict(net_arch=dict(pi=[128, 128], vf=[128, 128]), log_std_init=-1.5, activation_fn=nn.Tanh)"
@@ -48,7 +48,7 @@ uam_gym/UAMGains-v0:
   ent_coef: 0.0
   max_grad_norm: 0.5
   vec_env_wrapper:
-    - uam_gym.train.SteadyStateReward:
+    - uam_gym.training.train.SteadyStateReward:
         transient_weight: 0.05
   normalize: "dict(norm_obs=False, norm_reward=True)"
   policy_kwargs: "dict(net_arch=dict(pi=[128, 128], vf=[128, 128]), log_std_init=-1.5, activation_fn=nn.Tanh)"

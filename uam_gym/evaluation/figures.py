@@ -18,8 +18,7 @@ matplotlib.use("Agg")
 import matplotlib.pyplot as plt
 import numpy as np
 
-STATES = ("x", "y", "z", "phi", "theta", "psi", "q1", "q2")
-"""The generalised coordinates, in the core's order."""
+from uam_gym._config import STATES
 
 _SYMBOL = {
     "x": "x",
@@ -31,9 +30,7 @@ _SYMBOL = {
     "q1": "q_1",
     "q2": "q_2",
 }
-_POS = ("x", "y", "z")
-_ATT = ("phi", "theta", "psi")
-_JOINTS = ("q1", "q2")
+_POS, _ATT, _JOINTS = STATES[:3], STATES[3:6], STATES[6:]
 _STYLE = {"kfri": "-", "tsk": "--", "oracle": ":", "none": "-."}
 _LABEL = {"kfri": "TSK with K-FRI", "tsk": "TSK without K-FRI (reference)", "oracle": "oracle",
           "none": "no estimate"}
@@ -262,7 +259,7 @@ def fig_performance_profiles(rows, path: str | Path, n_thresholds: int = 400) ->
     controller's episodes — every training seed × test episode — whose RMSE is at most tau,
     against tau on a log axis. A terminated episode is below no tau, so a controller's curve
     ends at its survival rate; higher and further left is better."""
-    from uam_gym import stats
+    from uam_gym.evaluation import stats
 
     keys = (("pos_rmse_cm", "position RMSE τ (cm)"), ("joint_rmse_rad", "joint RMSE τ (rad)"))
     levels = list(dict.fromkeys(r["scenario"] for r in rows))

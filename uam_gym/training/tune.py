@@ -48,7 +48,9 @@ from typing import Any
 
 import numpy as np
 
-from uam_gym import evaluation as ev
+from uam_gym import _config, _core
+from uam_gym.evaluation import episodes
+from uam_gym.evaluation.controllers import Controller
 
 SPACE = {
     # name: (low, high), all sampled on a log scale
@@ -91,24 +93,22 @@ def _scores(rows: Sequence[dict[str, Any]], ref: dict[int, tuple[float, float]] 
 
 
 def _duration(scenario: str) -> float:
-    from uam_gym import _core
-
-    return float(json.loads(_core.default_scenario(scenario))["sim"]["duration"])
+    return float(_core.Scenario(scenario).duration)
 
 
 def _episodes(gains: dict[str, float] | None, seeds: Sequence[int], scenario: str,
               estimator: str) -> list[dict[str, Any]]:
-    c = ev.Controller("trial", "tuned", estimator=estimator, gains=gains)
-    t_a = ev._t_a(scenario)
-    return [dict(seed=e["seed"], **ev.episode_row(e["metrics"], t_a))
-            for e in ev.run_episodes(c, scenario, seeds)]
+    c = Controller("trial", "tuned", estimator=estimator, gains=gains)
+    t_a = _config.t_a(scenario)
+    return [dict(seed=e["seed"], **episodes.episode_row(e["metrics"], t_a))
+            for e in episodes.run_episodes(c, scenario, seeds)]
 
 
 def _ray_episodes(ray: Any, gains_list: Sequence[dict[str, float] | None],
                   seeds: Sequence[int], scenario: str, estimator: str,
                   chunk_size: int | None) -> list[list[dict[str, Any]]]:
     """:func:`_episodes` of each gains, as Ray tasks of ``chunk_size`` seeds, in order."""
-    from uam_gym import distributed
+    from uam_gym.evaluation import distributed
 
     task = ray.remote(num_cpus=1)(_episodes)
     parts = distributed.chunks(seeds, chunk_size or len(seeds))
@@ -151,7 +151,7 @@ def tune(
     out.mkdir(parents=True, exist_ok=True)
     seeds = [int(s) for s in seeds]
     if ray is not None:
-        from uam_gym import distributed
+        from uam_gym.evaluation import distributed
 
         ray_mod = distributed.init(ray)
         ref_rows = _ray_episodes(ray_mod, [None], seeds, scenario, estimator, chunk_size)[0]

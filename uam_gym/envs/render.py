@@ -16,7 +16,7 @@ box coordinates ``x - p``, so one projection matrix (matplotlib's own, read from
 serves every frame. The lines, discs and text (glyphs drawn once by matplotlib) are
 rasterised with numpy into a copy of that background, anti-aliased by their coverage of
 each pixel: about 2 ms a frame at 480x480 where a full matplotlib draw took about 22 ms
-(``python -m uam_gym.render --bench``). The path and the arm are clipped to the box, so no
+(``uam-gym bench-render``). The path and the arm are clipped to the box, so no
 state, however far out, can put a primitive off the image or behind the camera; far out
 (``|p| > 1e12`` m) the grid and tick labels of that axis are left out. Same arguments, same
 image. Calls for one image size are serialised by a lock.
@@ -24,12 +24,9 @@ image. Calls for one image size are serialised by a lock.
 
 from __future__ import annotations
 
-import argparse
 import math
-import statistics
 import threading
-import time
-from collections.abc import Mapping, Sequence
+from collections.abc import Mapping
 from typing import Any
 
 import numpy as np
@@ -40,7 +37,6 @@ __all__ = [
     "ROTOR_RADIUS",
     "VIEW_AZIM",
     "VIEW_ELEV",
-    "bench",
     "figure_layout",
     "render_frame",
 ]
@@ -643,58 +639,3 @@ def render_frame(
             scene = _SCENES[(width, height)] = _Scene(width, height)
     with scene.lock:
         return scene.draw(xi, geometry, path, float(t))
-
-
-def bench(
-    frames: int = 200,
-    env_id: str = "uam_gym/UAMResidual-v0",
-    seed: int = 0,
-    save: str | None = None,
-) -> tuple[float, float]:
-    """Median wall and CPU (this thread's) time of ``env.render()``, ms per frame, over
-    ``frames`` steps of a real episode (zero action) after one warm-up frame; the CPU time
-    is the steadier figure on a shared machine. ``save`` writes the last frame as PNG."""
-    import gymnasium as gym
-
-    import uam_gym  # noqa: F401  (registers the ids)
-
-    env = gym.make(env_id, render_mode="rgb_array")
-    env.reset(seed=seed)
-    action = np.zeros(env.action_space.shape, dtype=env.action_space.dtype)
-    env.render()
-    wall, cpu = [], []
-    img = None
-    for _ in range(frames):
-        env.step(action)
-        t0, c0 = time.perf_counter(), time.thread_time()
-        img = env.render()
-        cpu.append(time.thread_time() - c0)
-        wall.append(time.perf_counter() - t0)
-    env.close()
-    if save is not None and img is not None:
-        import matplotlib.image
-
-        matplotlib.image.imsave(save, img)
-    return 1e3 * statistics.median(wall), 1e3 * statistics.median(cpu)
-
-
-def main(argv: Sequence[str] | None = None) -> int:
-    parser = argparse.ArgumentParser(prog="python -m uam_gym.render", description=__doc__)
-    parser.add_argument("--bench", action="store_true", help="time env.render()")
-    parser.add_argument("--frames", type=int, default=200)
-    parser.add_argument("--env-id", default="uam_gym/UAMResidual-v0")
-    parser.add_argument("--save", default=None, help="write the last frame to this PNG")
-    args = parser.parse_args(argv)
-    if not args.bench:
-        parser.print_help()
-        return 0
-    wall, cpu = bench(args.frames, args.env_id, save=args.save)
-    print(
-        f"render: median {wall:.2f} ms/frame wall, {cpu:.2f} ms/frame CPU, over "
-        f"{args.frames} frames of {args.env_id}"
-    )
-    return 0
-
-
-if __name__ == "__main__":
-    raise SystemExit(main())

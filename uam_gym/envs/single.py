@@ -14,13 +14,13 @@ import numpy as np
 from gymnasium import spaces
 from gymnasium.envs.registration import EnvSpec
 
-from uam_gym import _config, _core, _episode
+from uam_gym import _config, _core
+from uam_gym._config import PATH_SAMPLES
+from uam_gym.envs import _episode
 
 #: Observation length and bound (see the environments' docstrings for the layout).
 OBS_DIM: int = _core.OBS_DIM
 OBS_CLIP: float = _core.OBS_CLIP
-#: Samples of the desired path handed to the renderer.
-PATH_SAMPLES = 400
 
 _COMMON_DOC = """
     ## Observation Space
@@ -245,7 +245,7 @@ class UAMEnv(gym.Env[np.ndarray, np.ndarray]):
         if self.render_mode != "rgb_array":
             return None
         # Imported here: matplotlib is slow to import and only rendering needs it.
-        from uam_gym.render import render_frame
+        from uam_gym.envs.render import render_frame
 
         if self._path is None:
             self._path = self.reference_path()

@@ -32,7 +32,8 @@ import numpy as np
 import yaml
 from stable_baselines3.common.vec_env import VecEnvWrapper
 
-from uam_gym import _core
+from uam_gym import _config, _core, baselines
+from uam_gym._config import ALGOS, MODE_IDS
 
 TIME_TO_GO: int = _core.OBS_LAYOUT["time_to_go"][0]
 """Index of the time-to-go feature ``clip((t_a - t) / (t_a - t_0), 0, 1)`` in the observation."""
@@ -48,7 +49,7 @@ class SteadyStateReward(VecEnvWrapper):
     the paper's controller, nearly all before ``t_a``), while the benchmark judges the
     steady state ``[t_a, T]``. Only the training reward changes; the policy sees the same
     observations as anywhere else. Usable from rl-zoo3 as
-    ``vec_env_wrapper: [{uam_gym.train.SteadyStateReward: {transient_weight: 0.05}}]``.
+    ``vec_env_wrapper: [{uam_gym.training.train.SteadyStateReward: {transient_weight: 0.05}}]``.
     """
 
     def __init__(self, venv, transient_weight: float = 0.05) -> None:
@@ -84,16 +85,12 @@ def _wrappers(spec: Any) -> list[tuple[Any, dict[str, Any]]]:
     return out
 
 
-ENV_IDS = {"residual": "uam_gym/UAMResidual-v0", "gains": "uam_gym/UAMGains-v0"}
-ALGOS = ("ppo", "sac", "td3")
 SB3_LEARNING_STARTS = 100
 """SB3's default ``learning_starts`` of SAC and TD3."""
 
 
 def default_config(algo: str) -> Path:
     """The shipped rl-zoo3 YAML of ``algo`` (package data)."""
-    from uam_gym import baselines
-
     return baselines.config(algo)
 
 
@@ -196,16 +193,14 @@ def plan(
     the budget. ``scenario`` replaces the entry's ``env_kwargs.scenario`` (the level trained
     on). Raises ``ValueError`` / ``FileNotFoundError`` naming what is wrong; returns the
     :class:`Plan` with its warnings (SAC/TD3 budgets that never leave ``learning_starts``)."""
-    if env not in ENV_IDS:
-        raise ValueError(f"--env {env!r}: allowed {', '.join(ENV_IDS)}")
+    if env not in MODE_IDS:
+        raise ValueError(f"--env {env!r}: allowed {', '.join(MODE_IDS)}")
     if algo not in ALGOS:
         raise ValueError(f"--algo {algo!r}: allowed {', '.join(ALGOS)}")
-    env_id = ENV_IDS[env]
-    cfg_path = Path(config) if config is not None else default_config(algo)
+    env_id = MODE_IDS[env]
+    cfg_path = baselines.config_file(config) if config is not None else default_config(algo)
     hp = read_config(cfg_path, env_id)
     if scenario is not None:
-        from uam_gym import _core
-
         if scenario not in _core.PRESETS:
             raise ValueError(f"scenario {scenario!r}: allowed {', '.join(_core.PRESETS)}")
         hp["env_kwargs"] = {**dict(hp.get("env_kwargs") or {}), "scenario": scenario}
@@ -276,7 +271,7 @@ def run(
     from stable_baselines3.common.callbacks import CheckpointCallback
     from stable_baselines3.common.vec_env import VecMonitor, VecNormalize
 
-    from uam_gym.sb3 import UAMSB3VecEnv
+    from uam_gym.envs.sb3 import UAMSB3VecEnv
 
     # One torch thread: the small MLPs gain nothing from a second, and on a loaded 2-core
     # machine OpenMP's waiting makes a 1024-sample backward pass 30x slower (measured 1.3 ms
@@ -284,7 +279,7 @@ def run(
     torch.set_num_threads(1)
     env_id, algo, hp, n, steps, cfg_path = (p.env_id, p.algo, p.hyperparameters, p.n_envs,
                                             p.timesteps, p.config)
-    env = next(k for k, v in ENV_IDS.items() if v == env_id)
+    env = _config.ENV_MODES[env_id]
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
 
@@ -318,7 +313,7 @@ def run(
         "timesteps": int(model.num_timesteps),
         "n_envs": n,
         "config": str(cfg_path),
-        "hyperparameters": {k: v for k, v in hp.items()},
+        "hyperparameters": dict(hp, n_envs=n, n_timesteps=steps),
         "wall_time_s": round(wall, 1),
         "steps_per_s": round(model.num_timesteps / wall, 1),
         "versions": {"python": platform.python_version(), "stable_baselines3": sb3.__version__,

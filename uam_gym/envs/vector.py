@@ -15,23 +15,21 @@ from typing import Any, ClassVar
 import numpy as np
 from gymnasium import spaces
 from gymnasium.error import ClosedEnvironmentError
-from gymnasium.utils import seeding
 from gymnasium.vector import AutoresetMode, VectorEnv
 from gymnasium.vector.utils import batch_space
 
-from uam_gym import _config, _core, _episode
-
-INFO_KEYS: tuple[str, ...] = tuple(_core.INFO_KEYS)
-NDOF: int = _core.NDOF
-#: The actuation info block's slices (``rotor_thrust``, ``rotor_command``,
-#: ``commanded_attitude``); the rotor slices hold ``MAX_ROTORS`` entries, cut to the count.
-ACT_INFO_LAYOUT: dict[str, tuple[int, int]] = dict(_core.ACT_INFO_LAYOUT)
-ROTOR_KEYS = ("rotor_thrust", "rotor_command")
-
-
-def _draw(rng: np.random.Generator) -> int:
-    # The same draw as UAMEnv.reset, so that vector member k == single env seeded s + k.
-    return int(rng.integers(2**63))
+from uam_gym import _config, _core
+from uam_gym.envs import _episode
+from uam_gym.envs.batch import (
+    ACT_INFO_LAYOUT,
+    INFO_KEYS,
+    ROTOR_KEYS,
+    Buffers,
+    Members,
+    SeedStreams,
+    check_num_envs,
+    seed_list,
+)
 
 
 def _fill_info(infos: dict[str, Any], extra: dict[str, Any], k: int) -> bool:
@@ -53,178 +51,10 @@ def _fill_info(infos: dict[str, Any], extra: dict[str, Any], k: int) -> bool:
     return True
 
 
-class Buffers:
-    """Preallocated outputs of the Rust batch (C-contiguous, reused every step)."""
-
-    def __init__(self, n: int) -> None:
-        self.obs = np.zeros((n, _core.OBS_DIM), np.float32)
-        self.final_obs = np.zeros((n, _core.OBS_DIM), np.float32)
-        self.reward = np.zeros(n, np.float64)
-        self.terminated = np.zeros(n, np.bool_)
-        self.truncated = np.zeros(n, np.bool_)
-        self.info = np.zeros((n, len(INFO_KEYS), NDOF), np.float64)
-        self.rule_count = np.zeros(n, np.int64)
-        self.seeds = np.zeros(n, np.uint64)
-        # Written only when lent (some member has rotors): the ideal path copies nothing.
-        self.actuation = np.zeros((n, _core.ACT_INFO_LEN), np.float64)
-        self.actuation_flags = np.zeros((n, _core.ACT_FLAGS), np.int64)
-
-    def outputs(self) -> tuple[np.ndarray, ...]:
-        return (
-            self.obs,
-            self.reward,
-            self.terminated,
-            self.truncated,
-            self.info,
-            self.rule_count,
-        )
-
-    def actuation_outputs(self, lend: bool = True) -> dict[str, np.ndarray]:
-        """The actuation buffers as the batch's keyword arguments (none if not ``lend``)."""
-        if not lend:
-            return {}
-        return {"actuation": self.actuation, "actuation_flags": self.actuation_flags}
-
-    def member_actuation(self, k: int, actuated: bool) -> dict[str, Any]:
-        """Member k's actuation keys as the single environment's ``info`` has them."""
-        if not actuated:
-            return {"saturated": False}
-        rotors, attitude, saturated = self.actuation_flags[k].tolist()
-        out: dict[str, Any] = {"saturated": bool(saturated)}
-        if rotors:
-            row = self.actuation[k]
-            for key in ROTOR_KEYS:
-                lo = ACT_INFO_LAYOUT[key][0]
-                out[key] = row[lo : lo + rotors].copy()
-            if attitude:
-                lo, hi = ACT_INFO_LAYOUT["commanded_attitude"]
-                out["commanded_attitude"] = row[lo:hi].copy()
-        return out
-
-
-class SeedStreams:
-    """One generator per member, as each single environment has its ``np_random``."""
-
-    def __init__(self, n: int) -> None:
-        self.rngs: list[np.random.Generator | None] = [None] * n
-
-    def seed(self, k: int, seed: int | None) -> None:
-        if seed is not None or self.rngs[k] is None:
-            self.rngs[k] = seeding.np_random(seed)[0]
-
-    def generator(self, k: int) -> np.random.Generator:
-        """Member k's generator (created unseeded on first use, as ``Env.np_random``)."""
-        rng = self.rngs[k]
-        if rng is None:
-            rng = self.rngs[k] = seeding.np_random()[0]
-        return rng
-
-    def draw(self, k: int) -> int:
-        return _draw(self.generator(k))
-
-    def peek(self, k: int) -> int:
-        """The number the next ``draw(k)`` will return, without drawing it."""
-        rng = self.generator(k)
-        bits = type(rng.bit_generator)()
-        bits.state = rng.bit_generator.state
-        return _draw(np.random.Generator(bits))
-
-
-def check_num_envs(num_envs: Any) -> int:
-    """``num_envs`` as an int, or a ``ConfigError`` naming it."""
-    if isinstance(num_envs, bool) or not isinstance(num_envs, int | np.integer):
-        raise _config.config_error("num_envs", f"got {num_envs!r}: allowed an integer >= 1")
-    if num_envs < 1:
-        # The core's message (it would refuse 0 itself; a negative count cannot reach it).
-        raise _config.config_error(
-            "num_envs", f"a batch needs at least one environment: allowed >= 1, got {num_envs}"
-        )
-    return int(num_envs)
-
-
-#: What ``get_attr`` / ``call`` (SB3: ``get_attr`` / ``env_method``) read of a member. Members
-#: are rows of the Rust batch, not environment objects: these are the single environment's
-#: attributes and methods the batch holds per member.
-MEMBER_ATTRS = (
-    "action_space",
-    "agent_period",
-    "body_params",
-    "episode_seed",
-    "max_episode_steps",
-    "np_random",
-    "observation_space",
-    "render_mode",
-    "scenario",
-    "state",
-    "t",
-)
-#: What ``set_attr`` writes (a member's generator, as ``env.np_random = g`` does).
-SETTABLE_ATTRS = ("np_random",)
-
-
-class Members:
-    """Per-member attributes of a batch (shared by the Gymnasium and SB3 vector envs)."""
-
-    def __init__(self, owner: str, core: Any, streams: SeedStreams, spaces_: tuple) -> None:
-        self.owner = owner
-        self.core = core
-        self.streams = streams
-        self.action_space, self.observation_space = spaces_
-        self.agent_period = 0.0
-        self.max_episode_steps = 0
-
-    def get(self, k: int, name: str) -> Any:
-        if name == "np_random":
-            return self.streams.generator(k)
-        if name == "episode_seed":
-            return int(self.core.seed(k))
-        if name == "render_mode":
-            return None
-        if name == "t":
-            return float(self.core.t(k))
-        # Methods, as the single environment's (bound to member k).
-        if name == "state":
-            return lambda: (self.core.xi(k), self.core.xi_dot(k))
-        if name == "body_params":
-            return lambda: self.core.body_params(k)
-        if name == "scenario":
-            return lambda: self.core.scenario(k).to_dict()
-        if name in MEMBER_ATTRS:
-            return getattr(self, name)
-        raise AttributeError(
-            f"{self.owner} members have no attribute {name!r}: allowed "
-            f"{', '.join(repr(a) for a in MEMBER_ATTRS)}"
-        )
-
-    def set(self, k: int, name: str, value: Any) -> None:
-        if name not in SETTABLE_ATTRS:
-            raise AttributeError(
-                f"{self.owner} members cannot set {name!r}: allowed "
-                f"{', '.join(repr(a) for a in SETTABLE_ATTRS)}"
-            )
-        if not isinstance(value, np.random.Generator):
-            raise ValueError(f"np_random: got {type(value).__name__}: allowed a numpy Generator")
-        self.streams.rngs[k] = value
-
-
-def seed_list(seed: int | Sequence[int | None] | None, n: int) -> list[int | None]:
-    """Gymnasium's vector seeding: None, an int ``s`` (member k gets ``s + k``) or a list."""
-    if seed is None:
-        return [None] * n
-    if isinstance(seed, int | np.integer):
-        return [int(seed) + k for k in range(n)]
-    seeds = list(seed)
-    if len(seeds) != n:
-        raise ValueError(
-            f"seed: a list of seeds must have num_envs = {n} entries, got {len(seeds)}"
-        )
-    return seeds
-
-
 class UAMVectorEnv(VectorEnv):
     """N aerial-manipulator environments stepped in parallel in Rust.
 
-    Members behave exactly as the single environments (see ``uam_gym.envs.UAMResidualEnv``
+    Members behave exactly as the single environments (see ``uam_gym.envs.single.UAMResidualEnv``
     for spaces, reward, keywords); this class adds ``num_envs`` (an integer >= 1),
     ``max_episode_steps`` (the episode length in agent steps, as ``gym.make(id,
     max_episode_steps=N)`` gives each member of ``make_vec(..., vectorization_mode="sync")``;
@@ -282,7 +112,7 @@ class UAMVectorEnv(VectorEnv):
         )
         self.action_space = batch_space(self.single_action_space, self.num_envs)
         self.observation_space = batch_space(self.single_observation_space, self.num_envs)
-        self._buf = Buffers(self.num_envs)
+        self._buf = Buffers.allocate(self.num_envs)
         self._streams = SeedStreams(self.num_envs)
         self._autoreset = np.zeros(self.num_envs, np.bool_)
         self._n_autoreset = 0
@@ -304,7 +134,7 @@ class UAMVectorEnv(VectorEnv):
 
     def _episode_scenario(self, scenario: Any) -> Any:
         # max_episode_steps sets the length of every episode (as a TimeLimit does for the
-        # single environment, see uam_gym._episode).
+        # single environment, see uam_gym.envs._episode).
         if scenario is None or self._max_steps is None:
             return scenario
         return _episode.with_steps(self._settings.config, scenario, self._max_steps)
@@ -377,9 +207,8 @@ class UAMVectorEnv(VectorEnv):
         members = range(n) if mask is None else np.flatnonzero(mask)
         for k in members:
             self._streams.seed(int(k), seeds[k])
-            self._buf.seeds[k] = self._streams.draw(int(k))
-        b = self._buf
-        self._core.reset(b.seeds, mask, scenario, *b.outputs(), **b.actuation_outputs())
+            self._streams.draw(int(k))
+        self._core.reset(self._streams.seeds, mask, scenario, self._buf, actuation=True)
         self._actuated = bool(self._core.actuated)
         if mask is None:
             self._autoreset[:] = False
@@ -398,13 +227,9 @@ class UAMVectorEnv(VectorEnv):
         b = self._buf
         if self._n_autoreset:
             for k in np.flatnonzero(self._autoreset):
-                b.seeds[k] = self._streams.draw(int(k))
+                self._streams.draw(int(k))
         self._n_autoreset = self._core.step(
-            actions,
-            b.seeds,
-            self._autoreset,
-            *b.outputs(),
-            **b.actuation_outputs(self._actuated),
+            actions, self._streams.seeds, self._autoreset, b, actuation=self._actuated
         )
         infos = self._infos(None)
         np.logical_or(b.terminated, b.truncated, out=self._autoreset)

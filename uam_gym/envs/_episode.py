@@ -1,11 +1,11 @@
 """Episode length in agent steps, and ``max_episode_steps``.
 
-An episode lasts the scenario's ``sim.duration``: ``ceil(round(duration / dt) / n_sub)`` agent
-steps of ``n_sub = agent_period / dt`` physics steps (the last one shorter if they do not
-divide). ``max_episode_steps = N`` sets the episode to ``N`` agent steps: the core then runs a
-scenario of duration ``N * agent_period``, so that its own truncation, ``info["metrics"]`` and
-the progress observation ``t / T`` all fall on the TimeLimit's step, shorter or longer than the
-scenario's own length.
+An episode lasts the scenario's ``sim.duration``: ``AgentConfig.episode_steps(scenario)``
+agent steps of ``AgentConfig.substeps(scenario)`` physics steps each (the core's arithmetic;
+the last one shorter if they do not divide). ``max_episode_steps = N`` sets the episode to
+``N`` agent steps: the core then runs a scenario of duration ``N * agent_period``, so that its
+own truncation, ``info["metrics"]`` and the progress observation ``t / T`` all fall on the
+TimeLimit's step, shorter or longer than the scenario's own length.
 
 A single environment from ``gym.make(id, max_episode_steps=N)`` never sees ``N`` (Gymnasium
 keeps it for its ``TimeLimit`` wrapper); ``time_limit_of`` finds it on the call stack of
@@ -25,24 +25,16 @@ from uam_gym import _config, _core
 _TIME_LIMIT_RESET = TimeLimit.reset.__code__
 
 
-def _sim(config: _core.AgentConfig, scenario: _core.Scenario) -> tuple[int, int, float]:
-    """``(physics steps of the episode, physics steps per agent step, dt)``."""
-    dt = float(scenario.to_dict()["sim"]["dt"])
-    return round(scenario.duration / dt), max(1, round(config.agent_period / dt)), dt
-
-
 def episode_steps(config: _core.AgentConfig, scenario: _core.Scenario) -> int:
     """Agent steps of an episode of ``scenario`` (its own duration)."""
-    n_phys, n_sub, _ = _sim(config, scenario)
-    return -(-n_phys // n_sub)
+    return int(config.episode_steps(scenario))
 
 
 def with_steps(config: _core.AgentConfig, scenario: _core.Scenario, n: int) -> _core.Scenario:
     """``scenario`` lasting exactly ``n`` agent steps (itself if it already does)."""
-    n_phys, n_sub, dt = _sim(config, scenario)
-    if -(-n_phys // n_sub) == n:
+    if config.episode_steps(scenario) == n:
         return scenario
-    return _core.Scenario(scenario, {"sim": {"duration": n * n_sub * dt}})
+    return _core.Scenario(scenario, {"sim": {"duration": config.episode_duration(scenario, n)}})
 
 
 def check(value: Any) -> int | None:

@@ -1,0 +1,309 @@
+"""Controllers named by a spec, as ``uam-gym evaluate --controllers`` takes them: parsing
+the spec, reading tuned gains, loading Stable-Baselines3 policies (:func:`parse_controller`).
+
+=================================  ==========================================================
+``paper``                           the paper's controller, K-FRI, ``post_ta = hold`` (the
+                                    environments' zero action; the usual reference)
+``paper:EST[:POST]``                 with estimator ``EST`` in kfri, tsk, none, oracle and
+                                    post-``t_a`` mode ``POST`` in hold, literal
+``tuned:FILE.json[:EST[:POST]]``     the analytic controller with the gains of a ``uam-gym tune``
+                                    result (``rho_1``, ``rho_2``, ``s_hold``, ``gamma_scale``)
+``[ALGO:]FILE.zip``                  a Stable-Baselines3 policy (PPO, SAC, TD3; detected from
+                                    the zip when ``ALGO`` is omitted) acting on the residual or
+                                    the gains environment, whichever its action space fits
+``tuned[:EST[:POST]]``               the level's shipped tuned gains (:mod:`uam_gym.baselines`)
+``residual-ppo``, ``gains-ppo``      the level's shipped policies; any method shipped for the
+                                    level (:func:`uam_gym.baselines.for_level`) is a name, and
+                                    one of several training seeds is every seed's policy
+``METHOD@LEVEL[:EST[:POST]]``        the baseline shipped for another level (transfer)
+``shipped``                          (:func:`plan`) the paper's controller with each estimator
+                                    (``paper``, ``paper:tsk``, ``paper:none``,
+                                    ``paper:oracle``) and every method shipped for the level
+=================================  ==========================================================
+
+Any spec may be given a label as ``LABEL=SPEC``; a shipped name is its own label.
+"""
+
+from __future__ import annotations
+
+import json
+import zipfile
+from collections.abc import Callable, Mapping, Sequence
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from uam_gym import _config, _core, baselines
+from uam_gym._config import ALGOS, ESTIMATORS, POST_TA, RESIDUAL_ID
+
+TUNED_KEYS = ("rho_1", "rho_2", "s_hold", "gamma_scale")
+
+Policy = Callable[[np.ndarray], np.ndarray]
+"""Observations ``(N, 36)`` → actions ``(N, act_dim)``."""
+
+
+@dataclass
+class Controller:
+    """What runs an episode: an environment (id and keywords) and a policy on it (None: the
+    zero action, i.e. the analytic controller alone)."""
+
+    name: str
+    spec: str
+    env_id: str = RESIDUAL_ID
+    estimator: str = "kfri"
+    post_ta: str = "hold"
+    gains: dict[str, float] | None = None
+    policy: Policy | None = field(default=None, repr=False)
+    member: str = ""
+    """The training seed (``s0``, ``s1``, ...) of one policy of a method shipped with several;
+    the rows of every member carry the controller's ``name``."""
+    action_kwargs: dict[str, Any] = field(default_factory=dict)
+    """What the policy's actions mean, as it was trained (:data:`ACTION_KEYS` of its training
+    record's ``env_kwargs``); empty: the environment's defaults."""
+
+    def env_kwargs(self, scenario: str) -> dict[str, Any]:
+        """The environment keywords of this controller on ``scenario``."""
+        sc: Any = scenario
+        if self.gains is not None:
+            sc = tuned_scenario(scenario, self.gains)
+        return {"scenario": sc, "estimator": self.estimator, "post_ta": self.post_ta,
+                **self.action_kwargs}
+
+
+ACTION_KEYS = ("authority", "gain_range", "agent_period")
+"""Environment keywords that give a policy's actions their meaning: a policy is evaluated
+with the values it was trained with (the reward's weights and the scenario are not among
+them: the evaluation's are the benchmark's)."""
+
+
+def training_action_kwargs(path: str | Path) -> dict[str, Any]:
+    """The :data:`ACTION_KEYS` of the training record beside an SB3 zip: ``NAME.json`` (a
+    shipped ``s<seed>.zip``'s) or the trainer's ``train.json`` in the same folder; empty when
+    there is none."""
+    p = Path(path)
+    for rec in (p.with_suffix(".json"), p.parent / "train.json"):
+        if not rec.is_file():
+            continue
+        try:
+            data = json.loads(rec.read_text())
+        except (UnicodeDecodeError, json.JSONDecodeError) as e:
+            raise ValueError(f"training record {str(rec)!r} is not JSON ({e})") from None
+        kw = (data.get("hyperparameters") or {}).get("env_kwargs") or {}
+        return {k: kw[k] for k in ACTION_KEYS if k in kw}
+    return {}
+
+
+def tuned_scenario(scenario: str, gains: Mapping[str, float]) -> dict[str, Any]:
+    """The named scenario with a tuned controller: ``rho_1``, ``rho_2`` and ``s_hold`` replace
+    the scenario's, and the estimator's ``Gamma`` is multiplied by ``gamma_scale``."""
+    sc = json.loads(_core.default_scenario(scenario))
+    ctrl = sc["controller"]
+    for k in ("rho_1", "rho_2", "s_hold"):
+        if k in gains:
+            ctrl[k] = float(gains[k])
+    if "gamma_scale" in gains:
+        scale = float(gains["gamma_scale"])
+        sc["estimator"]["gamma"] = [g * scale for g in sc["estimator"]["gamma"]]
+    return sc
+
+
+def load_gains(path: str | Path) -> dict[str, float]:
+    """The gains of a ``uam-gym tune`` result (``best.json``, or any JSON with the keys
+    ``rho_1, rho_2, s_hold, gamma_scale`` at its top or under ``"best_params"``)."""
+    p = Path(path)
+    if not p.is_file():
+        raise FileNotFoundError(f"tuned gains file {str(path)!r} not found")
+    try:
+        data = json.loads(p.read_text())
+    except (UnicodeDecodeError, json.JSONDecodeError) as e:
+        raise ValueError(f"tuned gains file {str(path)!r} is not JSON ({e})") from None
+    if not isinstance(data, dict):
+        raise ValueError(f"tuned gains file {str(path)!r}: not a JSON object")
+    if "best_params" in data:
+        data = data["best_params"]
+    missing = [k for k in TUNED_KEYS if k not in data]
+    if missing:
+        raise ValueError(f"{path}: no {', '.join(missing)} (allowed keys: {', '.join(TUNED_KEYS)})")
+    return {k: float(data[k]) for k in TUNED_KEYS}
+
+
+def sb3_algorithm(path: str | Path) -> str:
+    """``"ppo"``, ``"sac"`` or ``"td3"``, from the policy class recorded in an SB3 zip."""
+    with zipfile.ZipFile(path) as z:
+        data = json.loads(z.read("data"))
+    module = str(data.get("policy_class", {}).get("__module__", ""))
+    for algo in ("sac", "td3"):
+        if f".{algo}." in module:
+            return algo
+    return "ppo"
+
+
+POLICY_BLOCK = 16
+"""Rows per call of an SB3 policy (zero-padded): each row's action is then the same whatever
+the batch (measured with torch 2.15 on x86-64: blocks of 8, 16 and 32 rows are invariant to a
+row's position and neighbours; a row alone and in a batch of 30 differ by ~2e-7)."""
+
+
+def check_policy_file(path: str | Path) -> Path:
+    """``path`` if it is a readable SB3 zip (a zip with SB3's ``data`` entry), else a
+    ``ValueError`` (``FileNotFoundError`` if it does not exist) saying which."""
+    p = Path(path)
+    if not p.is_file():
+        raise FileNotFoundError(f"policy file {str(path)!r} not found")
+    if not zipfile.is_zipfile(p):
+        raise ValueError(f"policy file {str(path)!r} is not a zip (an SB3 model.save file)")
+    with zipfile.ZipFile(p) as z:
+        if "data" not in z.namelist():
+            raise ValueError(f"policy file {str(path)!r} is a zip but not an SB3 model "
+                             "(no 'data' entry)")
+    return p
+
+
+def load_sb3(path: str | Path, algo: str | None = None):
+    """An SB3 model from ``path`` (``PPO.load`` and friends)."""
+    algo = (algo or sb3_algorithm(path)).lower()
+    if algo not in ALGOS:
+        raise ValueError(f"unknown algorithm {algo!r}: allowed {', '.join(ALGOS)}")
+    import stable_baselines3 as sb3
+    import torch
+
+    # See uam_gym.training.train: a second thread only slows small MLPs here.
+    torch.set_num_threads(1)
+    classes = {"ppo": sb3.PPO, "sac": sb3.SAC, "td3": sb3.TD3}
+    return classes[algo].load(str(path), device="cpu")
+
+
+_MODELS: dict[tuple[str, str | None], Any] = {}
+
+
+def _policy_controller(label: str, spec: str, path: str | Path,
+                       algo: str | None, member: str = "") -> Controller:
+    key = (str(Path(path).resolve()), algo)
+    if key not in _MODELS:  # the same file on several levels is loaded once
+        _MODELS[key] = load_sb3(check_policy_file(path), algo)
+    model = _MODELS[key]
+    dim = int(model.action_space.shape[0])
+    env_id = _config.ID_OF_ACTION_DIM.get(dim)
+    if env_id is None:
+        raise ValueError(f"{path}: action dimension {dim} fits no environment (allowed "
+                         f"{' or '.join(map(str, _config.ID_OF_ACTION_DIM))})")
+
+    def policy(obs: np.ndarray, _m=model) -> np.ndarray:
+        # Fixed blocks of rows: a BLAS matmul's rounding depends on its row count, so an
+        # episode's actions would otherwise depend on the batch it shares (and on chunking).
+        n = len(obs)
+        pad = np.zeros(((-n) % POLICY_BLOCK, *obs.shape[1:]), obs.dtype)
+        rows = np.concatenate([obs, pad])
+        act = [_m.predict(rows[i:i + POLICY_BLOCK], deterministic=True)[0]
+               for i in range(0, len(rows), POLICY_BLOCK)]
+        return np.asarray(np.concatenate(act)[:n], dtype=np.float32)
+
+    return Controller(label, spec, env_id=env_id, policy=policy, member=member,
+                      action_kwargs=training_action_kwargs(path))
+
+
+REFERENCES = ("paper", "paper:tsk", "paper:none", "paper:oracle")
+"""The paper's controller with each estimator: the reference policies ``shipped`` includes."""
+SHIPPED = "shipped"
+
+
+def parse_controllers(text: str, level: str = "randomized") -> list[Controller]:
+    """The :class:`Controller` s of a spec (see the module's docstring) on ``level``: one per
+    training seed of a shipped method (``member`` ``s0``, ``s1``, ...), else one."""
+    label, sep, spec = text.partition("=")
+    if not sep:
+        label, spec = text, text
+    parts = spec.split(":")
+    head, at, source = parts[0], "", ""
+    if not (Path(spec).exists() or "/" in head or head.endswith(".zip")):  # not a file name
+        head, at, source = head.partition("@")
+    if at and not source:
+        raise ValueError(f"controller {spec!r}: no level after '@'")
+    home = source or level  # whose shipped baseline: the evaluated level's, or METHOD@LEVEL's
+
+    def est_post(rest: Sequence[str]) -> tuple[str, str]:
+        if len(rest) > 2:
+            raise ValueError(f"controller {spec!r}: too many fields")
+        est = rest[0] if rest else "kfri"
+        post = rest[1] if len(rest) > 1 else "hold"
+        if est in POST_TA and len(rest) == 1:
+            est, post = "kfri", est
+        if est not in ESTIMATORS:
+            raise ValueError(f"controller {spec!r}: estimator {est!r}: allowed {ESTIMATORS}")
+        if post not in POST_TA:
+            raise ValueError(f"controller {spec!r}: post_ta {post!r}: allowed {POST_TA}")
+        return est, post
+
+    def shipped(method: str) -> list[tuple[str, Path]]:
+        have = baselines.for_level(home)
+        if method not in have:
+            where = [lv for lv in _config.SCENARIOS if method in baselines.for_level(lv)]
+            raise ValueError(
+                f"controller {spec!r}: no shipped {method!r} for level {home!r} (shipped "
+                f"there: {', '.join(have) or 'none'}; {method!r} is shipped for "
+                f"{', '.join(where) or 'no level'}: {method}@LEVEL takes another level's)")
+        return have[method]
+
+    if head == "paper" and not at:
+        est, post = est_post(parts[1:])
+        return [Controller(label, spec, estimator=est, post_ta=post)]
+    if head == "tuned":
+        # `tuned` and `tuned:EST[:POST]` are the shipped gains; `tuned:FILE.json[...]` a file.
+        if len(parts) == 1 or parts[1] in ESTIMATORS or parts[1] in POST_TA:
+            files, rest = shipped("tuned"), parts[1:]
+        else:
+            files, rest = [("", Path(parts[1]))], parts[2:]
+        est, post = est_post(rest)
+        return [Controller(label, spec, estimator=est, post_ta=post, gains=load_gains(f),
+                           member=tag) for tag, f in files]
+    if len(parts) == 1 and (at or _is_method(head)):
+        return [_policy_controller(label, spec, f, None, tag) for tag, f in shipped(head)]
+    if len(parts) > 1 and head.lower() in ALGOS:
+        return [_policy_controller(label, spec, ":".join(parts[1:]), head.lower())]
+    if len(parts) > 1 and parts[-1].endswith(".zip") and not Path(spec).exists():
+        raise ValueError(f"controller {spec!r}: unknown algorithm {head!r}: allowed "
+                         f"{', '.join(ALGOS)}")
+    if spec.endswith(".zip") or Path(spec).is_file():
+        return [_policy_controller(label, spec, spec, None)]
+    raise ValueError(
+        f"unknown controller {spec!r}: allowed paper[:EST[:POST]], tuned[:FILE.json][:EST], "
+        f"{', '.join(baselines.CONTROLLERS[1:])} (or any method shipped for the level, "
+        f"METHOD@LEVEL for another level's), shipped, [ppo|sac|td3:]FILE.zip"
+    )
+
+
+def _is_method(name: str) -> bool:
+    """A name that is a shipped method on some level (so not a file name)."""
+    return not name.endswith(".zip") and any(name in baselines.for_level(lv)
+                                             for lv in _config.SCENARIOS)
+
+
+def parse_controller(text: str, level: str = "randomized") -> Controller:
+    """The one :class:`Controller` of a spec; a method shipped with several training seeds on
+    ``level`` is a ``ValueError`` here (:func:`parse_controllers` gives all of them)."""
+    cs = parse_controllers(text, level)
+    if len(cs) != 1:
+        raise ValueError(f"controller {text!r} has {len(cs)} training seeds on {level!r}: "
+                         "use parse_controllers")
+    return cs[0]
+
+
+def plan(specs: Sequence[str], scenarios: Sequence[str]) -> dict[str, list[Controller]]:
+    """Every level's controllers, every spec resolved (files read, policies loaded) before any
+    episode runs. ``shipped`` is the paper's controller with each estimator
+    (:data:`REFERENCES`) and every baseline shipped for the level, by method name, less the
+    labels already given; a label must not repeat within a level."""
+    given = [t.partition("=")[0] for t in specs if t != SHIPPED]
+    if len(set(given)) != len(given):
+        raise ValueError(f"controller labels repeat: {given} (label them as LABEL=SPEC)")
+    out: dict[str, list[Controller]] = {}
+    for level in scenarios:
+        chosen: list[str] = []
+        for text in specs:
+            more = [*REFERENCES, *baselines.for_level(level)] if text == SHIPPED else [text]
+            # given by name and again by `shipped`: once, where it was first named
+            chosen += [t for t in more if t == text or (t not in given and t not in chosen)]
+        out[level] = [c for t in chosen for c in parse_controllers(t, level)]
+    return out
