@@ -11,8 +11,10 @@ import numpy as np
 import pytest
 from scipy import stats as st
 
+from uam_gym import _config
 from uam_gym import evaluation as ev
-from uam_gym.stats import mean_ci, paired_relative_change
+from uam_gym.evaluation import report
+from uam_gym.evaluation.stats import mean_ci, paired_relative_change
 
 Z_975 = st.norm.ppf(0.975)
 
@@ -42,10 +44,10 @@ def test_relative_change_interval_has_the_paired_width_of_the_delta_method():
 # summarize on synthetic rows: every figure one number per (controller, member, seed)
 
 KEYS = (
-    [k for k, _, _ in ev.SUMMARY_COLUMNS]
-    + [k for k, _, _ in ev.MORE_COLUMNS]
-    + [f"ss_rmse_{s}" for s in ev.STATES]
-    + [k for k, _, _ in ev.ACTUATION_KEYS]
+    [k for k, _, _ in report.SUMMARY_COLUMNS]
+    + [k for k, _, _ in report.MORE_COLUMNS]
+    + [f"ss_rmse_{s}" for s in _config.STATES]
+    + [k for k, _, _ in report.ACTUATION_KEYS]
     + ["settled_by_ta"]
 )
 
@@ -133,7 +135,7 @@ def test_a_reference_termination_counts_once_per_training_seed():
 
 
 def test_survival_is_the_kaplan_meier_product_by_hand():
-    from uam_gym.figures import survival
+    from uam_gym.evaluation.figures import survival
 
     # 5 episodes: ends at 1 s, two at 2 s, two run to 40 s (censored there)
     t, s_t = survival([1.0, 2.0, 2.0, 40.0, 40.0], [1, 1, 1, 0, 0])
