@@ -32,7 +32,7 @@ NAN, INF = math.nan, math.inf
         (RES, {"agent_period": -0.01}, "agent_period = -0.01 is out of range: allowed (0, inf)"),
         (RES, {"agent_period": 0.0105}, "agent_period: 0.0105 s is not an integer multiple"),
         (RES, {"agent_period": 1e-4}, "agent_period = 0.0001 is out of range: allowed [sim.dt"),
-        (RES, {"agent_period": "fast"}, "agent_period: TypeError: must be real number, not str"),
+        (RES, {"agent_period": "fast"}, "agent_period: got str: allowed a number"),
         (RES, {"agent_period": NAN}, "agent_period = NaN is not finite"),
         (RES, {"reward_weights": {"eps3": 1}}, "reward_weights.eps3: unknown field `eps3`"),
         (RES, {"reward_weights": {"eps1": -1}}, "reward_weights.eps1 = -1 is out of range"),
@@ -40,7 +40,7 @@ NAN, INF = math.nan, math.inf
         (RES, {"reward_weights": [1, 2]}, "reward_weights: unexpected type: 'list'"),
         (RES, {"authority": [1, 2]}, "authority: expected sequence of length 8, got 2"),
         (RES, {"authority": [1, 1, 1, 0, 1, 1, 1, 1]}, "authority[3] = 0 is out of range"),
-        (RES, {"authority": ["a"] * 8}, "authority[0]: TypeError: must be real number"),
+        (RES, {"authority": ["a"] * 8}, "authority[0]: got str: allowed a number"),
         (
             GAINS,
             {"gain_range": [[0.5, 3], [1.5, 3], [0.1, 3]]},
@@ -74,7 +74,7 @@ NAN, INF = math.nan, math.inf
         (
             RES,
             {"disturbance": {"multisine": {"n_components": 2.5}}},
-            "disturbance.multisine.n_components: TypeError: 'float' object cannot be",
+            "disturbance.multisine.n_components: got float: allowed an integer",
         ),
         (RES, {"disturbance": {"paper": "yes"}}, "disturbance.paper: invalid type: string"),
         (RES, {"scenario": {"sim": {"dt": -1}}}, "sim.dt = -1 is out of range: allowed (0, inf)"),
@@ -88,7 +88,7 @@ NAN, INF = math.nan, math.inf
             {"disturbance": {"noise": {"std": [0.1] * 7 + [True]}}},
             "disturbance.noise.std[7]: got True",
         ),
-        (RES, {"scenario": {"controller": {"t_a": "x"}}}, "controller.t_a: TypeError: must be"),
+        (RES, {"scenario": {"controller": {"t_a": "x"}}}, "controller.t_a: got str: allowed a"),
         (RES, {"scenario": {"simulation": {}}}, "simulation: unknown field `simulation`"),
         (RES, {"scenario": {"seed": -1}}, "seed: got -1: allowed an integer in [0, 2^64"),
         (RES, {"render_mode": "ansi"}, "render_mode: got 'ansi': allowed None, 'rgb_array'"),
@@ -208,7 +208,7 @@ def test_bad_vector_actions_and_sizes():
         (
             lambda: uam_gym.plant.mass_matrix(np.zeros(8), {"m_u": "heavy"}),
             ConfigError,
-            r"^params\.m_u: TypeError: must be real number, not str",
+            r"^params\.m_u: got str: allowed a number",
         ),
         (
             lambda: _core.mass_matrix(np.zeros(8), "paper"),

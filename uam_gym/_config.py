@@ -12,6 +12,7 @@ validates it once; its ``ConfigError`` (a ``ValueError``) carries ``.loc`` (a tu
 
 from __future__ import annotations
 
+import warnings
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
 from typing import Any
@@ -109,13 +110,42 @@ def overlay(estimator: Any = None, post_ta: Any = None, disturbance: Any = None)
     return out
 
 
+#: The ``actuation`` fields each model leaves unused (docs of ``uam_env::actuation``): the
+#: ideal model has no rotors, the hexarotor no attitude command, the quadrotor no tilt.
+UNUSED_ACTUATION: dict[str, tuple[str, ...]] = {
+    "hexarotor": ("attitude_filter_omega_rad_s", "tilt_limit_deg"),
+    "quadrotor": ("tilt_deg",),
+}
+
+
+def _unused_actuation(given: Any, built: _core.Scenario) -> list[str]:
+    """The ``actuation`` fields of a user's scenario dict that ``built``'s model does not use
+    and whose value differs from the preset it was merged onto (a full dict of a preset, as
+    ``to_dict`` gives, is not a mistake)."""
+    if not isinstance(given, Mapping) or not isinstance(given.get("actuation"), Mapping):
+        return []
+    act = built.to_dict()["actuation"]
+    base = _core.Scenario(built.name).to_dict()["actuation"]
+    unused = UNUSED_ACTUATION.get(act["model"])
+    if unused is None:  # ideal: every field but the model
+        unused = tuple(k for k in act if k != "model")
+    return [k for k in given["actuation"] if k in unused and act[k] != base.get(k)]
+
+
 def build_scenario(
     scenario: Any, estimator: Any = None, post_ta: Any = None, disturbance: Any = None
 ) -> _core.Scenario:
     """The validated scenario of the keywords. ``scenario`` is a preset name, a scenario
-    dict (partial: merged onto the preset its ``"name"`` selects, the paper's by default) or
-    a ``_core.Scenario``."""
-    return _core.Scenario(scenario, overlay(estimator, post_ta, disturbance) or None)
+    dict (partial: merged onto the preset its ``"name"`` selects, ``"paper"`` without a
+    ``"name"``; a name that is not a preset is a ``ConfigError``) or a ``_core.Scenario``.
+    A changed ``actuation`` field the model does not use is a ``UserWarning``."""
+    built = _core.Scenario(scenario, overlay(estimator, post_ta, disturbance) or None)
+    unused = _unused_actuation(scenario, built)
+    if unused:
+        model = built.to_dict()["actuation"]["model"]
+        warnings.warn(f"scenario.actuation: {', '.join(unused)} unused by model {model!r} "
+                      "(the setting has no effect)", UserWarning, stacklevel=4)
+    return built
 
 
 @dataclass

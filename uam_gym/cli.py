@@ -107,17 +107,26 @@ def _specs(text: str) -> list[str]:
     return names
 
 
-def _scenarios(text: str) -> list[str]:
-    names = _names(text)
-    allowed = SCENARIOS
-    if names == ["all"]:
-        return list(allowed)
-    bad = [n for n in names if n not in allowed]
-    if bad or not names:
-        raise argparse.ArgumentTypeError(
-            f"unknown scenario {', '.join(map(repr, bad)) or repr(text)}: allowed "
-            f"{', '.join(allowed)}")
-    return list(dict.fromkeys(names))
+def _name_list(what: str, allowed: Sequence[str], every: str | None = None):
+    """A parser of comma-separated names among ``allowed`` (``every``: all of them)."""
+
+    def parse(text: str) -> list[str]:
+        names = _names(text)
+        if every is not None and names == [every]:
+            return list(allowed)
+        bad = [n for n in names if n not in allowed]
+        if bad or not names:
+            raise argparse.ArgumentTypeError(
+                f"unknown {what} {', '.join(map(repr, bad)) or repr(text)}: allowed "
+                f"{', '.join(allowed)}")
+        return list(dict.fromkeys(names))
+
+    parse.__name__ = f"{what} list"
+    return parse
+
+
+_scenarios = _name_list("scenario", SCENARIOS, every="all")
+_estimators = _name_list("estimator", ESTIMATORS)
 
 
 def _require(modules: Sequence[str]) -> None:
@@ -149,17 +158,27 @@ def _ints(text: str) -> list[int]:
     return out
 
 
-def _seeds(text: str) -> list[int]:
-    """:func:`_ints` of non-negative seeds."""
-    try:
-        out = _ints(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(
-            f"{text!r} is not a seed list (e.g. 2000-2029 or 0,3,7)") from None
-    bad = [s for s in out if s < 0]
-    if bad:
-        raise argparse.ArgumentTypeError(f"seed {bad[0]} is out of range: allowed >= 0")
-    return out
+def _int_list(low: int, what: str, example: str, label: str):
+    """A parser of :func:`_ints` of integers ``>= low``; ``label`` names one in a message."""
+
+    def parse(text: str) -> list[int]:
+        try:
+            out = _ints(text)
+        except ValueError:
+            raise argparse.ArgumentTypeError(
+                f"{text!r} is not {what} (e.g. {example})") from None
+        bad = [v for v in out if v < low]
+        if bad:
+            raise argparse.ArgumentTypeError(
+                f"{label}{bad[0]} is out of range: allowed >= {low}")
+        return out
+
+    parse.__name__ = what
+    return parse
+
+
+_seeds = _int_list(0, "a seed list", "2000-2029 or 0,3,7", "seed ")
+_sizes = _int_list(1, "a list of integers", "1,64,1024", "N = ")
 
 
 def _names(text: str) -> list[str]:
@@ -265,28 +284,6 @@ BENCH_DESCRIPTION = (
     "adapter at each N of --sizes (uam_gym.bench; also python -m uam_gym.bench).")
 
 
-def _sizes(text: str) -> list[int]:
-    try:
-        sizes = [int(p) for p in _names(text)]
-    except ValueError:
-        raise argparse.ArgumentTypeError(
-            f"{text!r} is not a list of integers (e.g. 1,64,1024)") from None
-    bad = [n for n in sizes if n < 1]
-    if bad:
-        raise argparse.ArgumentTypeError(f"N = {bad[0]} is out of range: allowed >= 1")
-    return sizes
-
-
-def _estimators(text: str) -> list[str]:
-    names = _names(text)
-    bad = [n for n in names if n not in ESTIMATORS]
-    if bad or not names:
-        raise argparse.ArgumentTypeError(
-            f"unknown estimator {', '.join(map(repr, bad)) or repr(text)}: allowed "
-            f"{', '.join(ESTIMATORS)}")
-    return names
-
-
 def _bench_options(p: argparse.ArgumentParser) -> None:
     p.add_argument("--env", default=ENV_IDS[0], choices=ENV_IDS, help="environment id")
     p.add_argument("--scenario", default="randomized", choices=SCENARIOS, help="level")
@@ -363,8 +360,9 @@ def build_parser() -> argparse.ArgumentParser:
         help="train an SB3 policy on the Rust-batched vector env",
         description="Stable-Baselines3 on the residual or gains environment (randomised "
         "scenario by default), with hyperparameters from an rl-zoo3 YAML file (by default "
-        "the one shipped for ALGO, uam_gym/data/configs/ALGO.yml). Writes DIR/model.zip, "
-        "DIR/checkpoints/, DIR/tb/ (tensorboard), DIR/config.yml and DIR/train.json. Needs "
+        "the one shipped for ALGO; --config takes a file or a shipped name). Writes "
+        "DIR/model.zip, DIR/checkpoints/, DIR/tb/ (tensorboard), DIR/config.yml and "
+        "DIR/train.json. Needs "
         f"the rl extra ({RL_EXTRA}).",
     )
     t.add_argument("--env", choices=list(MODE_IDS), required=True,

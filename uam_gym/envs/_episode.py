@@ -14,10 +14,12 @@ keeps it for its ``TimeLimit`` wrapper); ``time_limit_of`` finds it on the call 
 
 from __future__ import annotations
 
+import dataclasses
 import sys
 from typing import Any
 
 import numpy as np
+from gymnasium.envs.registration import EnvSpec
 from gymnasium.wrappers import TimeLimit
 
 from uam_gym import _config, _core
@@ -35,6 +37,15 @@ def with_steps(config: _core.AgentConfig, scenario: _core.Scenario, n: int) -> _
     if config.episode_steps(scenario) == n:
         return scenario
     return _core.Scenario(scenario, {"sim": {"duration": config.episode_duration(scenario, n)}})
+
+
+def spec_with_length(spec: EnvSpec | None, steps: int) -> EnvSpec | None:
+    """The ``EnvSpec`` ``gym.make`` / ``make_vec`` set, with ``max_episode_steps`` filled in
+    from the episode's length when no ``TimeLimit`` gives it (``TimeAwareObservation`` and
+    users read it)."""
+    if spec is None or spec.max_episode_steps is not None:
+        return spec
+    return dataclasses.replace(spec, max_episode_steps=steps)
 
 
 def check(value: Any) -> int | None:

@@ -6,7 +6,6 @@ The simulation, the action maps, the observation and the reward are in the Rust 
 
 from __future__ import annotations
 
-import dataclasses
 from typing import Any, ClassVar
 
 import gymnasium as gym
@@ -118,8 +117,11 @@ _COMMON_DOC = """
       paper's section IV-A), a level of the graded suite (``"actuated"``, ``"realistic"``,
       ``"underactuated"``, ``"hard"``: rotors, servos, latency; README, "The suite") or a
       scenario dict in the core's schema (``uam_gym._core.default_scenario("paper")`` shows
-      it; a partial dict is merged onto the preset its ``"name"`` selects, the paper's by
-      default).
+      it; a partial dict is merged onto the preset its ``"name"`` selects, and onto
+      ``"paper"`` when it has no ``"name"``: not onto the keyword's default ``"randomized"``;
+      a ``"name"`` that is not a preset is a ``ConfigError``). An ``actuation`` setting the
+      chosen model does not use (``tilt_deg`` on the quadrotor, anything but ``model`` on
+      ``ideal``), changed from the preset's value, is a ``UserWarning`` naming it.
     - ``estimator``: ``"kfri"`` (TSK with K-FRI, the paper's method; default), ``"tsk"``
       (without K-FRI), ``"none"`` (``d_hat = 0``) or ``"oracle"`` (``d_hat = d``).
     - ``post_ta``: ``"hold"`` (default: the law keeps its gains after ``t_a``) or
@@ -174,10 +176,7 @@ class UAMEnv(gym.Env[np.ndarray, np.ndarray]):
     def spec(self) -> EnvSpec | None:
         """The ``EnvSpec`` ``gym.make`` set, with ``max_episode_steps`` filled in from the
         episode's length when no ``TimeLimit`` gives it (``TimeAwareObservation`` reads it)."""
-        spec = self.__dict__.get("_spec")
-        if spec is None or spec.max_episode_steps is not None:
-            return spec
-        return dataclasses.replace(spec, max_episode_steps=self.max_episode_steps)
+        return _episode.spec_with_length(self.__dict__.get("_spec"), self.max_episode_steps)
 
     @spec.setter
     def spec(self, value: EnvSpec | None) -> None:

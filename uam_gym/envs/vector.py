@@ -14,6 +14,7 @@ from typing import Any, ClassVar
 
 import numpy as np
 from gymnasium import spaces
+from gymnasium.envs.registration import EnvSpec
 from gymnasium.error import ClosedEnvironmentError
 from gymnasium.vector import AutoresetMode, VectorEnv
 from gymnasium.vector.utils import batch_space
@@ -138,6 +139,15 @@ class UAMVectorEnv(VectorEnv):
         if scenario is None or self._max_steps is None:
             return scenario
         return _episode.with_steps(self._settings.config, scenario, self._max_steps)
+
+    @property  # type: ignore[override]
+    def spec(self) -> EnvSpec | None:
+        """The ``EnvSpec`` ``make_vec`` set, with ``max_episode_steps`` the episode's length."""
+        return _episode.spec_with_length(self.__dict__.get("_spec"), self.max_episode_steps)
+
+    @spec.setter
+    def spec(self, value: EnvSpec | None) -> None:
+        self._spec = value
 
     @property
     def agent_period(self) -> float:

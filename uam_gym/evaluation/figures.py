@@ -203,10 +203,18 @@ def reproduction_figures(traces: Mapping[str, Trace], out: str | Path,
     ]
 
 
+def _colours(names) -> dict[str, tuple[str, str]]:
+    """One colour and line style per controller, the same in every panel of a figure (in the
+    order the controllers first appear)."""
+    return {n: (f"C{k % 10}", "-" if k < 10 else "--")
+            for k, n in enumerate(dict.fromkeys(names))}
+
+
 def fig_rmse_bars(summary: Mapping, path: str | Path) -> Path:
     """Mean steady-state position and joint RMSE per controller, with 95 % intervals, one row
     per scenario of an evaluation summary (``uam_gym.evaluation.summarize``)."""
     scen = summary["scenarios"]
+    colour = _colours(n for block in scen.values() for n in block["controllers"])
     keys = (("pos_rmse_cm", "position RMSE (cm)"), ("joint_rmse_rad", "joint RMSE (rad)"),
             ("att_rmse_rad", "attitude RMSE (rad)"))
     fig, axes = plt.subplots(len(scen), len(keys), figsize=(4.2 * len(keys), 0.6 + 2.8 * len(scen)),
@@ -229,7 +237,8 @@ def fig_rmse_bars(summary: Mapping, path: str | Path) -> Path:
             y = np.arange(len(names))
             for k in y:
                 if np.isfinite(est[k]) and est[k] > 0:
-                    ax.errorbar(est[k], k, xerr=err[:, k : k + 1], fmt="o", color=f"C{k}",
+                    ax.errorbar(est[k], k, xerr=err[:, k : k + 1], fmt="o",
+                                color=colour[names[k]][0],
                                 capsize=3, ms=5)
                     # every (training seed, test seed) episode of the controller
                     n_k, total = m[k]["n"], block["controllers"][names[k]]["n"]
@@ -263,6 +272,7 @@ def fig_performance_profiles(rows, path: str | Path, n_thresholds: int = 400) ->
 
     keys = (("pos_rmse_cm", "position RMSE τ (cm)"), ("joint_rmse_rad", "joint RMSE τ (rad)"))
     levels = list(dict.fromkeys(r["scenario"] for r in rows))
+    colour = _colours(r["controller"] for r in rows)
     fig, axes = plt.subplots(len(levels), len(keys), figsize=(5.2 * len(keys),
                                                                0.8 + 3.0 * len(levels)),
                              squeeze=False)
@@ -280,10 +290,10 @@ def fig_performance_profiles(rows, path: str | Path, n_thresholds: int = 400) ->
                 continue
             lo, hi = finite.min() / 1.5, finite.max() * 1.5
             taus = np.geomspace(lo, hi, n_thresholds)
-            for k, n in enumerate(names):
+            for n in names:
                 prof = stats.performance_profile(score[n], taus)
-                ax.step(taus, prof, where="post", color=f"C{k % 10}",
-                        ls="-" if k < 10 else "--", lw=1.1, label=f"{n} (n={score[n].size})")
+                ax.step(taus, prof, where="post", color=colour[n][0], ls=colour[n][1], lw=1.1,
+                        label=f"{n} (n={score[n].size})")
             ax.set_xscale("log")
             ax.set_ylim(-0.02, 1.02)
             ax.set_xlabel(label, fontsize=9)

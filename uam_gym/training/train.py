@@ -2,13 +2,13 @@
 
 Hyperparameters live in rl-zoo3's YAML format, one file per algorithm shipped with the package
 (``uam_gym/data/configs/ALGO.yml``, ``uam_gym.baselines.config(algo)``) with one entry per
-environment id, so the same file drives both this trainer and ``python -m rl_zoo3.train --algo
-ppo --env uam_gym/UAMResidual-v0 --gym-packages uam_gym --conf-file
-uam_gym/data/configs/ppo.yml``. Keys understood here, as rl-zoo3 reads them:
-``n_envs``, ``n_timesteps``, ``policy``, ``policy_kwargs`` (a Python expression string with
-``nn`` = ``torch.nn``), ``env_kwargs``, ``vec_env_wrapper``, ``normalize``, ``noise_type``
-/ ``noise_std``, ``train_freq`` (list → tuple), ``lin_<x>`` linear schedules; everything
-else goes to the algorithm's constructor.
+environment id, so the same file drives both this trainer (``--config ppo``, by name or by
+path) and ``python -m rl_zoo3.train --algo ppo --env uam_gym/UAMResidual-v0 --gym-packages
+uam_gym --conf-file uam_gym.training.zoo.ppo`` (:mod:`uam_gym.training.zoo`). Keys understood
+here, as rl-zoo3 reads them: ``n_envs``, ``n_timesteps``, ``policy``, ``policy_kwargs`` (a
+Python expression string with ``nn`` = ``torch.nn``), ``env_kwargs``, ``vec_env_wrapper``,
+``normalize``, ``noise_type`` / ``noise_std``, ``train_freq`` (list → tuple), ``lin_<x>``
+linear schedules; everything else goes to the algorithm's constructor.
 
 Observation normalisation lives in the environment (symlog features), so a saved zip is used
 as is: ``PPO.load(path).predict(obs)`` on the raw observations of ``gym.make(id)``. A config's

@@ -7,8 +7,8 @@ use std::sync::atomic::{AtomicUsize, Ordering};
 use rayon::prelude::*;
 
 use super::env::{
-    AgentConfig, AgentEnv, AgentError, ACT_FLAGS, ACT_INFO_LEN, INFO_LEN, INFO_ROWS,
-    MAX_ACT_DIM, OBS_DIM,
+    AgentConfig, AgentEnv, AgentError, ACT_FLAGS, ACT_INFO_LEN, INFO_LEN, INFO_ROWS, MAX_ACT_DIM,
+    OBS_DIM,
 };
 use crate::actuation::ActuationModel;
 use crate::error::{ConfigError, Loc, Termination};
@@ -66,13 +66,48 @@ pub struct BufferSpec {
 /// The output buffers of a batch call, in [`BatchOut`]'s field order: the one declaration
 /// that the bindings read the caller's buffers by and that the Python layer allocates from.
 pub const BATCH_OUTPUTS: [BufferSpec; 9] = [
-    BufferSpec { name: "obs", dtype: "float32", shape: &[OBS_DIM], lent: Lent::Always },
-    BufferSpec { name: "reward", dtype: "float64", shape: &[], lent: Lent::Always },
-    BufferSpec { name: "terminated", dtype: "bool", shape: &[], lent: Lent::Always },
-    BufferSpec { name: "truncated", dtype: "bool", shape: &[], lent: Lent::Always },
-    BufferSpec { name: "info", dtype: "float64", shape: &[INFO_ROWS, NDOF], lent: Lent::Always },
-    BufferSpec { name: "rule_count", dtype: "int64", shape: &[], lent: Lent::Always },
-    BufferSpec { name: "final_obs", dtype: "float32", shape: &[OBS_DIM], lent: Lent::SameStep },
+    BufferSpec {
+        name: "obs",
+        dtype: "float32",
+        shape: &[OBS_DIM],
+        lent: Lent::Always,
+    },
+    BufferSpec {
+        name: "reward",
+        dtype: "float64",
+        shape: &[],
+        lent: Lent::Always,
+    },
+    BufferSpec {
+        name: "terminated",
+        dtype: "bool",
+        shape: &[],
+        lent: Lent::Always,
+    },
+    BufferSpec {
+        name: "truncated",
+        dtype: "bool",
+        shape: &[],
+        lent: Lent::Always,
+    },
+    BufferSpec {
+        name: "info",
+        dtype: "float64",
+        shape: &[INFO_ROWS, NDOF],
+        lent: Lent::Always,
+    },
+    BufferSpec {
+        name: "rule_count",
+        dtype: "int64",
+        shape: &[],
+        lent: Lent::Always,
+    },
+    BufferSpec {
+        name: "final_obs",
+        dtype: "float32",
+        shape: &[OBS_DIM],
+        lent: Lent::SameStep,
+    },
     BufferSpec {
         name: "actuation",
         dtype: "float64",

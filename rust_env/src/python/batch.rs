@@ -57,7 +57,7 @@ fn buffer<'py, T: FromPyObject<'py>>(out: &Bound<'py, PyAny>, spec: &BufferSpec)
         input_err(
             "out",
             format!(
-                "has no buffer {:?}: allowed an object with the attributes of \
+                "has no buffer '{}': allowed an object with the attributes of \
                  _core.BATCH_OUTPUTS (uam_gym.envs.batch.Buffers)",
                 spec.name
             ),
@@ -66,7 +66,11 @@ fn buffer<'py, T: FromPyObject<'py>>(out: &Bound<'py, PyAny>, spec: &BufferSpec)
     value.extract().map_err(|_| {
         input_err(
             spec.name,
-            format!("must be a writable {} array of shape {}", spec.dtype, shape()),
+            format!(
+                "must be a writable {} array of shape {}",
+                spec.dtype,
+                shape()
+            ),
         )
     })
 }

@@ -74,14 +74,57 @@ pub fn read<T: DeserializeOwned + Serialize>(
 ) -> Result<T, ConfigError> {
     let obj = plain(obj).map_err(|e| ConfigError::parse(at.clone(), e.to_string()))?;
     let mut de = pythonize::Depythonizer::from_object(&obj);
-    let value: T = serde_path_to_error::deserialize(&mut de)
-        .map_err(|e| path_error(e.path(), e.inner()).under(at))?;
+    let value: T = serde_path_to_error::deserialize(&mut de).map_err(|e| {
+        let shown = value_at(&obj, e.path()).map(|v| type_name(&v));
+        path_error(
+            e.path(),
+            &user_terms(&e.inner().to_string(), shown.as_deref()),
+        )
+        .under(at)
+    })?;
     // pythonize extracts numbers with Python's own conversions, which take `True` for 1:
     // a bool is only accepted where the struct has a bool.
     let read_back =
         serde_json::to_value(&value).map_err(|e| ConfigError::parse(at.clone(), e.to_string()))?;
     reject_bools_read_as_numbers(&obj, Some(&read_back), at.clone())?;
     Ok(value)
+}
+
+/// The value at a reader's `path` in `obj` (None where the path leaves it).
+fn value_at<'py>(
+    obj: &Bound<'py, PyAny>,
+    path: &serde_path_to_error::Path,
+) -> Option<Bound<'py, PyAny>> {
+    use serde_path_to_error::Segment;
+    let mut at = obj.clone();
+    for seg in path.iter() {
+        at = match seg {
+            Segment::Seq { index } => at.get_item(*index).ok()?,
+            Segment::Map { key } => at.get_item(key).ok()?,
+            Segment::Enum { .. } | Segment::Unknown => at,
+        };
+    }
+    Some(at)
+}
+
+/// A reader's complaint in the user's terms: Python's and serde's phrasings of a value of
+/// the wrong type (`TypeError: must be real number, not str`, `expected either a str or dict
+/// for enum`) become what was given and what is allowed.
+fn user_terms(message: &str, given: Option<&str>) -> String {
+    let got = given.unwrap_or("a value of another type");
+    if let Some(rest) = message.strip_prefix("TypeError: must be real number, not ") {
+        return format!("got {rest}: allowed a number");
+    }
+    if message.contains("cannot be interpreted as an integer") {
+        return format!("got {got}: allowed an integer");
+    }
+    if message.contains("expected either a str or dict for enum") {
+        return format!("got {got}: allowed a name (a str)");
+    }
+    if let Some(rest) = message.strip_prefix("TypeError: ") {
+        return format!("got {got}: {rest}");
+    }
+    message.to_string()
 }
 
 /// The first Python bool in `obj` whose place in `read_back` (the struct it was read into,

@@ -33,9 +33,76 @@ fn loc_tuple<'py>(py: Python<'py>, loc: &Loc) -> PyResult<Bound<'py, PyTuple>> {
     PyTuple::new(py, items)
 }
 
+/// `text` with every number of 12 or more significant digits (a computed bound such as
+/// `5.3900000000000015`) written with 6, as Python's `:g` does; shorter numbers, which a
+/// user typed or a preset holds, stay as they are.
+pub fn tidy_numbers(text: &str) -> String {
+    let mut out = String::with_capacity(text.len());
+    let chars: Vec<char> = text.chars().collect();
+    let mut i = 0;
+    while i < chars.len() {
+        let starts = chars[i].is_ascii_digit() && (i == 0 || !chars[i - 1].is_alphanumeric());
+        if !starts {
+            out.push(chars[i]);
+            i += 1;
+            continue;
+        }
+        let mut j = i;
+        while j < chars.len() && (chars[j].is_ascii_digit() || chars[j] == '.') {
+            j += 1;
+        }
+        if j < chars.len() && (chars[j] == 'e' || chars[j] == 'E') {
+            let mut k = j + 1;
+            if k < chars.len() && (chars[k] == '-' || chars[k] == '+') {
+                k += 1;
+            }
+            if k < chars.len() && chars[k].is_ascii_digit() {
+                j = k;
+                while j < chars.len() && chars[j].is_ascii_digit() {
+                    j += 1;
+                }
+            }
+        }
+        let token: String = chars[i..j].iter().collect();
+        let mantissa = token.split(['e', 'E']).next().unwrap_or("");
+        let digits = mantissa
+            .chars()
+            .filter(char::is_ascii_digit)
+            .skip_while(|&c| c == '0')
+            .count();
+        match token.parse::<f64>() {
+            Ok(v) if digits >= 12 && v.is_finite() => out.push_str(&format_g(v)),
+            _ => out.push_str(&token),
+        }
+        i = j;
+    }
+    out
+}
+
+/// `v` with 6 significant digits, trailing zeros dropped (Python's `f"{v:g}"`).
+fn format_g(v: f64) -> String {
+    if v == 0.0 {
+        return "0".into();
+    }
+    let exp = v.abs().log10().floor() as i32;
+    if !(-5..6).contains(&exp) {
+        let s = format!("{v:.5e}");
+        let (m, e) = s.split_once('e').unwrap_or((&s, "0"));
+        let m = m.trim_end_matches('0').trim_end_matches('.');
+        return format!("{m}e{e}");
+    }
+    let decimals = (5 - exp).max(0) as usize;
+    let s = format!("{v:.decimals$}");
+    if s.contains('.') {
+        s.trim_end_matches('0').trim_end_matches('.').to_string()
+    } else {
+        s
+    }
+}
+
 /// `e` as a Python exception of `category`'s class, with `.loc` and `.field`.
 pub fn raise(e: &RustConfigError, category: Category) -> PyErr {
-    let msg = e.to_string();
+    let msg = tidy_numbers(&e.to_string());
     let err = match category {
         Category::Settings => ConfigError::new_err(msg),
         Category::Input => PyValueError::new_err(msg),

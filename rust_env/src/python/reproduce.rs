@@ -23,11 +23,19 @@ fn reproduce_err(e: ReproduceError) -> PyErr {
     let msg = e.to_string();
     match e {
         ReproduceError::Config(c) => config_err(&c),
-        ReproduceError::Io { source, .. } => match source.kind() {
-            ErrorKind::NotFound => PyFileNotFoundError::new_err(msg),
-            ErrorKind::PermissionDenied => PyPermissionError::new_err(msg),
-            _ => PyOSError::new_err(msg),
-        },
+        // In the user's terms: the file and what is wrong with it, not the OS's error code.
+        ReproduceError::Io { path, source } => {
+            let path = path.display();
+            match source.kind() {
+                ErrorKind::NotFound => {
+                    PyFileNotFoundError::new_err(format!("{path}: no such file or directory"))
+                }
+                ErrorKind::PermissionDenied => {
+                    PyPermissionError::new_err(format!("{path}: permission denied"))
+                }
+                kind => PyOSError::new_err(format!("{path}: {kind}")),
+            }
+        }
         ReproduceError::Serialise { .. } => PyRuntimeError::new_err(msg),
     }
 }
