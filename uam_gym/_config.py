@@ -26,6 +26,9 @@ SCENARIOS: tuple[str, ...] = tuple(_core.PRESETS)
 DEFAULT_LEVELS: tuple[str, ...] = ("paper", "randomized")
 ESTIMATORS: tuple[str, ...] = tuple(_core.ESTIMATORS)
 POST_TA: tuple[str, ...] = tuple(_core.POST_TA)
+#: The control laws (``scenario["controller"]["law"]``, keyword ``controller``), the default
+#: (the paper's) first.
+LAWS: tuple[str, ...] = tuple(_core.LAWS)
 #: The generalised coordinates, in the order of every per-state array.
 STATES: tuple[str, ...] = tuple(_core.STATE_NAMES)
 
@@ -58,6 +61,7 @@ PATH_SAMPLES: int = _core.REFERENCE_PATH_SAMPLES
 #: Keywords every environment takes (besides ``render_mode``).
 COMMON_KEYWORDS = (
     "scenario",
+    "controller",
     "estimator",
     "post_ta",
     "disturbance",
@@ -96,15 +100,19 @@ def t_a(level: str) -> float:
     return float(_core.Scenario(level).to_dict()["controller"]["t_a"])
 
 
-def overlay(estimator: Any = None, post_ta: Any = None, disturbance: Any = None) -> dict[str, Any]:
-    """Where the keywords go in the scenario: ``estimator`` -> ``estimator.kind``,
-    ``post_ta`` -> ``controller.post_ta``, ``disturbance`` deep-merged into ``disturbance``
-    (a family set to ``None`` is switched off)."""
+def overlay(estimator: Any = None, post_ta: Any = None, disturbance: Any = None,
+            controller: Any = None) -> dict[str, Any]:
+    """Where the keywords go in the scenario: ``controller`` -> ``controller.law``,
+    ``estimator`` -> ``estimator.kind``, ``post_ta`` -> ``controller.post_ta``,
+    ``disturbance`` deep-merged into ``disturbance`` (a family set to ``None`` is switched
+    off)."""
     out: dict[str, Any] = {}
     if estimator is not None:
         out["estimator"] = {"kind": estimator}
     if post_ta is not None:
         out["controller"] = {"post_ta": post_ta}
+    if controller is not None:
+        out.setdefault("controller", {})["law"] = controller
     if disturbance is not None:
         out["disturbance"] = disturbance
     return out
@@ -133,13 +141,15 @@ def _unused_actuation(given: Any, built: _core.Scenario) -> list[str]:
 
 
 def build_scenario(
-    scenario: Any, estimator: Any = None, post_ta: Any = None, disturbance: Any = None
+    scenario: Any, estimator: Any = None, post_ta: Any = None, disturbance: Any = None,
+    controller: Any = None,
 ) -> _core.Scenario:
     """The validated scenario of the keywords. ``scenario`` is a preset name, a scenario
     dict (partial: merged onto the preset its ``"name"`` selects, ``"paper"`` without a
     ``"name"``; a name that is not a preset is a ``ConfigError``) or a ``_core.Scenario``.
     A changed ``actuation`` field the model does not use is a ``UserWarning``."""
-    built = _core.Scenario(scenario, overlay(estimator, post_ta, disturbance) or None)
+    built = _core.Scenario(scenario,
+                           overlay(estimator, post_ta, disturbance, controller) or None)
     unused = _unused_actuation(scenario, built)
     if unused:
         model = built.to_dict()["actuation"]["model"]
@@ -160,12 +170,13 @@ class Settings:
 
     def scenario_for(self, name: Any) -> _core.Scenario:
         """The scenario of a reset option ``{"scenario": name}``: that scenario with this
-        environment's ``estimator``, ``post_ta`` and ``disturbance`` keywords (named
-        scenarios are built once)."""
+        environment's ``controller``, ``estimator``, ``post_ta`` and ``disturbance`` keywords
+        (named scenarios are built once)."""
         if isinstance(name, str) and name in self._named:
             return self._named[name]
         kw = self.keywords
-        sc = build_scenario(name, kw.get("estimator"), kw.get("post_ta"), kw.get("disturbance"))
+        sc = build_scenario(name, kw.get("estimator"), kw.get("post_ta"), kw.get("disturbance"),
+                            kw.get("controller"))
         if isinstance(name, str):
             self._named[name] = sc
         return sc
@@ -179,10 +190,12 @@ def settings(mode: str, kwargs: Mapping[str, Any], extra: Sequence[str] = ()) ->
         kwargs.get("estimator"),
         kwargs.get("post_ta"),
         kwargs.get("disturbance"),
+        kwargs.get("controller"),
     )
     agent = {k: kwargs[k] for k in AGENT_KEYWORDS if kwargs.get(k) is not None}
     config = _core.AgentConfig({"mode": mode, **agent})
-    keywords = {k: kwargs[k] for k in ("estimator", "post_ta", "disturbance") if k in kwargs}
+    keywords = {k: kwargs[k] for k in ("controller", "estimator", "post_ta", "disturbance")
+                if k in kwargs}
     return Settings(mode, config, scenario, keywords)
 
 

@@ -29,6 +29,7 @@ __all__ = [
     "ESTIMATORS",
     "INFO_KEYS",
     "INFO_ROWS",
+    "LAWS",
     "MAX_ROTORS",
     "NDOF",
     "OBS_CLIP",
@@ -87,6 +88,7 @@ BATCH_OUTPUTS: list[tuple[str, str, list[int], str]]
 REFERENCE_PATH_SAMPLES: int
 ESTIMATORS: list[str]
 POST_TA: list[str]
+LAWS: list[str]
 PRESETS: list[str]
 DISTURBANCE_FAMILIES: list[str]
 PAPER_GAINS: dict[str, Any]

@@ -108,9 +108,9 @@ _COMMON_DOC = """
     ## Arguments
 
     ```python
-    gym.make("{env_id}", scenario="randomized", estimator="kfri", post_ta="hold",
-             disturbance=None, reward_weights=None, agent_period=0.01, {extra_arg}=None,
-             render_mode=None)
+    gym.make("{env_id}", scenario="randomized", controller=None, estimator="kfri",
+             post_ta="hold", disturbance=None, reward_weights=None, agent_period=0.01,
+             {extra_arg}=None, render_mode=None)
     ```
 
     - ``scenario``: ``"randomized"`` (default: the seeded training family), ``"paper"`` (the
@@ -122,6 +122,13 @@ _COMMON_DOC = """
       a ``"name"`` that is not a preset is a ``ConfigError``). An ``actuation`` setting the
       chosen model does not use (``tilt_deg`` on the quadrotor, anything but ``model`` on
       ``ideal``), changed from the preset's value, is a ``UserWarning`` naming it.
+    - ``controller``: the analytic law under the action (``scenario["controller"]["law"]``;
+      ``None`` keeps the scenario's, the paper's on every preset): ``"paper"`` (the
+      arbitrary-time backstepping, E13–E17), ``"pd"`` (computed-torque PD) or
+      ``"geometric"`` (Lee's SE(3) cascade), each with its gains in the scenario's
+      ``controller`` section (docs/model.md §5). The residual adds to any law's generalised
+      force; the gains action scales the paper's ``rho_1``, ``rho_2`` and the estimator's
+      ``Gamma``, and on the other laws their stiffness and damping gains.
     - ``estimator``: ``"kfri"`` (TSK with K-FRI, the paper's method; default), ``"tsk"``
       (without K-FRI), ``"none"`` (``d_hat = 0``) or ``"oracle"`` (``d_hat = d``).
     - ``post_ta``: ``"hold"`` (default: the law keeps its gains after ``t_a``) or

@@ -6,6 +6,9 @@ the spec, reading tuned gains, loading Stable-Baselines3 policies (:func:`parse_
                                     environments' zero action; the usual reference)
 ``paper:EST[:POST]``                 with estimator ``EST`` in kfri, tsk, none, oracle and
                                     post-``t_a`` mode ``POST`` in hold, literal
+``pd[:EST]``, ``geometric[:EST]``    the computed-torque PD or the geometric cascade with its
+                                    default gains (docs/model.md §5), no estimate unless
+                                    ``EST`` is given
 ``tuned:FILE.json[:EST[:POST]]``     the analytic controller with the gains of a ``uam-gym tune``
                                     result (``rho_1``, ``rho_2``, ``s_hold``, ``gamma_scale``)
 ``[ALGO:]FILE.zip``                  a Stable-Baselines3 policy (PPO, SAC, TD3; detected from
@@ -18,7 +21,8 @@ the spec, reading tuned gains, loading Stable-Baselines3 policies (:func:`parse_
 ``METHOD@LEVEL[:EST[:POST]]``        the baseline shipped for another level (transfer)
 ``shipped``                          (:func:`plan`) the paper's controller with each estimator
                                     (``paper``, ``paper:tsk``, ``paper:none``,
-                                    ``paper:oracle``) and every method shipped for the level
+                                    ``paper:oracle``), the other laws (:data:`LAW_REFERENCES`)
+                                    and every method shipped for the level
 =================================  ==========================================================
 
 Any spec may be given a label as ``LABEL=SPEC``; a shipped name is its own label.
@@ -52,6 +56,8 @@ class Controller:
     name: str
     spec: str
     env_id: str = RESIDUAL_ID
+    law: str = "paper"
+    """The analytic law under the action (``scenario["controller"]["law"]``)."""
     estimator: str = "kfri"
     post_ta: str = "hold"
     gains: dict[str, float] | None = None
@@ -68,7 +74,8 @@ class Controller:
         sc: Any = scenario
         if self.gains is not None:
             sc = tuned_scenario(scenario, self.gains)
-        return {"scenario": sc, "estimator": self.estimator, "post_ta": self.post_ta,
+        law = {} if self.law == "paper" else {"controller": self.law}
+        return {"scenario": sc, **law, "estimator": self.estimator, "post_ta": self.post_ta,
                 **self.action_kwargs}
 
 
@@ -205,6 +212,10 @@ def _policy_controller(label: str, spec: str, path: str | Path,
 
 
 REFERENCES = ("paper", "paper:tsk", "paper:none", "paper:oracle")
+LAW_REFERENCES = ("pd", "pd:kfri", "pd:oracle", "geometric", "geometric:kfri",
+                  "geometric:oracle")
+"""The other analytic laws ``shipped`` includes: without an estimate (the plain law), with
+the paper's K-FRI, and with the oracle (what a perfect estimate would buy)."""
 """The paper's controller with each estimator: the reference policies ``shipped`` includes."""
 SHIPPED = "shipped"
 
@@ -249,6 +260,14 @@ def parse_controllers(text: str, level: str = "randomized") -> list[Controller]:
     if head == "paper" and not at:
         est, post = est_post(parts[1:])
         return [Controller(label, spec, estimator=est, post_ta=post)]
+    if head in _config.LAWS and not at:
+        # the other laws have no post-t_a mode; without EST they run on no estimate
+        if len(parts) > 2:
+            raise ValueError(f"controller {spec!r}: too many fields (allowed {head}[:EST])")
+        est = parts[1] if len(parts) > 1 else "none"
+        if est not in ESTIMATORS:
+            raise ValueError(f"controller {spec!r}: estimator {est!r}: allowed {ESTIMATORS}")
+        return [Controller(label, spec, law=head, estimator=est)]
     if head == "tuned":
         # `tuned` and `tuned:EST[:POST]` are the shipped gains; `tuned:FILE.json[...]` a file.
         if len(parts) == 1 or parts[1] in ESTIMATORS or parts[1] in POST_TA:
@@ -268,7 +287,8 @@ def parse_controllers(text: str, level: str = "randomized") -> list[Controller]:
     if spec.endswith(".zip") or Path(spec).is_file():
         return [_policy_controller(label, spec, spec, None)]
     raise ValueError(
-        f"unknown controller {spec!r}: allowed paper[:EST[:POST]], tuned[:FILE.json][:EST], "
+        f"unknown controller {spec!r}: allowed paper[:EST[:POST]], pd[:EST], geometric[:EST], "
+        f"tuned[:FILE.json][:EST], "
         f"{', '.join(baselines.CONTROLLERS[1:])} (or any method shipped for the level, "
         f"METHOD@LEVEL for another level's), shipped, [ppo|sac|td3:]FILE.zip"
     )
@@ -302,7 +322,8 @@ def plan(specs: Sequence[str], scenarios: Sequence[str]) -> dict[str, list[Contr
     for level in scenarios:
         chosen: list[str] = []
         for text in specs:
-            more = [*REFERENCES, *baselines.for_level(level)] if text == SHIPPED else [text]
+            more = ([*REFERENCES, *LAW_REFERENCES, *baselines.for_level(level)]
+                    if text == SHIPPED else [text])
             # given by name and again by `shipped`: once, where it was first named
             chosen += [t for t in more if t == text or (t not in given and t not in chosen)]
         out[level] = [c for t in chosen for c in parse_controllers(t, level)]

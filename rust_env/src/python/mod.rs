@@ -35,7 +35,7 @@ use crate::agent::{
     DEFAULT_AUTHORITY, DEFAULT_GAIN_RANGE, D_HAT_SCALE, EPS1_SCALE, EPS2_SCALE, ERR_CLIP,
     INFO_KEYS, INFO_ROWS, OBS_CLIP, OBS_DIM, OBS_LAYOUT,
 };
-use crate::controller::{ControllerConfig, PostTa};
+use crate::controller::{ControllerConfig, Law, PostTa};
 use crate::estimator::{EstimatorKind, DEFAULT_GAMMA, PAPER_GAMMA};
 use crate::scenario::Scenario;
 use crate::types::{NDOF, STATE_NAMES};
@@ -95,6 +95,7 @@ fn constants(m: &Bound<'_, PyModule>) -> PyResult<()> {
         EstimatorKind::ALL.map(|k| k.as_str()).to_vec(),
     )?;
     m.add("POST_TA", PostTa::ALL.map(|p| p.as_str()).to_vec())?;
+    m.add("LAWS", Law::ALL.map(|l| l.as_str()).to_vec())?;
     m.add(
         "DISTURBANCE_FAMILIES",
         [
