@@ -19,6 +19,7 @@ __all__ = [
     "DEFAULT_AUTHORITY",
     "DEFAULT_GAIN_RANGE",
     "DEFAULT_GAMMA",
+    "DEFAULT_LAW_GAINS",
     "DEFAULT_REWARD_WEIGHTS",
     "DISTURBANCE_FAMILIES",
     "D_HAT_SCALE",
@@ -89,6 +90,7 @@ REFERENCE_PATH_SAMPLES: int
 ESTIMATORS: list[str]
 POST_TA: list[str]
 LAWS: list[str]
+DEFAULT_LAW_GAINS: dict[str, dict[str, Any]]
 PRESETS: list[str]
 DISTURBANCE_FAMILIES: list[str]
 PAPER_GAINS: dict[str, Any]

@@ -21,9 +21,9 @@ preset) being evaluated: :func:`for_level` gives each method's files, one per tr
 so a method shipped with seeds 0, 1, 2 is one controller of three policies. The files are
 
 - ``data/levels/<level>/<method>/s<seed>.zip`` (an SB3 policy; ``s<seed>.json`` beside it is
-  its training record, not a member), or ``data/levels/<level>/tuned/<tag>.json`` (gains of
-  ``uam-gym tune``): found by listing the folder, so a level's baselines are added by adding
-  files, no code;
+  its training record, not a member), or ``data/levels/<level>/tuned[-LAW]/<tag>.json``
+  (gains of ``uam-gym tune [--law LAW]``): found by listing the folder, so a level's
+  baselines are added by adding files, no code;
 - for ``paper`` and ``randomized``, also the original baselines of :data:`FILES` (trained and
   tuned on ``randomized``; the ``paper`` level is its deterministic run on the same plant).
 
@@ -95,7 +95,7 @@ def for_level(level: str) -> dict[str, list[tuple[str, Path]]]:
         for method_dir in sorted(folder.iterdir(), key=lambda p: p.name):
             if not method_dir.is_dir():
                 continue
-            ext = ".json" if method_dir.name == "tuned" else ".zip"
+            ext = ".json" if method_dir.name.startswith("tuned") else ".zip"
             files = sorted((f for f in method_dir.iterdir() if f.name.endswith(ext)),
                            key=lambda f: f.name)
             if files:

@@ -19,6 +19,7 @@ from uam_gym._config import (
     ALGOS,
     ENV_IDS,
     ESTIMATORS,
+    LAWS,
     MODE_IDS,
     POST_TA,
     RAY_EXTRA,
@@ -262,7 +263,7 @@ def _cmd_tune(args: argparse.Namespace) -> int:
                     scenario=args.scenario, estimator=args.estimator,
                     progress=not args.no_progress, command="uam-gym " + shlex.join(args.argv),
                     ray=args.ray, parallel=args.parallel, chunk_size=args.chunk_size,
-                    objective=args.objective)
+                    objective=args.objective, law=args.law)
     paper = res["paper_reference"].get("objective", 1.0)
     print(f"best objective {res['best_value']:.4f} (paper = {paper:.4g}) with "
           f"{res['best_params']}")
@@ -447,6 +448,11 @@ def build_parser() -> argparse.ArgumentParser:
                    "episode) or absolute (fixed units; Gamma scale searched down to 0.001)")
     u.add_argument("--estimator", choices=ESTIMATORS, default="kfri",
                    help="disturbance estimator")
+    u.add_argument("--law", choices=LAWS, default="paper",
+                   help="whose gains: the paper's law (rho_1, rho_2, s_hold, Gamma scale) or "
+                   "the computed-torque PD / geometric cascade (a natural frequency per "
+                   "channel group, a damping ratio, the Gamma scale with an adaptive "
+                   "estimator)")
     u.add_argument("--out", default="out/tune", help="output directory")
     u.add_argument("--no-progress", action="store_true", help="no progress bar")
     _ray_options(u, "trials")

@@ -124,7 +124,7 @@ _COMMON_DOC = """
       ``ideal``), changed from the preset's value, is a ``UserWarning`` naming it.
     - ``controller``: the analytic law under the action (``scenario["controller"]["law"]``;
       ``None`` keeps the scenario's, the paper's on every preset): ``"paper"`` (the
-      arbitrary-time backstepping, E13–E17), ``"pd"`` (computed-torque PD) or
+      arbitrary-time backstepping, E13-E17), ``"pd"`` (computed-torque PD) or
       ``"geometric"`` (Lee's SE(3) cascade), each with its gains in the scenario's
       ``controller`` section (docs/model.md §5). The residual adds to any law's generalised
       force; the gains action scales the paper's ``rho_1``, ``rho_2`` and the estimator's

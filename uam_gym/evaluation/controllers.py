@@ -15,6 +15,9 @@ the spec, reading tuned gains, loading Stable-Baselines3 policies (:func:`parse_
                                     the zip when ``ALGO`` is omitted) acting on the residual or
                                     the gains environment, whichever its action space fits
 ``tuned[:EST[:POST]]``               the level's shipped tuned gains (:mod:`uam_gym.baselines`)
+``tuned-pd[:EST]``, ``tuned-geometric[:EST]``  the level's shipped tuned gains of that law
+                                    (``uam-gym tune --law``), with the estimator they were
+                                    tuned with unless ``EST`` is given
 ``residual-ppo``, ``gains-ppo``      the level's shipped policies; any method shipped for the
                                     level (:func:`uam_gym.baselines.for_level`) is a name, and
                                     one of several training seeds is every seed's policy
@@ -73,7 +76,7 @@ class Controller:
         """The environment keywords of this controller on ``scenario``."""
         sc: Any = scenario
         if self.gains is not None:
-            sc = tuned_scenario(scenario, self.gains)
+            sc = tuned_scenario(scenario, self.gains, self.law)
         law = {} if self.law == "paper" else {"controller": self.law}
         return {"scenario": sc, **law, "estimator": self.estimator, "post_ta": self.post_ta,
                 **self.action_kwargs}
@@ -102,23 +105,50 @@ def training_action_kwargs(path: str | Path) -> dict[str, Any]:
     return {}
 
 
-def tuned_scenario(scenario: str, gains: Mapping[str, float]) -> dict[str, Any]:
-    """The named scenario with a tuned controller: ``rho_1``, ``rho_2`` and ``s_hold`` replace
-    the scenario's, and the estimator's ``Gamma`` is multiplied by ``gamma_scale``."""
+LAW_GAINS: dict[str, tuple[str, ...]] = {
+    "paper": TUNED_KEYS,
+    "pd": ("omega_position", "omega_attitude", "omega_joint", "zeta", "gamma_scale"),
+    "geometric": ("omega_position", "omega_attitude", "omega_joint", "zeta", "gamma_scale"),
+}
+"""The gains ``uam-gym tune --law LAW`` searches and a tuned file of that law holds. The PD's
+and the geometric cascade's: one natural frequency (rad/s) per channel group (position x, y,
+z; attitude phi, theta, psi; joints q1, q2) and one damping ratio for all; ``gamma_scale``
+multiplies the estimator's ``Gamma`` (no effect with ``none`` or ``oracle``)."""
+
+
+def tuned_scenario(scenario: str, gains: Mapping[str, float], law: str = "paper"
+                   ) -> dict[str, Any]:
+    """The named scenario with a tuned controller of ``law``. Paper: ``rho_1``, ``rho_2`` and
+    ``s_hold`` replace the scenario's; PD: ``omega_*`` and ``zeta`` set ``controller.pd``'s
+    ``omega`` and ``zeta`` per channel group; geometric: its ``position_omega``,
+    ``attitude_omega``, ``joint_omega`` and (all three) damping ratios. Every law: the
+    estimator's ``Gamma`` is multiplied by ``gamma_scale``."""
     sc = json.loads(_core.default_scenario(scenario))
     ctrl = sc["controller"]
-    for k in ("rho_1", "rho_2", "s_hold"):
-        if k in gains:
-            ctrl[k] = float(gains[k])
+    if law == "paper":
+        for k in ("rho_1", "rho_2", "s_hold"):
+            if k in gains:
+                ctrl[k] = float(gains[k])
+    else:
+        ctrl["law"] = law
+        w = [float(gains[f"omega_{g}"]) for g in ("position", "attitude", "joint")]
+        z = float(gains["zeta"])
+        if law == "pd":
+            ctrl["pd"] = {"omega": [w[0]] * 3 + [w[1]] * 3 + [w[2]] * 2, "zeta": [z] * 8}
+        else:
+            ctrl["geometric"] = {"position_omega": w[0], "attitude_omega": w[1],
+                                 "joint_omega": w[2], "position_zeta": z, "attitude_zeta": z,
+                                 "joint_zeta": z}
     if "gamma_scale" in gains:
         scale = float(gains["gamma_scale"])
         sc["estimator"]["gamma"] = [g * scale for g in sc["estimator"]["gamma"]]
     return sc
 
 
-def load_gains(path: str | Path) -> dict[str, float]:
-    """The gains of a ``uam-gym tune`` result (``best.json``, or any JSON with the keys
-    ``rho_1, rho_2, s_hold, gamma_scale`` at its top or under ``"best_params"``)."""
+def load_tuned(path: str | Path) -> tuple[str, dict[str, float]]:
+    """The law and gains of a ``uam-gym tune`` result (``best.json``: ``law`` beside
+    ``best_params``, the paper's when absent; or any JSON object with the law's
+    :data:`LAW_GAINS` at its top or under ``"best_params"``)."""
     p = Path(path)
     if not p.is_file():
         raise FileNotFoundError(f"tuned gains file {str(path)!r} not found")
@@ -128,12 +158,22 @@ def load_gains(path: str | Path) -> dict[str, float]:
         raise ValueError(f"tuned gains file {str(path)!r} is not JSON ({e})") from None
     if not isinstance(data, dict):
         raise ValueError(f"tuned gains file {str(path)!r}: not a JSON object")
+    law = data.get("law", "paper")
+    if law not in LAW_GAINS:
+        raise ValueError(f"{path}: law {law!r}: allowed {', '.join(LAW_GAINS)}")
     if "best_params" in data:
         data = data["best_params"]
-    missing = [k for k in TUNED_KEYS if k not in data]
+    keys = LAW_GAINS[law]
+    missing = [k for k in keys if k not in data]
     if missing:
-        raise ValueError(f"{path}: no {', '.join(missing)} (allowed keys: {', '.join(TUNED_KEYS)})")
-    return {k: float(data[k]) for k in TUNED_KEYS}
+        raise ValueError(f"{path}: no {', '.join(missing)} (a {law} result has "
+                         f"{', '.join(keys)})")
+    return law, {k: float(data[k]) for k in keys}
+
+
+def load_gains(path: str | Path) -> dict[str, float]:
+    """The gains of a ``uam-gym tune`` result of any law (:func:`load_tuned`)."""
+    return load_tuned(path)[1]
 
 
 def sb3_algorithm(path: str | Path) -> str:
@@ -277,6 +317,20 @@ def parse_controllers(text: str, level: str = "randomized") -> list[Controller]:
         est, post = est_post(rest)
         return [Controller(label, spec, estimator=est, post_ta=post, gains=load_gains(f),
                            member=tag) for tag, f in files]
+    if head.startswith("tuned-") and head[len("tuned-"):] in _config.LAWS:
+        # `tuned-LAW[:EST]`: the level's shipped tuned gains of another law (their estimator
+        # unless EST is given)
+        if len(parts) > 2:
+            raise ValueError(f"controller {spec!r}: too many fields (allowed {head}[:EST])")
+        out = []
+        for tag, f in shipped(head):
+            law, gains = load_tuned(f)
+            est = parts[1] if len(parts) > 1 else _tuned_estimator(f)
+            if est not in ESTIMATORS:
+                raise ValueError(f"controller {spec!r}: estimator {est!r}: allowed "
+                                 f"{ESTIMATORS}")
+            out.append(Controller(label, spec, law=law, estimator=est, gains=gains, member=tag))
+        return out
     if len(parts) == 1 and (at or _is_method(head)):
         return [_policy_controller(label, spec, f, None, tag) for tag, f in shipped(head)]
     if len(parts) > 1 and head.lower() in ALGOS:
@@ -292,6 +346,11 @@ def parse_controllers(text: str, level: str = "randomized") -> list[Controller]:
         f"{', '.join(baselines.CONTROLLERS[1:])} (or any method shipped for the level, "
         f"METHOD@LEVEL for another level's), shipped, [ppo|sac|td3:]FILE.zip"
     )
+
+
+def _tuned_estimator(path: Path) -> str:
+    """The estimator a tuned file was tuned with (``"none"`` when it does not say)."""
+    return str(json.loads(Path(path).read_text()).get("estimator", "none"))
 
 
 def _is_method(name: str) -> bool:

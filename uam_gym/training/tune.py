@@ -72,6 +72,41 @@ JOINT_UNIT_RAD = 0.04991
 """The absolute objective's units: the paper controller's mean steady-state position and joint
 RMSE on ``randomized`` seeds 100-119 (``uam_gym/data/tuned/best.json``, ``paper_reference``)."""
 OBJECTIVES = ("relative", "absolute")
+LAW_SPACE = {
+    "omega_position": (1.0, 15.0),
+    "omega_attitude": (4.0, 40.0),
+    "omega_joint": (3.0, 30.0),
+    "zeta": (0.5, 2.0),
+    "gamma_scale": (0.001, 10.0),
+}
+"""The computed-torque PD's and the geometric cascade's ranges (``--law pd|geometric``): one
+natural frequency per channel group (rad/s), one damping ratio, the estimator's Gamma scale
+(searched only with an adaptive estimator, else fixed at 1)."""
+
+
+def law_defaults(law: str) -> dict[str, float]:
+    """The core's default gains of ``law`` in the tuner's terms (the first trial)."""
+    if law == "paper":
+        return dict(PAPER)
+    d = _core.DEFAULT_LAW_GAINS[law]
+    if law == "pd":
+        w, z = d["omega"], d["zeta"]
+        return {"omega_position": w[0], "omega_attitude": w[3], "omega_joint": w[6],
+                "zeta": z[0], "gamma_scale": 1.0}
+    return {"omega_position": d["position_omega"], "omega_attitude": d["attitude_omega"],
+            "omega_joint": d["joint_omega"], "zeta": d["position_zeta"], "gamma_scale": 1.0}
+
+
+def search_space(law: str, objective: str, estimator: str) -> dict[str, tuple[float, float]]:
+    """The ranges of a study: the paper's :data:`SPACE` (:data:`WIDE_SPACE` for the absolute
+    objective) or :data:`LAW_SPACE`, without ``gamma_scale`` when the estimator does not
+    adapt (``none``, ``oracle``)."""
+    if law == "paper":
+        return SPACE if objective == "relative" else WIDE_SPACE
+    space = dict(LAW_SPACE)
+    if estimator in ("none", "oracle"):
+        del space["gamma_scale"]
+    return space
 
 
 def _scores(rows: Sequence[dict[str, Any]], ref: dict[int, tuple[float, float]] | None,
@@ -97,8 +132,8 @@ def _duration(scenario: str) -> float:
 
 
 def _episodes(gains: dict[str, float] | None, seeds: Sequence[int], scenario: str,
-              estimator: str) -> list[dict[str, Any]]:
-    c = Controller("trial", "tuned", estimator=estimator, gains=gains)
+              estimator: str, law: str = "paper") -> list[dict[str, Any]]:
+    c = Controller("trial", "tuned", law=law, estimator=estimator, gains=gains)
     t_a = _config.t_a(scenario)
     return [dict(seed=e["seed"], **episodes.episode_row(e["metrics"], t_a))
             for e in episodes.run_episodes(c, scenario, seeds)]
@@ -106,13 +141,14 @@ def _episodes(gains: dict[str, float] | None, seeds: Sequence[int], scenario: st
 
 def _ray_episodes(ray: Any, gains_list: Sequence[dict[str, float] | None],
                   seeds: Sequence[int], scenario: str, estimator: str,
-                  chunk_size: int | None) -> list[list[dict[str, Any]]]:
+                  chunk_size: int | None, law: str = "paper") -> list[list[dict[str, Any]]]:
     """:func:`_episodes` of each gains, as Ray tasks of ``chunk_size`` seeds, in order."""
     from uam_gym.evaluation import distributed
 
     task = ray.remote(num_cpus=1)(_episodes)
     parts = distributed.chunks(seeds, chunk_size or len(seeds))
-    refs = [[task.remote(g, part, scenario, estimator) for part in parts] for g in gains_list]
+    refs = [[task.remote(g, part, scenario, estimator, law) for part in parts]
+            for g in gains_list]
     return [[r for ref in trial for r in ray.get(ref)] for trial in refs]
 
 
@@ -129,6 +165,7 @@ def tune(
     parallel: int = 8,
     chunk_size: int | None = None,
     objective: str = "relative",
+    law: str = "paper",
 ) -> dict[str, Any]:
     """Runs the study and writes ``DIR/best.json`` (``best_params`` is what
     ``uam-gym evaluate --controllers tuned:DIR/best.json`` reads) and ``DIR/trials.csv``.
@@ -137,12 +174,17 @@ def tune(
     trials are sampled at a time and each trial's seeds run in tasks of ``chunk_size`` (default:
     all of them in one task); see the module's docstring. ``objective``: ``relative`` (to the
     paper's gains, which must finish every tuning episode) or ``absolute`` (see the module's
-    docstring)."""
+    docstring). ``law``: whose gains (``paper``; ``pd``, ``geometric``: :data:`LAW_SPACE`);
+    the reference of the relative objective and the first trial are that law's defaults."""
     import optuna
 
     if objective not in OBJECTIVES:
         raise ValueError(f"objective = {objective!r}: allowed {', '.join(OBJECTIVES)}")
-    space = SPACE if objective == "relative" else WIDE_SPACE
+    if law not in _config.LAWS:
+        raise ValueError(f"law = {law!r}: allowed {', '.join(_config.LAWS)}")
+    space = search_space(law, objective, estimator)
+    first = law_defaults(law)
+    fixed = {k: v for k, v in first.items() if k not in space}
     duration = _duration(scenario)
 
     if isinstance(parallel, bool) or not isinstance(parallel, int) or parallel < 1:
@@ -154,24 +196,26 @@ def tune(
         from uam_gym.evaluation import distributed
 
         ray_mod = distributed.init(ray)
-        ref_rows = _ray_episodes(ray_mod, [None], seeds, scenario, estimator, chunk_size)[0]
+        ref_rows = _ray_episodes(ray_mod, [None], seeds, scenario, estimator, chunk_size,
+                                 law)[0]
     else:
-        ref_rows = _episodes(None, seeds, scenario, estimator)
+        ref_rows = _episodes(None, seeds, scenario, estimator, law)
     bad = [r["seed"] for r in ref_rows if r["terminated"]]
     if bad and objective == "relative":
-        raise ValueError(f"the paper controller terminates on seeds {bad}: choose other seeds "
-                         "or the absolute objective (--objective absolute)")
+        raise ValueError(f"the {law} law's default gains terminate on seeds {bad}: choose "
+                         "other seeds or the absolute objective (--objective absolute)")
     ref = ({r["seed"]: (r["pos_rmse_cm"], r["joint_rmse_rad"]) for r in ref_rows}
            if objective == "relative" else None)
     log: list[dict[str, Any]] = []
 
     def suggest(trial: optuna.Trial) -> dict[str, float]:
-        return {k: trial.suggest_float(k, lo, hi, log=True) for k, (lo, hi) in space.items()}
+        return {**{k: trial.suggest_float(k, lo, hi, log=True) for k, (lo, hi) in space.items()},
+                **fixed}
 
     def score(trial: optuna.Trial, rows: list[dict[str, Any]] | None = None) -> float:
         gains = suggest(trial)
         if rows is None:
-            rows = _episodes(gains, seeds, scenario, estimator)
+            rows = _episodes(gains, seeds, scenario, estimator, law)
         s = _scores(rows, ref, duration)
         value = float(s.mean())
         ok = [r for r in rows if not r["terminated"]]
@@ -194,8 +238,8 @@ def tune(
     sampler = (optuna.samplers.TPESampler(seed=sampler_seed, constant_liar=True) if liar
                else optuna.samplers.TPESampler(seed=sampler_seed))
     study = optuna.create_study(direction="minimize", sampler=sampler)
-    # The paper's gains are the first trial, so the best is never worse than the paper.
-    study.enqueue_trial(PAPER)
+    # The law's default gains are the first trial, so the best is never worse than them.
+    study.enqueue_trial({k: first[k] for k in space})
     t0 = time.perf_counter()
     if ray is None:
         study.optimize(score, n_trials=trials, show_progress_bar=progress)
@@ -209,7 +253,8 @@ def tune(
             batch = [study.ask() for _ in range(min(parallel, trials - len(study.trials)))]
             # Sampled before any of them runs; score() below reads the same values back.
             gains = [suggest(t) for t in batch]
-            results = _ray_episodes(ray_mod, gains, seeds, scenario, estimator, chunk_size)
+            results = _ray_episodes(ray_mod, gains, seeds, scenario, estimator, chunk_size,
+                                    law)
             for t, rows in zip(batch, results, strict=True):
                 study.tell(t, score(t, rows))
             if bar is not None:
@@ -219,11 +264,12 @@ def tune(
     wall = time.perf_counter() - t0
     best = study.best_trial
     result = {
-        "best_params": {k: best.params[k] for k in space},
+        "law": law,
+        "best_params": {**{k: best.params[k] for k in space}, **fixed},
         "best_value": best.value,
         "best_trial": best.number,
         "best_user_attrs": best.user_attrs,
-        "paper_params": PAPER,
+        "paper_params": first,
         "paper_reference": _reference(ref_rows, duration, objective),
         "objective": ("mean over seeds of (pos/pos_paper + joint/joint_paper)/2; "
                       f"terminated episode = {TERMINATION_COST}") if objective == "relative"

@@ -96,6 +96,14 @@ fn constants(m: &Bound<'_, PyModule>) -> PyResult<()> {
     )?;
     m.add("POST_TA", PostTa::ALL.map(|p| p.as_str()).to_vec())?;
     m.add("LAWS", Law::ALL.map(|l| l.as_str()).to_vec())?;
+    // The other laws' default gains, as their scenario tables (a default table is left out
+    // when a scenario is written, so `default_scenario` does not show them; the paper's are
+    // PAPER_GAINS).
+    let gains = PyDict::new(py);
+    let cfg = ControllerConfig::default();
+    gains.set_item("pd", conversions::write(py, &cfg.pd)?)?;
+    gains.set_item("geometric", conversions::write(py, &cfg.geometric)?)?;
+    m.add("DEFAULT_LAW_GAINS", gains)?;
     m.add(
         "DISTURBANCE_FAMILIES",
         [
