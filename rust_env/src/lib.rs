@@ -24,7 +24,7 @@ pub mod sensing;
 pub mod sim;
 pub mod types;
 
-pub use controller::{ControllerConfig, Overrides, PostTa};
+pub use controller::{ControllerConfig, Law, Overrides, PostTa};
 pub use error::{ConfigError, Termination};
 pub use estimator::{EstimatorConfig, EstimatorKind};
 pub use scenario::{Scenario, ValidScenario, PRESETS};

@@ -5,12 +5,16 @@ use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 
 use crate::actuation::{vectoring, Actuator, AttitudeCommand, RotorFault, Vectoring};
-use crate::controller::{control, law_terms, LawTerms, Overrides};
+use crate::controller::{
+    computed_torque, AnyLaw, ControlLaw, Law, LawInput, LawOutput, LawTerms, Overrides,
+};
 use crate::disturbance::{EvalCache, ExternalDisturbance, PayloadStep, SineGrid};
 use crate::error::{ConfigError, Loc, Termination};
 use crate::estimator::{AnyEstimator, Estimator, EstimatorInput, EstimatorKind};
 use crate::metrics::{Metrics, MetricsAccumulator, Sample};
-use crate::plant::{cholesky_in_place, cholesky_solve, MassFactor, Plant, Pose, State};
+use crate::plant::{
+    cholesky_in_place, cholesky_solve, Dynamics, MassFactor, Plant, Pose, State,
+};
 use crate::reference::RefSample;
 use crate::scenario::{Scenario, ValidScenario};
 use crate::sensing::{Sensor, SensorNoise};
@@ -54,12 +58,15 @@ pub struct ControlRecord {
     pub attitude_command: Option<AttitudeCommand>,
 }
 
-/// One episode of the aerial manipulator under the arbitrary-time controller.
+/// One episode of the aerial manipulator under the configured control law.
 #[derive(Debug, Clone)]
 pub struct Sim {
     scenario: Scenario,
     seed: u64,
-    model: Plant,
+    /// The controller's model (the scenario's nominal bodies; never perturbed).
+    nominal: Plant,
+    /// The true plant (the nominal bodies perturbed by the mismatch, with the payload once
+    /// attached).
     plant: Plant,
     mismatch: bool,
     dist: ExternalDisturbance,
@@ -68,12 +75,14 @@ pub struct Sim {
     d_cache: EvalCache,
     /// The multi-sine sum on the physics-step grid, at `step`.
     sines: SineGrid,
-    sensor: Option<SensorNoise>,
-    /// Latency and bias; `None` for the ideal sensor.
-    sensing: Option<Sensor>,
+    /// White measurement noise (`sensing.noise`); `None` without noise.
+    sensor_noise: Option<SensorNoise>,
+    /// Latency and bias (`sensing.latency_s`, `sensing.bias_xi`, `sensing.bias_xi_dot`); `None` for the ideal sensor.
+    sensor: Option<Sensor>,
     /// Rotors, motors and servos; `None` for the ideal actuation.
     actuator: Option<Actuator>,
-    /// Quadrotor thrust vectoring; `None` otherwise.
+    /// Quadrotor thrust vectoring for the laws that command a full generalised force
+    /// (`paper`, `pd`); `None` otherwise.
     vectoring: Option<Vectoring>,
     /// The actuator already advanced over the coming physics step (at the control update).
     actuator_advanced: bool,
@@ -84,6 +93,8 @@ pub struct Sim {
     payload_step: u64,
     fault_step: u64,
     estimator: AnyEstimator,
+    /// The control law.
+    law: AnyLaw,
     state: State,
     step: u64,
     n_steps: u64,
@@ -111,26 +122,42 @@ impl Sim {
     /// is checked again, so nothing can fail.
     pub fn from_valid(scenario: &ValidScenario, seed: u64) -> Self {
         let estimator = AnyEstimator::from_valid(&scenario.estimator);
-        let model = Plant::new(scenario.model);
+        let nominal = Plant::new(scenario.model);
+        let actuator = Actuator::new(&scenario.actuation, scenario.sim.dt);
+        let thrust_max = actuator
+            .as_ref()
+            .map_or(f64::INFINITY, Actuator::collective_max);
+        let law = AnyLaw::new(
+            &scenario.controller,
+            thrust_max,
+            scenario.actuation.tilt_limit_deg.to_radians(),
+        );
+        let vectoring = match law.law() {
+            Law::Geometric => None,
+            Law::Paper | Law::Pd => {
+                Vectoring::from_config(&scenario.actuation, scenario.sim.control_period())
+            }
+        };
         let mut sim = Sim {
             scenario: (**scenario).clone(),
             seed,
-            model,
-            plant: model,
+            nominal,
+            plant: nominal,
             mismatch: false,
             dist: scenario.disturbance.sample(seed, scenario.sim.duration),
             d_cache: EvalCache::default(),
             sines: SineGrid::default(),
-            sensor: None,
-            sensing: Sensor::new(&scenario.sensing, scenario.sim.control_period()),
-            actuator: Actuator::new(&scenario.actuation, scenario.sim.dt),
-            vectoring: Vectoring::from_config(&scenario.actuation, scenario.sim.control_period()),
+            sensor_noise: None,
+            sensor: Sensor::new(&scenario.sensing, scenario.sim.control_period()),
+            actuator,
+            vectoring,
             actuator_advanced: false,
             payload: None,
             rotor_fault: None,
             payload_step: u64::MAX,
             fault_step: u64::MAX,
             estimator,
+            law,
             state: State::default(),
             step: 0,
             n_steps: scenario.sim.n_steps(),
@@ -151,7 +178,7 @@ impl Sim {
         self.dist = sc.disturbance.sample(seed, sc.sim.duration);
         self.d_cache = EvalCache::default();
         self.sines = self.dist.sine_grid(sc.sim.dt);
-        self.sensor = sc.sensing.noise_generator(seed);
+        self.sensor_noise = sc.sensing.noise_generator(seed);
         let true_params = match &sc.disturbance.mismatch {
             Some(m) => m.perturb(&sc.model, seed),
             None => sc.model,
@@ -166,6 +193,7 @@ impl Sim {
         let xi_dot = Vec8::from_fn(|k, _| ini.xi_dot[k] + offset(ini.xi_dot_offset[k]));
         self.state = State { xi, xi_dot };
         self.estimator.reset();
+        self.law.reset();
         self.step = 0;
         self.terminated = None;
         self.acc = MetricsAccumulator::new(
@@ -175,7 +203,7 @@ impl Sim {
         );
         self.last = None;
         self.k1 = None;
-        if let Some(s) = self.sensing.as_mut() {
+        if let Some(s) = self.sensor.as_mut() {
             s.reset();
         }
         if let Some(a) = self.actuator.as_mut() {
@@ -405,113 +433,244 @@ impl Sim {
         None
     }
 
-    /// One control update (docs/model.md §3 order): measure, E14/E17, estimator (fuzzify,
-    /// interpolate, adapt, estimate), E16.
+    /// One control update (docs/model.md §3 order), stage by stage: measure, check the
+    /// error bound, command (the law), estimate, form the torque, shape it for the vehicle
+    /// (thrust vectoring or thrust along body z), actuate, the true disturbance, record.
     fn control_update(&mut self, ov: &Overrides) -> Option<ControlRecord> {
         let t = self.t();
-        let sc = &self.scenario;
-        let r = sc.reference.eval(t);
-        let (mut xi, mut xi_dot) = (self.state.xi, self.state.xi_dot);
-        if let Some(noise) = self.sensor.as_mut() {
-            let (n_xi, n_xi_dot) = noise.sample();
-            xi += n_xi;
-            xi_dot += n_xi_dot;
-        }
-        if let Some(sensing) = self.sensing.as_mut() {
-            let m = sensing.measure(State { xi, xi_dot });
-            (xi, xi_dot) = (m.xi, m.xi_dot);
-        }
+        let r = self.scenario.reference.eval(t);
+        let measured = self.measure();
+        let (xi, xi_dot) = (measured.xi, measured.xi_dot);
         // The controller sees the true state: its model evaluations are the plant's.
-        let measured_true = self.sensor.is_none() && self.sensing.is_none();
+        let measured_true = self.sensor_noise.is_none() && self.sensor.is_none();
         let eps1_true = r.xi - self.state.xi;
-        let bound = sc.sim.max_abs_error;
-        if !eps1_true.iter().all(|e| e.abs() <= bound) {
-            return self.terminate(if eps1_true.iter().all(|e| e.is_finite()) {
-                Termination::ErrorBound
-            } else {
-                Termination::NonFinite
-            });
+        if let Some(why) = error_bound(&eps1_true, self.scenario.sim.max_abs_error) {
+            return self.terminate(why);
         }
-        // Quadrotor: roll and pitch track the filtered thrust-vectoring command of the
-        // previous updates instead of the reference's (actuation::vectoring).
-        let mut r_law = r;
-        if let Some(v) = self.vectoring.as_mut() {
-            let (ph, th) = v.tracked(&xi);
-            for (k, c) in [(3, ph), (4, th)] {
-                (r_law.xi[k], r_law.xi_dot[k], r_law.xi_ddot[k]) = (c[0], c[1], c[2]);
-            }
-        }
-        let terms = law_terms(&sc.controller, t, ov.rho_1, ov.rho_2, &r_law, &xi, &xi_dot);
+        let r_law = self.law_reference(&r, &xi);
         let pose_measured = Pose::new(&xi, &xi_dot);
-        let dyn_n = self.model.dynamics_at(&pose_measured);
+        let dyn_n = self.nominal.dynamics_at(&pose_measured);
+        let out = self.command(t, &r_law, &measured, &dyn_n, ov);
+        let terms = out.terms;
         let Some(chol_n) = MassFactor::new(&dyn_n.m) else {
             return self.terminate(Termination::NonFinite);
         };
         let minv_delta = chol_n.solve(&terms.delta);
-        let d_ext = self.dist.eval_with_sines(t, &self.sines, &mut self.d_cache);
+        let (d_hat, d_ext) = self.estimate(t, &terms, &minv_delta, &dyn_n, &pose_measured, ov);
+        let tau = computed_torque(&dyn_n, &terms.accel, &d_hat, &ov.residual);
+        if !tau.iter().all(|v| v.is_finite()) || !minv_delta.iter().all(|v| v.is_finite()) {
+            return self.terminate(Termination::NonFinite);
+        }
+        let (tau, thrust, attitude_command) =
+            self.shape(&tau, &out, &r, &r_law, &dyn_n, &xi);
+        let (tau_app, saturated) = self.actuate(&tau, thrust, &xi);
         let exact = !self.mismatch && measured_true;
-        // The oracle knows the lumped disturbance, model mismatch included: with it E16
+        let Some((d, k1)) = self.true_disturbance(
+            &tau,
+            &tau_app,
+            &d_ext,
+            &dyn_n,
+            &chol_n,
+            &pose_measured,
+            exact,
+            measured_true,
+        ) else {
+            return self.terminate(Termination::NonFinite);
+        };
+        self.k1 = k1;
+        self.record_metrics(t, &eps1_true, &attitude_command, &d, &d_hat, &tau, saturated);
+        Some(ControlRecord {
+            t,
+            state: self.state,
+            measured,
+            reference: r,
+            terms,
+            d,
+            d_hat,
+            tau,
+            tau_applied: tau_app,
+            saturated,
+            rule_count: self.estimator.rule_count(),
+            attitude_command,
+        })
+    }
+
+    /// Measure: the true state plus white noise, then delayed and biased (`sensing`).
+    fn measure(&mut self) -> State {
+        let (mut xi, mut xi_dot) = (self.state.xi, self.state.xi_dot);
+        if let Some(noise) = self.sensor_noise.as_mut() {
+            let (n_xi, n_xi_dot) = noise.sample();
+            xi += n_xi;
+            xi_dot += n_xi_dot;
+        }
+        if let Some(sensor) = self.sensor.as_mut() {
+            let m = sensor.measure(State { xi, xi_dot });
+            (xi, xi_dot) = (m.xi, m.xi_dot);
+        }
+        State { xi, xi_dot }
+    }
+
+    /// The reference the law tracks: on the quadrotor (laws `paper` and `pd`), roll and
+    /// pitch follow the filtered thrust-vectoring command of the previous updates instead of
+    /// the reference's (actuation::vectoring).
+    fn law_reference(&mut self, r: &RefSample, xi: &Vec8) -> RefSample {
+        let mut r_law = *r;
+        if let Some(v) = self.vectoring.as_mut() {
+            let (ph, th) = v.tracked(xi);
+            for (k, c) in [(3, ph), (4, th)] {
+                (r_law.xi[k], r_law.xi_dot[k], r_law.xi_ddot[k]) = (c[0], c[1], c[2]);
+            }
+        }
+        r_law
+    }
+
+    /// Command: the law's errors, adaptation error and commanded acceleration (and the
+    /// geometric law's thrust and attitude) from the measured state.
+    fn command(
+        &mut self,
+        t: f64,
+        r_law: &RefSample,
+        measured: &State,
+        dyn_n: &Dynamics,
+        ov: &Overrides,
+    ) -> LawOutput {
+        let d_hat_prev = self.last.as_ref().map_or_else(Vec8::zeros, |r| r.d_hat);
+        self.law.command(&LawInput {
+            t,
+            reference: r_law,
+            xi: &measured.xi,
+            xi_dot: &measured.xi_dot,
+            dynamics: dyn_n,
+            overrides: ov,
+            d_hat_prev: &d_hat_prev,
+            dt: self.scenario.sim.control_period(),
+        })
+    }
+
+    /// Estimate: `d_hat` from the errors and `M^-1 delta` (the oracle: from the external
+    /// disturbance now and, under mismatch, what the nominal model misses for the law's
+    /// acceleration). Returns `d_hat` and the external disturbance now.
+    fn estimate(
+        &mut self,
+        t: f64,
+        terms: &LawTerms,
+        minv_delta: &Vec8,
+        dyn_n: &Dynamics,
+        pose_measured: &Pose,
+        ov: &Overrides,
+    ) -> (Vec8, Vec8) {
+        let d_ext = self.dist.eval_with_sines(t, &self.sines, &mut self.d_cache);
+        // The oracle knows the lumped disturbance, model mismatch included: with it the law
         // becomes exact feedback linearisation on the true model (see README).
         let oracle = self.estimator.kind() == EstimatorKind::Oracle;
         let d_oracle = if oracle && self.mismatch {
-            let dyn_t = self.plant.dynamics_at(&pose_measured);
-            let a = r_law.xi_ddot + terms.eps1 + terms.xi_term;
+            let dyn_t = self.plant.dynamics_at(pose_measured);
+            let a = terms.accel;
             d_ext + (dyn_n.m - dyn_t.m) * a + (dyn_n.h - dyn_t.h) + (dyn_n.g - dyn_t.g)
         } else {
             d_ext
         };
+        let sim = &self.scenario.sim;
         let d_hat = self.estimator.step(&EstimatorInput {
             eps1: &terms.eps1,
             eps2: &terms.eps2,
-            minv_delta: &minv_delta,
+            minv_delta,
             gamma_scale: ov.gamma_scale,
-            dt: sc.sim.dt * sc.sim.control_divisor as f64,
+            dt: sim.dt * sim.control_divisor as f64,
             d_true: &d_oracle,
         });
-        let tau = control(&dyn_n, &r_law, &terms, &d_hat, &ov.residual);
-        if !tau.iter().all(|v| v.is_finite()) || !minv_delta.iter().all(|v| v.is_finite()) {
-            return self.terminate(Termination::NonFinite);
+        (d_hat, d_ext)
+    }
+
+    /// Shape the law's generalised force for the vehicle. Quadrotor with `paper` or `pd`:
+    /// the force on `p` becomes a thrust and an attitude command, and the command sent
+    /// carries `T z_b` on `p` (actuation::vectoring). `geometric`, any vehicle: its thrust
+    /// along body z, the other rows corrected for that force. Otherwise `tau` unchanged.
+    /// Returns the command, the thrust (and whether it saturated) if any, and the attitude
+    /// the law tracked.
+    fn shape(
+        &mut self,
+        tau: &Vec8,
+        out: &LawOutput,
+        r: &RefSample,
+        r_law: &RefSample,
+        dyn_n: &Dynamics,
+        xi: &Vec8,
+    ) -> (Vec8, Option<(f64, bool)>, Option<AttitudeCommand>) {
+        if let Some(g) = &out.geometric {
+            let command = AttitudeCommand {
+                attitude: g.attitude,
+                rate: Vec3::new(0.0, 0.0, r.xi_dot[5]),
+                acceleration: Vec3::new(0.0, 0.0, r.xi_ddot[5]),
+                raw: g.attitude,
+                force: g.force,
+                thrust: g.thrust,
+                saturated: g.saturated,
+            };
+            return (
+                vectoring::vectored_command(tau, &dyn_n.m, g.thrust, xi),
+                Some((g.thrust, g.saturated)),
+                Some(command),
+            );
         }
-        // Quadrotor: E16's force on p becomes a thrust and an attitude command, and the
-        // command sent carries T z_b on p (actuation::vectoring).
-        let mut attitude_command = None;
-        let (tau, thrust) = match self.vectoring.as_mut() {
-            None => (tau, None),
-            Some(v) => {
-                let a = r_law.xi_ddot + terms.eps1 + terms.xi_term;
-                let f = vectoring::desired_force(&tau, &dyn_n.m, &a);
-                let (thrust, dec, clipped) = v.command(&f, r.xi[5], &xi);
-                attitude_command = Some(AttitudeCommand {
-                    attitude: Vec3::new(r_law.xi[3], r_law.xi[4], r_law.xi[5]),
-                    rate: Vec3::new(r_law.xi_dot[3], r_law.xi_dot[4], r_law.xi_dot[5]),
-                    acceleration: Vec3::new(r_law.xi_ddot[3], r_law.xi_ddot[4], r_law.xi_ddot[5]),
-                    raw: Vec3::new(dec.phi, dec.theta, r.xi[5]),
-                    force: f,
-                    thrust,
-                    saturated: clipped,
-                });
-                (
-                    vectoring::vectored_command(&tau, &dyn_n.m, thrust, &xi),
-                    Some((thrust, clipped)),
-                )
-            }
+        let Some(v) = self.vectoring.as_mut() else {
+            return (*tau, None, None);
         };
-        // Actuation: allocate at the measured attitude, then advance over the coming
-        // physics step at the true one (physics_step applies the result).
-        let (tau_app, saturated) = match self.actuator.as_mut() {
-            None => (tau, false),
+        let a = out.terms.accel;
+        let f = vectoring::desired_force(tau, &dyn_n.m, &a);
+        let (thrust, dec, clipped) = v.command(&f, r.xi[5], xi);
+        let command = AttitudeCommand {
+            attitude: Vec3::new(r_law.xi[3], r_law.xi[4], r_law.xi[5]),
+            rate: Vec3::new(r_law.xi_dot[3], r_law.xi_dot[4], r_law.xi_dot[5]),
+            acceleration: Vec3::new(r_law.xi_ddot[3], r_law.xi_ddot[4], r_law.xi_ddot[5]),
+            raw: Vec3::new(dec.phi, dec.theta, r.xi[5]),
+            force: f,
+            thrust,
+            saturated: clipped,
+        };
+        (
+            vectoring::vectored_command(tau, &dyn_n.m, thrust, xi),
+            Some((thrust, clipped)),
+            Some(command),
+        )
+    }
+
+    /// Actuate: allocate at the measured attitude, then advance over the coming physics
+    /// step at the true one (physics_step applies the result). Returns the generalised force
+    /// applied and whether the command saturated.
+    fn actuate(&mut self, tau: &Vec8, thrust: Option<(f64, bool)>, xi: &Vec8) -> (Vec8, bool) {
+        match self.actuator.as_mut() {
+            None => (*tau, false),
             Some(act) => {
                 let sat = match thrust {
-                    None => act.command(&tau, &xi),
-                    Some((th, clipped)) => act.command_thrust(th, &tau, &xi) || clipped,
+                    None => act.command(tau, xi),
+                    Some((th, clipped)) => act.command_thrust(th, tau, xi) || clipped,
                 };
                 self.actuator_advanced = true;
                 (act.advance(&self.state.xi), sat)
             }
-        };
+        }
+    }
+
+    /// The true lumped disturbance, what the nominal model misses (`M_n a + h_n + G_n -
+    /// tau` with the plant's true acceleration `a`), and that acceleration when it was
+    /// computed (reused as RK4's first stage). `None` when the true mass matrix does not
+    /// factor.
+    #[allow(clippy::too_many_arguments)]
+    fn true_disturbance(
+        &self,
+        tau: &Vec8,
+        tau_app: &Vec8,
+        d_ext: &Vec8,
+        dyn_n: &Dynamics,
+        chol_n: &MassFactor,
+        pose_measured: &Pose,
+        exact: bool,
+        measured_true: bool,
+    ) -> Option<(Vec8, Option<Vec8>)> {
         let actuated = self.actuator.is_some();
-        // The true lumped disturbance: what the nominal model misses, M_n a + h_n + G_n - tau.
-        let (d, k1) = if exact {
+        let (tau, tau_app, d_ext) = (*tau, *tau_app, *d_ext);
+        Some(if exact {
             (
                 if actuated {
                     d_ext + (tau_app - tau)
@@ -524,7 +683,7 @@ impl Sim {
             // Both models at the true state share its kinematics (the measured one's when
             // the controller sees the true state).
             let pose_true = if measured_true {
-                pose_measured
+                *pose_measured
             } else {
                 Pose::new(&self.state.xi, &self.state.xi_dot)
             };
@@ -532,54 +691,53 @@ impl Sim {
             // The dense Cholesky of `dyn_t.m`, as nalgebra's (`cholesky_in_place`).
             let mut chol_t = dyn_t.m;
             if !cholesky_in_place(&mut chol_t) {
-                return self.terminate(Termination::NonFinite);
+                return None;
             }
             let acc = cholesky_solve(&chol_t, &(tau_app + d_ext - dyn_t.h - dyn_t.g));
             // Without sensor noise the controller already evaluated the model here.
             let dn = if measured_true {
-                dyn_n
+                *dyn_n
             } else {
-                self.model.dynamics_at(&pose_true)
+                self.nominal.dynamics_at(&pose_true)
             };
             (dn.m * acc + dn.h + dn.g - tau, Some(acc))
         } else if actuated {
             (d_ext + (tau_app - tau), None)
         } else {
             (d_ext, None)
-        };
-        self.k1 = k1;
-        // Quadrotor: roll and pitch are reported against the attitude the law tracked (the
-        // reference's level attitude cannot be held while the vehicle tilts to push
-        // sideways); docs/model.md §7.
-        let mut eps1_report = eps1_true;
-        if let Some(c) = &attitude_command {
+        })
+    }
+
+    /// Record: the §7 metrics' sample of this update. On the quadrotor (and with the
+    /// geometric law) roll and pitch are reported against the attitude the law tracked (the
+    /// reference's level attitude cannot be held while the vehicle tilts to push sideways);
+    /// docs/model.md §7.
+    #[allow(clippy::too_many_arguments)]
+    fn record_metrics(
+        &mut self,
+        t: f64,
+        eps1_true: &Vec8,
+        attitude_command: &Option<AttitudeCommand>,
+        d: &Vec8,
+        d_hat: &Vec8,
+        tau: &Vec8,
+        saturated: bool,
+    ) {
+        let mut eps1_report = *eps1_true;
+        if let Some(c) = attitude_command {
             eps1_report[3] = c.attitude.x - self.state.xi[3];
             eps1_report[4] = c.attitude.y - self.state.xi[4];
         }
         self.acc.push(&Sample {
             t,
             eps1: &eps1_report,
-            d: &d,
-            d_hat: &d_hat,
-            tau: &tau,
+            d,
+            d_hat,
+            tau,
         });
         if let Some(act) = &self.actuator {
             self.acc.push_actuation(saturated, act.applied_thrusts());
         }
-        Some(ControlRecord {
-            t,
-            state: self.state,
-            measured: State { xi, xi_dot },
-            reference: r,
-            terms,
-            d,
-            d_hat,
-            tau,
-            tau_applied: tau_app,
-            saturated,
-            rule_count: self.estimator.rule_count(),
-            attitude_command,
-        })
     }
 
     fn physics_step(&mut self) {
@@ -670,5 +828,17 @@ impl Sim {
         let remaining = self.n_steps.saturating_sub(self.step);
         self.step_with(remaining, ov, on_control)?;
         Ok(self.metrics())
+    }
+}
+
+/// Check termination: the true error beyond `bound` (m or rad) ends the episode, as
+/// non-finite if it is not a number.
+fn error_bound(eps1_true: &Vec8, bound: f64) -> Option<Termination> {
+    if eps1_true.iter().all(|e| e.abs() <= bound) {
+        None
+    } else if eps1_true.iter().all(|e| e.is_finite()) {
+        Some(Termination::ErrorBound)
+    } else {
+        Some(Termination::NonFinite)
     }
 }

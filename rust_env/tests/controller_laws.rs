@@ -28,6 +28,7 @@ fn cfg(post_ta: PostTa) -> ControllerConfig {
         t_floor: 0.03,
         post_ta,
         s_hold: 0.37,
+        ..ControllerConfig::default()
     }
 }
 

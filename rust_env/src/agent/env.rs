@@ -4,7 +4,7 @@
 use serde::{Deserialize, Serialize};
 
 use crate::actuation::{ActuationModel, MAX_ROTORS};
-use crate::controller::Overrides;
+use crate::controller::{Law, Overrides};
 use crate::error::{check, Category, ConfigError, Loc, Termination};
 use crate::estimator::Estimator;
 use crate::metrics::Metrics;
@@ -88,9 +88,11 @@ pub const DEFAULT_GAIN_RANGE: [[f64; 2]; 3] = [[0.5, 1.25], [0.5, 1.25], [0.03, 
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
 #[serde(rename_all = "lowercase")]
 pub enum ActionMode {
-    /// An additive generalised force on top of the paper's control (8 components).
+    /// An additive generalised force on top of the law's control (8 components).
     Residual,
-    /// A schedule of `rho_1`, `rho_2` and the `Gamma` scale (3 components).
+    /// A schedule of `rho_1`, `rho_2` and the `Gamma` scale (3 components); with the PD or
+    /// the geometric law, of the stiffness and damping multipliers and the `Gamma` scale
+    /// ([`Overrides::stiffness_scale`], [`Overrides::damping_scale`]).
     Gains,
 }
 
@@ -495,8 +497,19 @@ impl AgentEnv {
                         lo.powf(-a[k])
                     }
                 };
-                ov.rho_1 *= f(0);
-                ov.rho_2 *= f(1);
+                // The first two factors act on the selected law's own gains: `rho_1`,
+                // `rho_2` for the paper's; stiffness (every `Kp`, and the integral gain)
+                // and damping (every `Kd`) for the PD and the geometric cascade.
+                match self.sim.scenario().controller.law {
+                    Law::Paper => {
+                        ov.rho_1 *= f(0);
+                        ov.rho_2 *= f(1);
+                    }
+                    Law::Pd | Law::Geometric => {
+                        ov.stiffness_scale = f(0);
+                        ov.damping_scale = f(1);
+                    }
+                }
                 ov.gamma_scale = f(2);
             }
         }
