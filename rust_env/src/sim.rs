@@ -127,10 +127,13 @@ impl Sim {
         let thrust_max = actuator
             .as_ref()
             .map_or(f64::INFINITY, Actuator::collective_max);
+        let h = scenario.sim.control_period();
         let law = AnyLaw::new(
             &scenario.controller,
             thrust_max,
             scenario.actuation.tilt_limit_deg.to_radians(),
+            scenario.sensing.delay_updates(h),
+            h,
         );
         let vectoring = match law.law() {
             Law::Geometric => None,

@@ -218,6 +218,7 @@ fn closed_loop_records_follow_e16_before_at_floor_and_after_t_a() {
         rho_2: RHO_2,
         gamma_scale: 1.0,
         residual: Vec8::from([0.2, -0.15, 0.33, -0.021, 0.017, 0.034, -0.045, 0.026]),
+        ..Overrides::nominal(&sc.controller)
     };
     let plant = Plant::new(sc.model);
     let c = sc.controller;

@@ -21,7 +21,7 @@
 
 use serde::{Deserialize, Serialize};
 
-use super::{gains_from_frequency, ControlLaw, LawInput, LawOutput, LawTerms};
+use super::{gains_from_frequency, ControlLaw, LatencyPredictor, LawInput, LawOutput, LawTerms};
 use crate::error::{check, ConfigError};
 use crate::types::Vec8;
 
@@ -48,6 +48,11 @@ pub struct PdGains {
     /// Clamp of the integrator state per channel, m s / rad s, `>= 0`. Default
     /// [`DEFAULT_INTEGRAL_LIMIT`].
     pub integral_limit: [f64; 8],
+    /// Predict the measured state forward over the sensor latency (`sensing.latency_s`)
+    /// with the commanded accelerations ([`LatencyPredictor`]). Default true; no effect
+    /// without latency.
+    #[serde(deserialize_with = "crate::error::strict_bool")]
+    pub predict_latency: bool,
 }
 
 impl Default for PdGains {
@@ -57,6 +62,7 @@ impl Default for PdGains {
             zeta: [1.0; 8],
             ki: [0.0; 8],
             integral_limit: [DEFAULT_INTEGRAL_LIMIT; 8],
+            predict_latency: true,
         }
     }
 }
@@ -95,6 +101,7 @@ pub struct ComputedTorque {
     limit: Vec8,
     /// `z = int eps1 dt`, clamped, m s / rad s.
     integral: Vec8,
+    predictor: LatencyPredictor,
 }
 
 impl ComputedTorque {
@@ -107,7 +114,14 @@ impl ComputedTorque {
             ki: Vec8::from(gains.ki),
             limit: Vec8::from(gains.integral_limit),
             integral: Vec8::zeros(),
+            predictor: LatencyPredictor::new(0, 0.0),
         }
+    }
+
+    /// The same law predicting over the sensor latency with `p`.
+    pub fn with_predictor(mut self, p: LatencyPredictor) -> Self {
+        self.predictor = p;
+        self
     }
 
     /// The integrator state, m s / rad s.
@@ -119,8 +133,9 @@ impl ComputedTorque {
 impl ControlLaw for ComputedTorque {
     fn command(&mut self, i: &LawInput) -> LawOutput {
         let r = i.reference;
-        let eps1 = r.xi - i.xi;
-        let eps2 = r.xi_dot - i.xi_dot;
+        let (xi, xi_dot) = self.predictor.predict(i.xi, i.xi_dot);
+        let eps1 = r.xi - xi;
+        let eps2 = r.xi_dot - xi_dot;
         let (ks, kd_s) = (i.overrides.stiffness_scale, i.overrides.damping_scale);
         let mut accel = Vec8::zeros();
         let mut delta = Vec8::zeros();
@@ -138,6 +153,7 @@ impl ControlLaw for ComputedTorque {
             accel[k] = a;
             delta[k] = eps2[k] + kp / kd * eps1[k];
         }
+        self.predictor.push(&accel);
         LawOutput {
             terms: LawTerms {
                 eps1,
@@ -152,5 +168,6 @@ impl ControlLaw for ComputedTorque {
 
     fn reset(&mut self) {
         self.integral = Vec8::zeros();
+        self.predictor.reset();
     }
 }

@@ -41,7 +41,7 @@
 
 use serde::{Deserialize, Serialize};
 
-use super::{ControlLaw, LawInput, LawOutput, LawTerms};
+use super::{ControlLaw, LatencyPredictor, LawInput, LawOutput, LawTerms};
 use crate::actuation::rotors::euler_rate_matrix_inv;
 use crate::actuation::vectoring::{collective_thrust, decompose};
 use crate::error::{check, ConfigError};
@@ -64,6 +64,10 @@ pub struct GeometricGains {
     pub joint_omega: f64,
     /// Joint damping ratio, `> 0`. Default 1.
     pub joint_zeta: f64,
+    /// Predict the measured state forward over the sensor latency, as the PD's
+    /// ([`LatencyPredictor`]). Default true; no effect without latency.
+    #[serde(deserialize_with = "crate::error::strict_bool")]
+    pub predict_latency: bool,
 }
 
 impl Default for GeometricGains {
@@ -75,6 +79,7 @@ impl Default for GeometricGains {
             attitude_zeta: 1.0,
             joint_omega: 12.0,
             joint_zeta: 1.0,
+            predict_latency: true,
         }
     }
 }
@@ -117,12 +122,13 @@ pub struct GeometricCommand {
     pub saturated: bool,
 }
 
-/// The geometric cascade of one episode (stateless).
-#[derive(Debug, Clone, Copy, PartialEq)]
+/// The geometric cascade of one episode (its state: the latency predictor's history).
+#[derive(Debug, Clone, PartialEq)]
 pub struct Geometric {
     gains: GeometricGains,
     thrust_max: f64,
     tilt_limit: f64,
+    predictor: LatencyPredictor,
 }
 
 /// `vee` of a skew-symmetric matrix.
@@ -150,7 +156,14 @@ impl Geometric {
             gains: *gains,
             thrust_max,
             tilt_limit,
+            predictor: LatencyPredictor::new(0, 0.0),
         }
+    }
+
+    /// The same law predicting over the sensor latency with `p`.
+    pub fn with_predictor(mut self, p: LatencyPredictor) -> Self {
+        self.predictor = p;
+        self
     }
 }
 
@@ -162,7 +175,9 @@ impl ControlLaw for Geometric {
         let (kx, kv) = gain(g.position_omega, g.position_zeta);
         let (kr, kw) = gain(g.attitude_omega, g.attitude_zeta);
         let (kq, kqd) = gain(g.joint_omega, g.joint_zeta);
-        let (r, xi, xi_dot, dy) = (i.reference, i.xi, i.xi_dot, i.dynamics);
+        let (r, dy) = (i.reference, i.dynamics);
+        let (xi_p, xi_dot_p) = self.predictor.predict(i.xi, i.xi_dot);
+        let (xi, xi_dot) = (&xi_p, &xi_dot_p);
 
         let mut eps1 = r.xi - xi;
         let mut eps2 = r.xi_dot - xi_dot;
@@ -208,6 +223,7 @@ impl ControlLaw for Geometric {
             _ => kq / kqd,
         };
         let delta = Vec8::from_fn(|k, _| eps2[k] + lambda(k) * eps1[k]);
+        self.predictor.push(&accel);
         LawOutput {
             terms: LawTerms {
                 eps1,
@@ -227,5 +243,7 @@ impl ControlLaw for Geometric {
         }
     }
 
-    fn reset(&mut self) {}
+    fn reset(&mut self) {
+        self.predictor.reset();
+    }
 }

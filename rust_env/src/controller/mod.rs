@@ -314,14 +314,25 @@ pub enum AnyLaw {
 impl AnyLaw {
     /// The law a validated scenario selects; `thrust_max` is the largest collective thrust
     /// the actuation gives (N, `inf` when ideal) and `tilt_limit` the largest commanded
-    /// tilt (rad), both used by the geometric law only.
-    pub fn new(cfg: &ControllerConfig, thrust_max: f64, tilt_limit: f64) -> Self {
+    /// tilt (rad), both used by the geometric law only; the PD and geometric laws predict
+    /// over `latency` control periods of `h` s when their `predict_latency` is on.
+    pub fn new(
+        cfg: &ControllerConfig,
+        thrust_max: f64,
+        tilt_limit: f64,
+        latency: usize,
+        h: f64,
+    ) -> Self {
+        let predictor = |on: bool| LatencyPredictor::new(if on { latency } else { 0 }, h);
         match cfg.law {
             Law::Paper => AnyLaw::Paper(Paper::new(cfg)),
-            Law::Pd => AnyLaw::Pd(ComputedTorque::new(&cfg.pd)),
-            Law::Geometric => {
-                AnyLaw::Geometric(Geometric::new(&cfg.geometric, thrust_max, tilt_limit))
-            }
+            Law::Pd => AnyLaw::Pd(ComputedTorque::new(&cfg.pd).with_predictor(predictor(
+                cfg.pd.predict_latency,
+            ))),
+            Law::Geometric => AnyLaw::Geometric(
+                Geometric::new(&cfg.geometric, thrust_max, tilt_limit)
+                    .with_predictor(predictor(cfg.geometric.predict_latency)),
+            ),
         }
     }
 
@@ -368,4 +379,59 @@ pub fn gains_from_frequency(omega: &[f64; 8], zeta: &[f64; 8]) -> ([f64; 8], [f6
         std::array::from_fn(|k| omega[k] * omega[k]),
         std::array::from_fn(|k| 2.0 * zeta[k] * omega[k]),
     )
+}
+
+/// Latency compensation for the PD and geometric laws: the measured state is the true one
+/// `n` control periods old (`sensing.latency_s`), so the law predicts it forward over those
+/// periods with the accelerations it commanded in them, each held over its period
+/// (`x += v h + a h^2 / 2`, `v += a h`). Under feedback linearisation the plant's
+/// acceleration is the commanded one up to the disturbance, the estimate's error and the
+/// actuators' lag, which the prediction leaves to the feedback. Without it the 10-ms latency
+/// of the `realistic` level costs the loops about 0.15-0.2 rad of phase at their crossover,
+/// and the PD's attitude loop loses the level (docs/model.md §5).
+#[derive(Debug, Clone, PartialEq)]
+pub struct LatencyPredictor {
+    h: f64,
+    /// The last `n` commanded accelerations, a ring with `head` the oldest.
+    ring: Vec<Vec8>,
+    head: usize,
+}
+
+impl LatencyPredictor {
+    /// A predictor over `n` control periods of `h` s (`n = 0`: the identity).
+    pub fn new(n: usize, h: f64) -> Self {
+        LatencyPredictor {
+            h,
+            ring: vec![Vec8::zeros(); n],
+            head: 0,
+        }
+    }
+
+    /// The state `n` periods after the measured `(xi, xi_dot)`.
+    pub fn predict(&self, xi: &Vec8, xi_dot: &Vec8) -> (Vec8, Vec8) {
+        let (mut x, mut v) = (*xi, *xi_dot);
+        let n = self.ring.len();
+        let h = self.h;
+        for j in 0..n {
+            let a = &self.ring[(self.head + j) % n];
+            x += v * h + a * (0.5 * h * h);
+            v += a * h;
+        }
+        (x, v)
+    }
+
+    /// Records this update's commanded acceleration (drops the oldest).
+    pub fn push(&mut self, a: &Vec8) {
+        let n = self.ring.len();
+        if n > 0 {
+            self.ring[self.head] = *a;
+            self.head = (self.head + 1) % n;
+        }
+    }
+
+    /// Clears the history (an episode starts at rest relative to its commands).
+    pub fn reset(&mut self) {
+        self.ring.iter_mut().for_each(|a| *a = Vec8::zeros());
+        self.head = 0;
+    }
 }

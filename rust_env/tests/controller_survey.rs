@@ -1,0 +1,65 @@
+//! The survey behind docs/model.md §5's table of the new laws (ignored: about a minute):
+//! every hardware level x law x estimator x seeds 0..8, 40-s episodes, printing survival,
+//! the end time and the position RMSE over `[t_a, T]`.
+//!
+//! `cargo test --release --test controller_survey -- --ignored --nocapture`
+//! (`UAM_SURVEY_LAWS=pd,geometric`, `UAM_SURVEY_LEVELS=...`, `UAM_SURVEY_ESTIMATORS=...`
+//! narrow it).
+
+use rayon::prelude::*;
+use uam_env::controller::Law;
+use uam_env::{EstimatorKind, Overrides, Scenario, Sim};
+
+fn list(var: &str, default: &str) -> Vec<String> {
+    std::env::var(var)
+        .unwrap_or_else(|_| default.into())
+        .split(',')
+        .map(str::to_string)
+        .collect()
+}
+
+#[test]
+#[ignore]
+fn survey_laws_on_the_hardware_levels() {
+    let laws = list("UAM_SURVEY_LAWS", "pd,geometric");
+    let levels = list("UAM_SURVEY_LEVELS", "actuated,realistic,underactuated,hard");
+    let ests = list("UAM_SURVEY_ESTIMATORS", "none,oracle,kfri");
+    for level in &levels {
+        for law in &laws {
+            for est in &ests {
+                let mut sc = Scenario::preset(level).expect("a preset");
+                sc.controller.law = match law.as_str() {
+                    "pd" => Law::Pd,
+                    "geometric" => Law::Geometric,
+                    _ => Law::Paper,
+                };
+                sc.estimator.kind = EstimatorKind::ALL
+                    .into_iter()
+                    .find(|k| k.as_str() == est)
+                    .expect("an estimator");
+                let rows: Vec<_> = (0..8u64)
+                    .into_par_iter()
+                    .map(|seed| {
+                        let mut sim = Sim::with_seed(&sc, seed).unwrap();
+                        let m = sim.run(&Overrides::nominal(&sc.controller), |_| {}).unwrap();
+                        let pos = ["x", "y", "z"]
+                            .iter()
+                            .map(|k| m.steady_state_rmse[*k].powi(2))
+                            .sum::<f64>()
+                            .sqrt();
+                        (seed, m.terminated, m.t_end, pos, m.actuator_saturation_fraction)
+                    })
+                    .collect();
+                let alive = rows.iter().filter(|r| r.1.is_none()).count();
+                println!("{level} {law} {est}: {alive}/8 fly 40 s");
+                for (seed, term, t_end, pos, sat) in rows {
+                    println!(
+                        "  seed {seed}: {} t_end {t_end:.2} s, position RMSE {pos:.2} cm, saturated {:.3}",
+                        term.map_or("alive", |t| t.as_str()),
+                        sat.unwrap_or(0.0)
+                    );
+                }
+            }
+        }
+    }
+}
