@@ -25,10 +25,12 @@ use super::{gains_from_frequency, ControlLaw, LatencyPredictor, LawInput, LawOut
 use crate::error::{check, ConfigError};
 use crate::types::Vec8;
 
-/// Default natural frequencies, rad/s: 6 on position, 20 on the attitude, 12 on the joints
-/// (the bandwidths at which a critically damped computed-torque PD flies the `realistic`
-/// and `actuated` hexarotors, docs/model.md §5).
-pub const DEFAULT_PD_OMEGA: [f64; 8] = [6.0, 6.0, 6.0, 20.0, 20.0, 20.0, 12.0, 12.0];
+/// Default natural frequencies, rad/s: 4 on position, 20 on the attitude, 12 on the joints.
+/// Measured (docs/model.md §5.1, estimator `none`, seeds 0-7, 40 s): with the latency
+/// predictor 4 / 20 / 12 flies 8 of 8 `realistic` and `actuated` episodes; 6 or 5 on
+/// position loses `realistic` seed 3 at 15-17 s, 25 on the attitude every seed within 3 s,
+/// 10 on the joints seed 0.
+pub const DEFAULT_PD_OMEGA: [f64; 8] = [4.0, 4.0, 4.0, 20.0, 20.0, 20.0, 12.0, 12.0];
 
 /// Default integrator limit, m s (position) / rad s (angles): a 10-cm (0.1-rad) error held
 /// for 1 s, when the integral term is switched on.

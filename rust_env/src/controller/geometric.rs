@@ -52,11 +52,13 @@ use crate::types::{Mat3, Vec3, Vec8};
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
 pub struct GeometricGains {
-    /// Position natural frequency, rad/s, `> 0`. Default 6.
+    /// Position natural frequency, rad/s, `> 0`. Default 4 (as the PD's).
     pub position_omega: f64,
     /// Position damping ratio, `> 0`. Default 1.
     pub position_zeta: f64,
-    /// Attitude (SO(3)) natural frequency, rad/s, `> 0`. Default 20.
+    /// Attitude (SO(3)) natural frequency, rad/s, `> 0`. Default 12: on the quadrotor with
+    /// 30-ms motors 20 loses every episode within 0.2-4 s even without disturbance, 12
+    /// flies that case (docs/model.md §5.1).
     pub attitude_omega: f64,
     /// Attitude damping ratio, `> 0`. Default 1.
     pub attitude_zeta: f64,
@@ -73,9 +75,9 @@ pub struct GeometricGains {
 impl Default for GeometricGains {
     fn default() -> Self {
         GeometricGains {
-            position_omega: 6.0,
+            position_omega: 4.0,
             position_zeta: 1.0,
-            attitude_omega: 20.0,
+            attitude_omega: 12.0,
             attitude_zeta: 1.0,
             joint_omega: 12.0,
             joint_zeta: 1.0,
