@@ -5,7 +5,7 @@
 //!
 //! 1. **Position and joints, PD + feed-forward:** `a_p = p_d'' + kx e_p + kv e_v`,
 //!    `a_q = q_d'' + kq e_q + kqd e_q'` (errors `xi_d - xi`).
-//! 2. **Desired force** `f_d = (h + G + M a)_p - d_hat_p` with the base's angular
+//! 2. **Desired force** `f_d = (h + G + M a)_p - d_hat_p + r_p` (`r` the residual) with the base's angular
 //!    acceleration left out of `a` (`a = [a_p, 0, a_q]`): the force on the base that gives
 //!    it `a_p` while the arm accelerates as asked, the arm's reaction fed forward through
 //!    the coupled `M_pq`. The attitude acceleration is left out for the reason of
@@ -191,7 +191,7 @@ impl ControlLaw for Geometric {
             accel[k] = r.xi_ddot[k] + kq * eps1[k] + kqd * eps2[k];
         }
         // Step 2: accel's attitude rows are still zero here.
-        let tau0 = dy.h + dy.g + dy.m * accel - i.d_hat_prev;
+        let tau0 = dy.h + dy.g + dy.m * accel - i.d_hat_prev + i.overrides.residual;
         let f_d = Vec3::new(tau0[0], tau0[1], tau0[2]);
         let (psi_d, psi_d_dot, psi_d_ddot) = (r.xi[5], r.xi_dot[5], r.xi_ddot[5]);
         let dec = decompose(&f_d, psi_d, self.tilt_limit);
