@@ -680,3 +680,240 @@ fn closed_loop_thrusts_stay_in_limits_over_random_actions_seeds_and_levels() {
         "the property saw saturation ({updates_at_limit})"
     );
 }
+
+// ------------------------------------------------------------ saturated allocation
+
+/// The saturation priority problem solved as before the closed form, by bisection on the
+/// torque scale to `steps` halvings: an independent formulation of the same problem.
+/// Returns `(lambda, s_z, s_xy, thrust)`.
+fn bisected_allocation(
+    alloc: &Allocator,
+    fb: &Vec3,
+    tb: &Vec3,
+    u_max: f64,
+    steps: usize,
+) -> (f64, f64, f64, Vec<f64>) {
+    let n = alloc.len();
+    let zero = Vec3::zeros();
+    let u_t = alloc.solve(&zero, tb);
+    let u_z = alloc.solve(&Vec3::new(0.0, 0.0, fb.z), &zero);
+    let u_xy = alloc.solve(&Vec3::new(fb.x, fb.y, 0.0), &zero);
+    let interval = |l: f64| scale_interval(&u_t[..n], l, &u_z[..n], u_max);
+    let lambda = if interval(1.0).is_some() {
+        1.0
+    } else {
+        let (mut lo, mut hi) = (0.0, 1.0);
+        for _ in 0..steps {
+            let mid = 0.5 * (lo + hi);
+            if interval(mid).is_some() {
+                lo = mid;
+            } else {
+                hi = mid;
+            }
+        }
+        lo
+    };
+    let s_z = interval(lambda).map_or(0.0, |(_, hi)| hi);
+    let base: Vec<f64> = (0..n).map(|i| lambda * u_t[i] + s_z * u_z[i]).collect();
+    // A rotor that s_z put at a limit may sit an ulp beyond it; the interval is taken from
+    // the limit itself (else a rotor that the lateral force does not load, as every rotor of
+    // the quadrotor, would leave no lateral scale at all).
+    let clamped: Vec<f64> = base.iter().map(|b| b.clamp(0.0, u_max)).collect();
+    let s_xy = scale_interval(&clamped, 1.0, &u_xy[..n], u_max).map_or(0.0, |(_, hi)| hi);
+    let thrust = (0..n)
+        .map(|i| (base[i] + s_xy * u_xy[i]).clamp(0.0, u_max))
+        .collect();
+    (lambda, s_z, s_xy, thrust)
+}
+
+/// The scales `s in [0, 1]` with `0 <= lambda base[i] + s dir[i] <= u_max` for every `i`, as
+/// `[lo, hi]`, or `None`.
+fn scale_interval(base: &[f64], lambda: f64, dir: &[f64], u_max: f64) -> Option<(f64, f64)> {
+    let (mut lo, mut hi) = (0.0f64, 1.0f64);
+    for (&b, &d) in base.iter().zip(dir) {
+        let b = lambda * b;
+        if d > 0.0 {
+            lo = lo.max(-b / d);
+            hi = hi.min((u_max - b) / d);
+        } else if d < 0.0 {
+            lo = lo.max((u_max - b) / d);
+            hi = hi.min(-b / d);
+        } else if !(0.0..=u_max).contains(&b) {
+            return None;
+        }
+    }
+    (lo <= hi).then_some((lo, hi))
+}
+
+/// Random body wrenches from well inside the limits to far outside (both signs of the
+/// body-z force, zero included), for both rotor sets.
+fn random_wrenches(seed: u64, count: usize) -> Vec<(ActuationConfig, Vec3, Vec3)> {
+    let mut rng = ChaCha8Rng::seed_from_u64(seed);
+    let mut out = Vec::new();
+    for cfg in [ActuationConfig::hexarotor(), ActuationConfig::quadrotor()] {
+        for k in 0..count {
+            let big = [0.3, 1.0, 3.0, 10.0][k % 4];
+            let fz = match k % 7 {
+                0 => 0.0,
+                1 => -rng.gen_range(0.0..20.0),
+                _ => rng.gen_range(0.0..4.0 * m_tot_g()),
+            };
+            let fb = Vec3::new(
+                rng.gen_range(-5.0..5.0) * big,
+                rng.gen_range(-5.0..5.0) * big,
+                fz,
+            );
+            let tb = Vec3::new(
+                rng.gen_range(-0.5..0.5) * big,
+                rng.gen_range(-0.5..0.5) * big,
+                rng.gen_range(-0.1..0.1) * big,
+            );
+            out.push((cfg, fb, tb));
+        }
+    }
+    out
+}
+
+#[test]
+fn saturated_allocation_equals_the_converged_bisection_of_the_priority_problem() {
+    let (mut saturated, mut torque_cut) = (0, 0);
+    for (cfg, fb, tb) in random_wrenches(11, 3000) {
+        let alloc = Allocator::new(&RotorSet::from_config(&cfg)).unwrap();
+        let m = cfg.thrust_max_n;
+        let a = alloc.allocate(&fb, &tb, m);
+        let (lambda, s_z, s_xy, thrust) = bisected_allocation(&alloc, &fb, &tb, m, 200);
+        let what = format!("{:?} f_b {fb:?} tau_b {tb:?}", cfg.model);
+        assert!(
+            (a.torque_scale - lambda).abs() <= 1e-12,
+            "lambda {what}: {a:?} vs {lambda}"
+        );
+        assert!(
+            (a.force_scale - s_z).abs() <= 1e-12,
+            "s_z {what}: {a:?} vs {s_z}"
+        );
+        assert!(
+            (a.lateral_scale - s_xy).abs() <= 1e-12,
+            "s_xy {what}: {a:?} vs {s_xy}"
+        );
+        for (i, (&f, &g)) in a.thrust.iter().zip(&thrust).enumerate() {
+            assert!((f - g).abs() <= 1e-12 * m, "rotor {i} {what}: {f} vs {g}");
+        }
+        saturated += usize::from(a.saturated);
+        torque_cut += usize::from(a.torque_scale < 1.0);
+    }
+    assert!(
+        saturated > 2000 && torque_cut > 500,
+        "{saturated} saturated, {torque_cut} with the torque cut"
+    );
+}
+
+/// `x` nudged up by a small relative amount (and an absolute one at 0): far below what a
+/// search to a tolerance leaves (8 bisection steps: 4e-3), far above the rounding of a
+/// thrust of a few N.
+fn nudged(x: f64) -> f64 {
+    x * (1.0 + 1e-8) + 1e-8
+}
+
+#[test]
+fn saturated_scales_are_the_largest_feasible_and_the_result_is_feasible() {
+    let (mut n_lambda, mut n_z, mut n_xy) = (0, 0, 0);
+    for (cfg, fb, tb) in random_wrenches(12, 3000) {
+        let alloc = Allocator::new(&RotorSet::from_config(&cfg)).unwrap();
+        let (n, m) = (alloc.len(), cfg.thrust_max_n);
+        let a = alloc.allocate(&fb, &tb, m);
+        let what = format!("{:?} f_b {fb:?} tau_b {tb:?}: {a:?}", cfg.model);
+        let zero = Vec3::zeros();
+        let u_t = alloc.solve(&zero, &tb);
+        let u_z = alloc.solve(&Vec3::new(0.0, 0.0, fb.z), &zero);
+        let u_xy = alloc.solve(&Vec3::new(fb.x, fb.y, 0.0), &zero);
+        let (l, sz, sxy) = (a.torque_scale, a.force_scale, a.lateral_scale);
+        for s in [l, sz, sxy] {
+            assert!((0.0..=1.0).contains(&s), "scale {s} {what}");
+        }
+        // Feasible: the command is the three parts so scaled, in the limits before the
+        // clipping (which only removes rounding).
+        for i in 0..n {
+            let u = l * u_t[i] + sz * u_z[i] + sxy * u_xy[i];
+            assert!((-1e-12..=m + 1e-12).contains(&u), "rotor {i} at {u} {what}");
+            assert!((a.thrust[i] - u).abs() <= 1e-12, "rotor {i} {what}");
+            assert!((0.0..=m).contains(&a.thrust[i]), "rotor {i} {what}");
+        }
+        if !a.saturated {
+            assert_eq!((l, sz, sxy), (1.0, 1.0, 1.0));
+            continue;
+        }
+        // Optimal, in the order of priority: a larger torque scale leaves no body-z scale in
+        // [0, 1]; with the torque scale kept, a larger body-z scale, and with both kept a
+        // larger lateral scale, put some rotor out of its range.
+        let out = |u: f64| !(0.0..=m).contains(&u);
+        if l < 1.0 {
+            n_lambda += 1;
+            let up = nudged(l);
+            assert!(
+                scale_interval(&u_t[..n], up, &u_z[..n], m).is_none(),
+                "torque scale {up} still feasible {what}"
+            );
+        }
+        if sz < 1.0 {
+            n_z += 1;
+            let up = nudged(sz);
+            assert!(
+                (0..n).any(|i| out(l * u_t[i] + up * u_z[i])),
+                "body-z scale {up} still feasible {what}"
+            );
+        }
+        if sxy < 1.0 {
+            n_xy += 1;
+            let up = nudged(sxy);
+            assert!(
+                (0..n).any(|i| out(l * u_t[i] + sz * u_z[i] + up * u_xy[i])),
+                "lateral scale {up} still feasible {what}"
+            );
+        }
+    }
+    assert!(
+        n_lambda > 500 && n_z > 500 && n_xy > 200,
+        "the optimality checks ran ({n_lambda}, {n_z}, {n_xy})"
+    );
+}
+
+#[test]
+fn quadrotor_roll_torque_saturation_matches_hand_computation() {
+    // A pure roll torque on the X quadrotor splits as +a on two rotors and -a on the other
+    // two; the collective thrust T as b = T / 4 on each. Feasible (lambda, s):
+    // s b - lambda a >= 0 and s b + lambda a <= M. The largest lambda: with b >= M / 2,
+    // s b = M / 2 gives lambda a = M / 2; with b < M / 2, s = 1 gives lambda a = b. Then
+    // s = min(1, (M - lambda a) / b).
+    let cfg = ActuationConfig::quadrotor();
+    let alloc = Allocator::new(&RotorSet::from_config(&cfg)).unwrap();
+    let m = cfg.thrust_max_n;
+    let zero = Vec3::zeros();
+    for (t, tau_x) in [
+        (30.0, 5.0),
+        (40.0, 20.0),
+        (10.0, 3.0),
+        (47.0, 0.5),
+        (47.0, 5.0),
+        (47.0, 100.0),
+    ] {
+        let u_t = alloc.solve(&zero, &Vec3::new(tau_x, 0.0, 0.0));
+        let a = u_t[0].abs();
+        for &u in &u_t[..4] {
+            assert!((u.abs() - a).abs() < 1e-12 && u != 0.0, "{u_t:?}");
+        }
+        assert!((u_t[..4].iter().sum::<f64>()).abs() < 1e-12);
+        let b = t / 4.0;
+        let lambda: f64 = if b >= m / 2.0 { m / (2.0 * a) } else { b / a }.min(1.0);
+        let s = ((m - lambda * a) / b).min(1.0);
+        let got = alloc.allocate(&Vec3::new(0.0, 0.0, t), &Vec3::new(tau_x, 0.0, 0.0), m);
+        assert!(got.saturated, "T {t}, tau_x {tau_x}");
+        assert!(
+            (got.torque_scale - lambda).abs() < 1e-14,
+            "T {t}, tau_x {tau_x}: {got:?} vs {lambda}"
+        );
+        assert!(
+            (got.force_scale - s).abs() < 1e-14,
+            "T {t}, tau_x {tau_x}: {got:?} vs {s}"
+        );
+    }
+}

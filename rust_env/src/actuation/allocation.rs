@@ -20,18 +20,17 @@
 //! 2. `s_xy`: the largest factor with `0 <= lambda u_t + s_z u_z + s_xy u_xy <= thrust_max`.
 //!
 //! Each part keeps its direction and is only shortened; `lambda = s_z = s_xy = 0` (all
-//! rotors off) is always feasible. `lambda` is found by bisection (the feasible set is convex
-//! and contains 0, so feasibility is monotone in `lambda`) to 2^-50, the force scales exactly;
-//! the result is finally clipped to `[0, thrust_max]` against rounding, and
-//! [`Allocation::saturated`] is set.
+//! rotors off) is always feasible. Every scale is exact (no iteration): step 1 is a linear
+//! program in `(lambda, s_z)` whose constraints are the rotors' `2 n` half-planes and the box,
+//! solved by eliminating `s_z` in closed form (`torque_scale`); given `lambda`, and then
+//! `s_z`, the constraints on the next scale are an interval whose top is the least ratio of a
+//! rotor's remaining room to its share (`largest_scale`). The result is finally clipped to
+//! `[0, thrust_max]` against rounding, and [`Allocation::saturated`] is set.
 
 use nalgebra::{SMatrix, SVector};
 
 use super::rotors::{RotorSet, MAX_ROTORS};
 use crate::types::Vec3;
-
-/// Bisection steps on the torque scale.
-const BISECTION_STEPS: usize = 50;
 
 /// Rotor commands of one control update.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -128,29 +127,16 @@ impl Allocator {
         let u_t = self.solve(&zero, tau_b);
         let u_z = self.solve(&Vec3::new(0.0, 0.0, f_b.z), &zero);
         let u_xy = self.solve(&Vec3::new(f_b.x, f_b.y, 0.0), &zero);
-        let interval = |lambda: f64| force_interval(&u_t[..n], &u_z[..n], lambda, thrust_max);
-        let lambda = if interval(1.0).is_some() {
-            1.0
-        } else {
-            let (mut lo, mut hi) = (0.0, 1.0);
-            for _ in 0..BISECTION_STEPS {
-                let mid = 0.5 * (lo + hi);
-                if interval(mid).is_some() {
-                    lo = mid;
-                } else {
-                    hi = mid;
-                }
-            }
-            lo
-        };
-        let s_z = interval(lambda).map(|(_, hi)| hi).unwrap_or(0.0);
+        let lambda = torque_scale(&u_t[..n], &u_z[..n], thrust_max);
         let mut base = [0.0; MAX_ROTORS];
         for i in 0..n {
-            base[i] = lambda * u_t[i] + s_z * u_z[i];
+            base[i] = lambda * u_t[i];
         }
-        let s_xy = force_interval(&base[..n], &u_xy[..n], 1.0, thrust_max)
-            .map(|(_, hi)| hi)
-            .unwrap_or(0.0);
+        let s_z = largest_scale(&base[..n], &u_z[..n], thrust_max);
+        for i in 0..n {
+            base[i] += s_z * u_z[i];
+        }
+        let s_xy = largest_scale(&base[..n], &u_xy[..n], thrust_max);
         let mut thrust = [0.0; MAX_ROTORS];
         for i in 0..n {
             thrust[i] = (base[i] + s_xy * u_xy[i]).clamp(0.0, thrust_max);
@@ -165,21 +151,69 @@ impl Allocator {
     }
 }
 
-/// The force scales `s in [0, 1]` with `0 <= lambda u_t + s u_f <= u_max`, as `[lo, hi]`, or
-/// `None` if there are none.
-fn force_interval(u_t: &[f64], u_f: &[f64], lambda: f64, u_max: f64) -> Option<(f64, f64)> {
-    let (mut lo, mut hi) = (0.0f64, 1.0f64);
-    for (&t, &f) in u_t.iter().zip(u_f) {
-        let base = lambda * t;
-        if f > 0.0 {
-            lo = lo.max(-base / f);
-            hi = hi.min((u_max - base) / f);
-        } else if f < 0.0 {
-            lo = lo.max((u_max - base) / f);
-            hi = hi.min(-base / f);
-        } else if !(0.0..=u_max).contains(&base) {
-            return None;
+/// The largest torque scale `lambda in [0, 1]` for which some body-z scale `s in [0, 1]`
+/// keeps every rotor in range, `0 <= lambda u_t[i] + s u_z[i] <= u_max`: a linear program in
+/// `(lambda, s)`, solved exactly by eliminating `s` (Fourier–Motzkin).
+///
+/// Each constraint is a half-plane `a lambda + b s <= c` with `c >= 0` (the origin is
+/// feasible): rotor `i` gives `(u_t[i], u_z[i], u_max)` and `(-u_t[i], -u_z[i], 0)`, the box
+/// `s in [0, 1]` gives `(0, 1, 1)` and `(0, -1, 0)`. Those with `b > 0` bound `s` from above,
+/// those with `b < 0` from below, and some `s` exists iff every lower bound is below every
+/// upper bound. For a lower `(a_l, b_l, c_l)` and an upper `(a_u, b_u, c_u)`, adding `b_u`
+/// times the first to `-b_l` times the second (both multipliers positive) eliminates `s`:
+/// `(a_l b_u - a_u b_l) lambda <= b_u c_l - b_l c_u`, whose right side is `>= 0`, so the pair
+/// bounds `lambda` only when its coefficient is positive. A rotor with `u_z[i] = 0` bounds
+/// `lambda` directly (`0 <= lambda u_t[i] <= u_max`). The largest `lambda` is the least of
+/// these bounds and 1. The products keep every quantity of the order of the inputs (no
+/// division by a small `u_z[i]`).
+fn torque_scale(u_t: &[f64], u_z: &[f64], u_max: f64) -> f64 {
+    let mut lambda = 1.0f64;
+    let mut upper = [(0.0, 1.0, 1.0); MAX_ROTORS + 1];
+    let mut lower = [(0.0, -1.0, 0.0); MAX_ROTORS + 1];
+    let (mut n_up, mut n_lo) = (1, 1);
+    for (&t, &z) in u_t.iter().zip(u_z) {
+        let (up, lo) = if z > 0.0 {
+            ((t, z, u_max), (-t, -z, 0.0))
+        } else if z < 0.0 {
+            ((-t, -z, 0.0), (t, z, u_max))
+        } else {
+            if t > 0.0 {
+                lambda = lambda.min(u_max / t);
+            } else if t < 0.0 {
+                lambda = 0.0;
+            }
+            continue;
+        };
+        upper[n_up] = up;
+        lower[n_lo] = lo;
+        n_up += 1;
+        n_lo += 1;
+    }
+    for &(a_l, b_l, c_l) in &lower[..n_lo] {
+        for &(a_u, b_u, c_u) in &upper[..n_up] {
+            let a = a_l * b_u - a_u * b_l;
+            let c = b_u * c_l - b_l * c_u;
+            // a > 0 and c >= 0: the bound c / a, taken when it is the least so far.
+            if a > 0.0 && c < lambda * a {
+                lambda = c / a;
+            }
         }
     }
-    (lo <= hi).then_some((lo, hi))
+    lambda.max(0.0)
+}
+
+/// The largest `s <= 1` that the upper bounds of `0 <= base[i] + s dir[i] <= u_max` allow,
+/// clamped to `>= 0`. When some `s in [0, 1]` satisfies all the constraints (the allocation
+/// only asks at such a `base`), it is the largest one: the lower bounds then lie below it. A
+/// `base` outside the range by rounding gets the limit of the exact answer.
+fn largest_scale(base: &[f64], dir: &[f64], u_max: f64) -> f64 {
+    let mut s = 1.0f64;
+    for (&b, &d) in base.iter().zip(dir) {
+        if d > 0.0 {
+            s = s.min((u_max - b) / d);
+        } else if d < 0.0 {
+            s = s.min(-b / d);
+        }
+    }
+    s.max(0.0)
 }
