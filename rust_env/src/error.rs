@@ -352,6 +352,10 @@ pub enum Termination {
     AttitudeSingularity,
     /// The tracking error exceeded the configured bound (`sim.max_abs_error`).
     ErrorBound,
+    /// The tilt of body z from the vertical, `acos(cos phi cos theta)`, exceeded its bound
+    /// (`sim.max_tilt`; by default pi/2 with rotors, none with the ideal actuation): the
+    /// vehicle has flipped.
+    Tilt,
 }
 
 impl Termination {
@@ -361,6 +365,7 @@ impl Termination {
             Termination::NonFinite => "non_finite",
             Termination::AttitudeSingularity => "attitude_singularity",
             Termination::ErrorBound => "error_bound",
+            Termination::Tilt => "tilt",
         }
     }
 }

@@ -23,7 +23,7 @@ use std::ops::Deref;
 
 use serde::{Deserialize, Deserializer, Serialize};
 
-use crate::actuation::{ActuationConfig, RotorFaultConfig};
+use crate::actuation::{ActuationConfig, ActuationModel, RotorFaultConfig};
 use crate::controller::ControllerConfig;
 use crate::disturbance::{DisturbanceConfig, GustConfig, PayloadConfig};
 use crate::error::{check, ConfigError};
@@ -45,6 +45,12 @@ pub struct SimConfig {
     pub duration: f64,
     /// Terminate when `|theta|` exceeds this, rad (the ZYX chart is singular at pi/2).
     pub max_abs_theta: f64,
+    /// Terminate when the tilt of body z from the vertical, [`tilt`] `= acos(cos phi cos
+    /// theta)`, exceeds this, rad, in `(0, pi)`. `None` (the default): [`DEFAULT_MAX_TILT`]
+    /// for a vehicle with rotors, no bound for the ideal actuation (see
+    /// [`SimConfig::tilt_bound`]).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub max_tilt: Option<f64>,
     /// Terminate when any `|eps1_i|` exceeds this (m or rad): the run has diverged.
     pub max_abs_error: f64,
     /// Tolerance on `max |eps1|` for the convergence time.
@@ -58,6 +64,7 @@ impl Default for SimConfig {
             control_divisor: 1,
             duration: 40.0,
             max_abs_theta: 1.4,
+            max_tilt: None,
             max_abs_error: 100.0,
             convergence_tol: DEFAULT_CONVERGENCE_TOL,
         }
@@ -96,8 +103,24 @@ impl SimConfig {
             1e-3,
             1.55,
         )?;
+        if let Some(b) = self.max_tilt {
+            let field = format!("{prefix}.max_tilt");
+            check::finite(&field, b)?;
+            if !(b > 0.0 && b < std::f64::consts::PI) {
+                return Err(ConfigError::out_of_range(field, b, "(0, pi)"));
+            }
+        }
         check::positive(&format!("{prefix}.max_abs_error"), self.max_abs_error)?;
         check::positive(&format!("{prefix}.convergence_tol"), self.convergence_tol)
+    }
+
+    /// The tilt bound of an episode with the actuation `model`, rad: `max_tilt` if given,
+    /// else [`DEFAULT_MAX_TILT`] with rotors and none for the ideal actuation (whose
+    /// generalised forces do not depend on which way body z points: only the Euler chart's
+    /// singularity, `max_abs_theta`, ends its episodes, as in the paper).
+    pub fn tilt_bound(&self, model: ActuationModel) -> Option<f64> {
+        self.max_tilt
+            .or((model != ActuationModel::Ideal).then_some(DEFAULT_MAX_TILT))
     }
 
     /// The control period `dt * control_divisor`, s.
@@ -109,6 +132,19 @@ impl SimConfig {
     pub fn n_steps(&self) -> u64 {
         (self.duration / self.dt).round() as u64
     }
+}
+
+/// Default tilt bound of a vehicle with rotors, rad ([`SimConfig::tilt_bound`]): body z
+/// horizontal. Beyond it the rotors push the vehicle down as well as sideways; it has
+/// flipped (the suite's quadrotor commands at most `tilt_limit_deg` = 45 degrees, its hard
+/// limit is 75), and the law's model-based command, fed such a state, grows without bound
+/// until it overflows.
+pub const DEFAULT_MAX_TILT: f64 = std::f64::consts::FRAC_PI_2;
+
+/// The tilt of body z from the vertical at ZYX Euler roll `phi` and pitch `theta` (rad),
+/// rad in `[0, pi]`: `acos(e_z . R e_z) = acos(cos phi cos theta)` (the yaw does not tilt).
+pub fn tilt(phi: f64, theta: f64) -> f64 {
+    (phi.cos() * theta.cos()).clamp(-1.0, 1.0).acos()
 }
 
 /// Initial state, optionally randomised per episode.
@@ -146,6 +182,30 @@ impl InitialConfig {
             ));
         }
         Ok(())
+    }
+}
+
+impl InitialConfig {
+    /// Checks that every initial attitude (`xi` within its offsets) lies strictly inside the
+    /// tilt bound `bound` (rad). With `|theta| < pi/2` the tilt grows with `|phi|` (up to
+    /// pi) and is monotone in `|theta|`, so the largest is at a corner of the offset box.
+    pub fn validate_tilt(&self, prefix: &str, bound: f64) -> Result<(), ConfigError> {
+        let phi = (self.xi[3].abs() + self.xi_offset[3]).min(std::f64::consts::PI);
+        let (th, dth) = (self.xi[4].abs(), self.xi_offset[4]);
+        let worst = [(th - dth).max(0.0), th + dth]
+            .iter()
+            .map(|&t| tilt(phi, t))
+            .fold(0.0f64, f64::max);
+        if worst < bound {
+            return Ok(());
+        }
+        Err(ConfigError::out_of_range(
+            format!("{prefix}.xi[3]"),
+            self.xi[3],
+            format!(
+                "initial attitudes (with xi_offset) tilted less than the tilt bound {bound} rad (sim.max_tilt): this one reaches {worst}"
+            ),
+        ))
     }
 }
 
@@ -410,6 +470,9 @@ impl Scenario {
         self.sim.validate("sim")?;
         self.model.validate("model")?;
         self.initial.validate("initial", self.sim.max_abs_theta)?;
+        if let Some(bound) = self.sim.tilt_bound(self.actuation.model) {
+            self.initial.validate_tilt("initial", bound)?;
+        }
         self.reference.validate("reference")?;
         self.disturbance.validate("disturbance")?;
         self.controller.validate("controller")?;

@@ -613,8 +613,13 @@ impl Sim {
         match next {
             Some(s) if s.is_finite() => {
                 self.state = s;
-                if self.state.xi[4].abs() > sc.sim.max_abs_theta {
+                let xi = &self.state.xi;
+                if xi[4].abs() > sc.sim.max_abs_theta {
                     self.terminated = Some(Termination::AttitudeSingularity);
+                } else if (sc.sim.tilt_bound(sc.actuation.model))
+                    .is_some_and(|b| crate::scenario::tilt(xi[3], xi[4]) > b)
+                {
+                    self.terminated = Some(Termination::Tilt);
                 }
             }
             _ => self.terminated = Some(Termination::NonFinite),

@@ -294,6 +294,7 @@ fn reason(t: Termination) -> &'static str {
         Termination::NonFinite => "nf",
         Termination::AttitudeSingularity => "att",
         Termination::ErrorBound => "err",
+        Termination::Tilt => "tilt",
     }
 }
 
