@@ -383,3 +383,168 @@ fn the_simulated_d_ext_is_the_disturbance_within_the_sine_grid_tolerance() {
         assert_eq!(differ == 0, exact, "{differ} of {n} updates differ");
     }
 }
+
+// ------------------------------------------------------------------ tilt termination
+
+/// Tilt of body z from the vertical from the rotation matrix (independent of the Euler
+/// shortcut `acos(cos phi cos theta)` the simulation uses).
+fn tilt_of(xi: &uam_env::Vec8) -> f64 {
+    let z = uam_env::plant::rotation(xi[3], xi[4], xi[5]) * uam_env::types::Vec3::z();
+    z.z.clamp(-1.0, 1.0).acos()
+}
+
+#[test]
+fn an_open_loop_rolling_quadrotor_ends_tilt_with_every_recorded_quantity_finite() {
+    // Rotors 0 and 1 (azimuths 45 and 135 degrees, +y) at full thrust, 2 and 3 off: a roll
+    // torque. The pitch stays small, so without the tilt bound the vehicle would roll
+    // through the vertical and on, with nothing to end the episode.
+    let mut sc = Scenario::preset("underactuated").unwrap();
+    sc.disturbance = Default::default();
+    sc.sensing = Default::default();
+    sc.sim.duration = 5.0;
+    let bound = sc
+        .sim
+        .tilt_bound(sc.actuation.model)
+        .expect("rotors: bounded");
+    assert_eq!(bound, std::f64::consts::FRAC_PI_2);
+    let mut sim = Sim::new(&sc).unwrap();
+    let m = sc.actuation.thrust_max_n;
+    let mut seen = Vec::new();
+    while !sim.done() {
+        sim.step_open_loop(&[m, m, 0.0, 0.0], [0.0; 2], |s| {
+            seen.push((
+                s.state().clone(),
+                s.rotor_thrusts().to_vec(),
+                s.terminated(),
+            ))
+        })
+        .unwrap();
+    }
+    assert_eq!(sim.terminated(), Some(Termination::Tilt));
+    let (last, before) = seen.split_last().unwrap();
+    assert!(before.len() > 50, "it took a while to roll over");
+    for (state, thrusts, why) in before {
+        assert_eq!(*why, None);
+        assert!(tilt_of(&state.xi) <= bound + 1e-12, "{:?}", state.xi);
+        assert!(state.is_finite() && thrusts.iter().all(|f| f.is_finite()));
+    }
+    assert!(
+        tilt_of(&last.0.xi) > bound - 1e-12,
+        "ended at tilt {}",
+        tilt_of(&last.0.xi)
+    );
+    assert!(
+        last.0.xi[4].abs() < 0.5,
+        "mostly a roll, the chart far from its bound: theta {}",
+        last.0.xi[4]
+    );
+    assert!(last.0.is_finite() && sim.state().is_finite());
+    assert_eq!(sim.metrics().terminated, Some(Termination::Tilt));
+    assert_eq!(Termination::Tilt.as_str(), "tilt");
+}
+
+/// A closed-loop quadrotor thrown over by a roll residual beyond its authority: the
+/// largest `|tau|` recorded, the end, and whether every recorded quantity was finite.
+fn thrown_over(max_tilt: Option<f64>, seed: u64) -> (f64, Option<Termination>, bool) {
+    let mut sc = Scenario::preset("underactuated")
+        .unwrap()
+        .with_estimator(EstimatorKind::None);
+    sc.disturbance = Default::default();
+    sc.sensing = Default::default();
+    sc.sim.max_tilt = max_tilt;
+    let mut ov = Overrides::nominal(&sc.controller);
+    ov.residual[3] = 2.0;
+    let mut sim = Sim::with_seed(&sc, seed).unwrap();
+    let (mut peak, mut finite) = (0.0f64, true);
+    sim.run(&ov, |r| {
+        peak = peak.max(r.tau.amax()).max(r.tau_applied.amax());
+        finite &= r.state.is_finite()
+            && [
+                r.tau,
+                r.tau_applied,
+                r.d,
+                r.d_hat,
+                r.terms.eps1,
+                r.terms.eps2,
+            ]
+            .iter()
+            .all(|v| v.iter().all(|x| x.is_finite()));
+    })
+    .unwrap();
+    (peak, sim.terminated(), finite)
+}
+
+#[test]
+fn a_thrown_over_quadrotor_ends_tilt_before_its_command_grows_without_bound() {
+    for seed in 0..3 {
+        let (peak, why, finite) = thrown_over(None, seed);
+        assert_eq!(why, Some(Termination::Tilt), "seed {seed}");
+        assert!(finite, "seed {seed}");
+        // The vehicle's whole collective thrust is 48 N: 1e4 is far above any command a
+        // flying vehicle sees, far below the 1e160-1e298 the same run reaches unbounded.
+        assert!(peak < 1e4, "seed {seed}: |tau| reached {peak:e}");
+        // Without the bound (just under pi) the same run goes on to absurd commands.
+        let (loose, ..) = thrown_over(Some(3.1), seed);
+        assert!(
+            loose > 1e100,
+            "seed {seed}: unbounded run peaked at {loose:e}"
+        );
+    }
+}
+
+#[test]
+fn the_tilt_bound_is_validated_and_off_for_the_ideal_actuation_unless_given() {
+    for bad in [
+        0.0,
+        -0.1,
+        std::f64::consts::PI,
+        4.0,
+        f64::NAN,
+        f64::INFINITY,
+    ] {
+        let mut sc = Scenario::preset("realistic").unwrap();
+        sc.sim.max_tilt = Some(bad);
+        let err = sc.validate().expect_err("bad max_tilt");
+        assert_eq!(err.field(), "sim.max_tilt", "{err}");
+    }
+    // The ideal presets: no bound (bit-identical to before the bound); rotor levels: pi/2.
+    for name in uam_env::PRESETS {
+        let sc = Scenario::preset(name).unwrap();
+        let b = sc.sim.tilt_bound(sc.actuation.model);
+        if sc.actuation.model == uam_env::actuation::ActuationModel::Ideal {
+            assert_eq!(b, None, "{name}");
+        } else {
+            assert_eq!(b, Some(std::f64::consts::FRAC_PI_2), "{name}");
+        }
+    }
+    // An initial attitude at or beyond the bound is refused, naming the roll.
+    let mut sc = Scenario::preset("underactuated").unwrap();
+    sc.initial.xi[3] = 1.56; // + the offset 0.02: beyond pi/2
+    assert!(sc.validate().is_err_and(|e| e.field() == "initial.xi[3]"));
+    sc.initial.xi[3] = 1.54;
+    assert!(sc.validate().is_ok());
+    sc.initial.xi[3] = 1.0;
+    sc.initial.xi[4] = 0.9; // acos(cos 1 cos 0.9) = 1.2 (+ the offsets)
+    assert!(sc.validate().is_ok());
+    sc.initial.xi[4] = 1.2; // acos(cos 1 cos 1.2) = 1.37; with offsets 0.02: 1.385
+    sc.sim.max_tilt = Some(1.38);
+    assert!(sc.validate().is_err_and(|e| e.field() == "initial.xi[3]"));
+    sc.sim.max_tilt = Some(1.39);
+    assert!(sc.validate().is_ok());
+    // Given explicitly, it also bounds the ideal actuation: the paper's run, thrown over.
+    let mut sc = Scenario::paper();
+    sc.sim.duration = 5.0;
+    sc.sim.max_tilt = Some(0.5);
+    let mut sim = Sim::new(&sc).unwrap();
+    let mut ov = Overrides::nominal(&sc.controller);
+    ov.residual[3] = 200.0;
+    sim.step(5_000, &ov).unwrap();
+    assert_eq!(sim.terminated(), Some(Termination::Tilt));
+    assert!(tilt_of(&sim.state().xi) > 0.5 && sim.state().xi[4].abs() <= sc.sim.max_abs_theta);
+    // And it round-trips through the readers; absent stays absent.
+    let text = sc.to_toml_string().unwrap();
+    assert!(text.contains("max_tilt = 0.5"), "{text}");
+    assert_eq!(Scenario::from_toml_str(&text).unwrap(), sc);
+    let paper = Scenario::paper().to_toml_string().unwrap();
+    assert!(!paper.contains("max_tilt"));
+}
