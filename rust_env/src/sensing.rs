@@ -77,7 +77,9 @@ impl SensingConfig {
         self.noise.map(|c| SensorNoise::new(&c, seed))
     }
 
-    /// Latency in control periods (the config must be valid).
+    /// Latency in control periods (the config must be valid), rounded to the nearest: a
+    /// decimal latency is rarely an exact multiple in binary (`0.043 / 0.001` is
+    /// `42.99999999999999`).
     pub fn delay_updates(&self, control_period: f64) -> usize {
         (self.latency_s / control_period).round() as usize
     }

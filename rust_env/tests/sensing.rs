@@ -129,3 +129,46 @@ fn explicit_zero_latency_is_today_bit_for_bit() {
     };
     assert_eq!(trace(&short), trace(&explicit));
 }
+
+#[test]
+fn decimal_latencies_delay_by_the_rounded_number_of_control_periods() {
+    // Decimal latencies are rarely whole multiples in binary: 0.043 / 0.001 is
+    // 42.99999999999999, which truncation would make 42 periods.
+    let mut checked = 0;
+    for divisor in [1u32, 2, 10] {
+        for ms in 1..=50u32 {
+            // The double a user's "0.043" reads as.
+            let latency: f64 = format!("0.{ms:03}").parse().unwrap();
+            let mut sc = Scenario::paper().with_estimator(uam_env::EstimatorKind::None);
+            sc.sim.duration = 0.2;
+            sc.sim.control_divisor = divisor;
+            sc.sensing.latency_s = latency;
+            let period = sc.sim.control_period();
+            if ms % divisor != 0 {
+                let err = sc.validate().expect_err("not a whole number of periods");
+                assert_eq!(err.field(), "sensing.latency_s", "{err}");
+                continue;
+            }
+            sc.validate().unwrap();
+            let delay = (ms / divisor) as usize;
+            assert_eq!(
+                sc.sensing.delay_updates(period),
+                delay,
+                "{latency} s / {period} s"
+            );
+            let sensor = Sensor::new(&sc.sensing, period).unwrap();
+            assert_eq!(sensor.delay_updates(), delay, "{latency} s / {period} s");
+            let rec = records(&sc);
+            assert_eq!(rec.len(), 200 / divisor as usize, "the run survived");
+            for (k, (_, measured)) in rec.iter().enumerate() {
+                assert_eq!(
+                    *measured,
+                    rec[k.saturating_sub(delay)].0,
+                    "update {k}, latency {latency} s, period {period} s"
+                );
+            }
+            checked += 1;
+        }
+    }
+    assert_eq!(checked, 50 + 25 + 5);
+}
