@@ -264,8 +264,9 @@ def _cmd_tune(args: argparse.Namespace) -> int:
                     progress=not args.no_progress, command="uam-gym " + shlex.join(args.argv),
                     ray=args.ray, parallel=args.parallel, chunk_size=args.chunk_size,
                     objective=args.objective, law=args.law)
-    paper = res["paper_reference"].get("objective", 1.0)
-    print(f"best objective {res['best_value']:.4f} (paper = {paper:.4g}) with "
+    who = "paper" if args.law == "paper" else "default"
+    ref = res[f"{who}_reference"].get("objective", 1.0)
+    print(f"best objective {res['best_value']:.4f} ({args.law} {who} gains = {ref:.4g}) with "
           f"{res['best_params']}")
     print(f"wrote {args.out}/best.json, {args.out}/trials.csv")
     return 0

@@ -107,22 +107,23 @@ def training_action_kwargs(path: str | Path) -> dict[str, Any]:
 
 LAW_GAINS: dict[str, tuple[str, ...]] = {
     "paper": TUNED_KEYS,
-    "pd": ("omega_position", "omega_attitude", "omega_joint", "zeta", "gamma_scale"),
+    "pd": ("omega_position", "omega_attitude", "omega_joint", "zeta", "ki_ratio", "gamma_scale"),
     "geometric": ("omega_position", "omega_attitude", "omega_joint", "zeta", "gamma_scale"),
 }
 """The gains ``uam-gym tune --law LAW`` searches and a tuned file of that law holds. The PD's
 and the geometric cascade's: one natural frequency (rad/s) per channel group (position x, y,
-z; attitude phi, theta, psi; joints q1, q2) and one damping ratio for all; ``gamma_scale``
-multiplies the estimator's ``Gamma`` (no effect with ``none`` or ``oracle``)."""
+z; attitude phi, theta, psi; joints q1, q2) and one damping ratio for all; the PD's integral
+gain ``ki = ki_ratio * omega^3`` per channel; ``gamma_scale`` multiplies the estimator's
+``Gamma`` (no effect with ``none`` or ``oracle``)."""
 
 
 def tuned_scenario(scenario: str, gains: Mapping[str, float], law: str = "paper"
                    ) -> dict[str, Any]:
     """The named scenario with a tuned controller of ``law``. Paper: ``rho_1``, ``rho_2`` and
-    ``s_hold`` replace the scenario's; PD: ``omega_*`` and ``zeta`` set ``controller.pd``'s
-    ``omega`` and ``zeta`` per channel group; geometric: its ``position_omega``,
-    ``attitude_omega``, ``joint_omega`` and (all three) damping ratios. Every law: the
-    estimator's ``Gamma`` is multiplied by ``gamma_scale``."""
+    ``s_hold`` replace the scenario's; PD: ``omega_*``, ``zeta`` and ``ki_ratio`` set
+    ``controller.pd``'s ``omega``, ``zeta`` and ``ki`` per channel group; geometric: its
+    ``position_omega``, ``attitude_omega``, ``joint_omega`` and (all three) damping ratios.
+    Every law: the estimator's ``Gamma`` is multiplied by ``gamma_scale``."""
     sc = json.loads(_core.default_scenario(scenario))
     ctrl = sc["controller"]
     if law == "paper":
@@ -134,7 +135,9 @@ def tuned_scenario(scenario: str, gains: Mapping[str, float], law: str = "paper"
         w = [float(gains[f"omega_{g}"]) for g in ("position", "attitude", "joint")]
         z = float(gains["zeta"])
         if law == "pd":
-            ctrl["pd"] = {"omega": [w[0]] * 3 + [w[1]] * 3 + [w[2]] * 2, "zeta": [z] * 8}
+            omega = [w[0]] * 3 + [w[1]] * 3 + [w[2]] * 2
+            ctrl["pd"] = {"omega": omega, "zeta": [z] * 8,
+                          "ki": [float(gains["ki_ratio"]) * v**3 for v in omega]}
         else:
             ctrl["geometric"] = {"position_omega": w[0], "attitude_omega": w[1],
                                  "joint_omega": w[2], "position_zeta": z, "attitude_zeta": z,

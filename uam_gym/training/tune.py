@@ -75,13 +75,18 @@ OBJECTIVES = ("relative", "absolute")
 LAW_SPACE = {
     "omega_position": (1.0, 15.0),
     "omega_attitude": (4.0, 40.0),
-    "omega_joint": (3.0, 30.0),
+    # the joints' inertia is small: a disturbance of the paper's size needs tens of rad/s
+    "omega_joint": (3.0, 60.0),
     "zeta": (0.5, 2.0),
+    "ki_ratio": (0.0, 0.5),
     "gamma_scale": (0.001, 10.0),
 }
 """The computed-torque PD's and the geometric cascade's ranges (``--law pd|geometric``): one
-natural frequency per channel group (rad/s), one damping ratio, the estimator's Gamma scale
-(searched only with an adaptive estimator, else fixed at 1)."""
+natural frequency per channel group (rad/s), one damping ratio, the PD's integral gain as
+``ki = ki_ratio * omega^3`` per channel (linear scale, from 0: no integral; the geometric
+cascade has none), the estimator's Gamma scale (searched only with an adaptive estimator,
+else fixed at 1). Sampled on a log scale but ``ki_ratio``."""
+LINEAR = ("ki_ratio",)
 
 
 def law_defaults(law: str) -> dict[str, float]:
@@ -92,7 +97,7 @@ def law_defaults(law: str) -> dict[str, float]:
     if law == "pd":
         w, z = d["omega"], d["zeta"]
         return {"omega_position": w[0], "omega_attitude": w[3], "omega_joint": w[6],
-                "zeta": z[0], "gamma_scale": 1.0}
+                "zeta": z[0], "ki_ratio": d["ki"][0] / w[0] ** 3, "gamma_scale": 1.0}
     return {"omega_position": d["position_omega"], "omega_attitude": d["attitude_omega"],
             "omega_joint": d["joint_omega"], "zeta": d["position_zeta"], "gamma_scale": 1.0}
 
@@ -106,6 +111,8 @@ def search_space(law: str, objective: str, estimator: str) -> dict[str, tuple[fl
     space = dict(LAW_SPACE)
     if estimator in ("none", "oracle"):
         del space["gamma_scale"]
+    if law != "pd":
+        del space["ki_ratio"]
     return space
 
 
@@ -209,8 +216,8 @@ def tune(
     log: list[dict[str, Any]] = []
 
     def suggest(trial: optuna.Trial) -> dict[str, float]:
-        return {**{k: trial.suggest_float(k, lo, hi, log=True) for k, (lo, hi) in space.items()},
-                **fixed}
+        return {**{k: trial.suggest_float(k, lo, hi, log=k not in LINEAR)
+                   for k, (lo, hi) in space.items()}, **fixed}
 
     def score(trial: optuna.Trial, rows: list[dict[str, Any]] | None = None) -> float:
         gains = suggest(trial)
@@ -269,8 +276,10 @@ def tune(
         "best_value": best.value,
         "best_trial": best.number,
         "best_user_attrs": best.user_attrs,
-        "paper_params": first,
-        "paper_reference": _reference(ref_rows, duration, objective),
+        # the law's default gains (the first trial) and how they did: the paper's for its law
+        f"{'paper' if law == 'paper' else 'default'}_params": first,
+        f"{'paper' if law == 'paper' else 'default'}_reference": _reference(ref_rows, duration,
+                                                                            objective),
         "objective": ("mean over seeds of (pos/pos_paper + joint/joint_paper)/2; "
                       f"terminated episode = {TERMINATION_COST}") if objective == "relative"
         else (f"mean over seeds of (pos/{POS_UNIT_CM} cm + joint/{JOINT_UNIT_RAD} rad)/2; "
