@@ -1,0 +1,100 @@
+"""The controller family from Python: the ``controller`` keyword, the evaluation's law specs,
+tuned gains of every law, and the laws that fly the hardware levels (their witnesses)."""
+
+from __future__ import annotations
+
+import json
+
+import gymnasium as gym
+import numpy as np
+import pytest
+
+import uam_gym
+from uam_gym import ConfigError, _config
+from uam_gym.evaluation import controllers, episodes
+
+
+def test_the_laws_come_from_the_core():
+    assert _config.LAWS == ("paper", "pd", "geometric")
+
+
+def test_the_controller_keyword_selects_the_law_and_an_unknown_one_is_named():
+    env = gym.make("uam_gym/UAMResidual-v0", scenario="realistic", controller="pd")
+    assert env.unwrapped.scenario()["controller"]["law"] == "pd"
+    env.close()
+    with pytest.raises(ConfigError, match=r"controller\.law.*paper.*pd.*geometric"):
+        gym.make("uam_gym/UAMResidual-v0", controller="lqr")
+
+
+def test_law_specs_parse_with_their_estimator():
+    c = controllers.parse_controller("pd")
+    assert (c.law, c.estimator) == ("pd", "none")
+    c = controllers.parse_controller("geometric:oracle")
+    assert (c.law, c.estimator) == ("geometric", "oracle")
+    assert controllers.parse_controller("pd:kfri").env_kwargs("realistic") == {
+        "scenario": "realistic", "controller": "pd", "estimator": "kfri", "post_ta": "hold"}
+    for bad in ("pd:hold", "pd:kfri:hold", "geometric:xyz"):
+        with pytest.raises(ValueError, match="controller"):
+            controllers.parse_controller(bad)
+
+
+def test_tuned_pd_gains_set_every_channel_by_hand():
+    gains = {"omega_position": 3.0, "omega_attitude": 15.0, "omega_joint": 30.0, "zeta": 0.8,
+             "ki_ratio": 0.25, "gamma_scale": 0.5}
+    sc = controllers.tuned_scenario("realistic", gains, "pd")
+    pd = sc["controller"]["pd"]
+    assert sc["controller"]["law"] == "pd"
+    assert pd["omega"] == [3.0] * 3 + [15.0] * 3 + [30.0] * 2
+    assert pd["zeta"] == [0.8] * 8
+    assert pd["ki"] == pytest.approx([0.25 * 27.0] * 3 + [0.25 * 3375.0] * 3
+                                     + [0.25 * 27000.0] * 2)
+    base = json.loads(uam_gym._core.default_scenario("realistic"))["estimator"]["gamma"]
+    assert sc["estimator"]["gamma"] == pytest.approx([0.5 * g for g in base])
+    geo = controllers.tuned_scenario("underactuated", {**gains, "ki_ratio": 0.0}, "geometric")
+    assert geo["controller"]["geometric"] == {
+        "position_omega": 3.0, "attitude_omega": 15.0, "joint_omega": 30.0,
+        "position_zeta": 0.8, "attitude_zeta": 0.8, "joint_zeta": 0.8}
+
+
+def test_a_tuned_file_names_its_law(tmp_path):
+    f = tmp_path / "best.json"
+    f.write_text(json.dumps({"law": "geometric", "best_params": {
+        "omega_position": 4, "omega_attitude": 12, "omega_joint": 12, "zeta": 1,
+        "gamma_scale": 1}}))
+    law, gains = controllers.load_tuned(f)
+    assert law == "geometric" and gains["omega_attitude"] == 12.0
+    f.write_text(json.dumps({"law": "pd", "best_params": {"omega_position": 4}}))
+    with pytest.raises(ValueError, match="no omega_attitude"):
+        controllers.load_tuned(f)
+    f.write_text(json.dumps({"law": "lqr", "best_params": {}}))
+    with pytest.raises(ValueError, match="law 'lqr'"):
+        controllers.load_tuned(f)
+
+
+def test_a_pd_study_starts_from_the_cores_default_gains(tmp_path):
+    pytest.importorskip("optuna")
+    from uam_gym.training import tune
+
+    res = tune.tune(2, [100, 101], tmp_path, scenario="realistic", estimator="none",
+                    progress=False, objective="absolute", law="pd")
+    d = uam_gym._core.DEFAULT_LAW_GAINS["pd"]
+    assert res["law"] == "pd"
+    assert res["default_params"]["omega_attitude"] == d["omega"][3]
+    assert set(res["best_params"]) == set(controllers.LAW_GAINS["pd"])
+    assert "ki_ratio" in res["search_space_log"] and "gamma_scale" not in res["search_space_log"]
+    law, _ = controllers.load_tuned(tmp_path / "best.json")
+    assert law == "pd"
+
+
+@pytest.mark.parametrize(("level", "spec"), [("actuated", "pd"), ("realistic", "pd"),
+                                             ("realistic", "geometric")])
+def test_an_analytic_law_flies_the_hardware_level(level, spec):
+    # The level's witness, kept alive on three test seeds for the whole 40-s episode (the
+    # paper's law loses every one of them within 1.1 s).
+    c = controllers.parse_controller(spec, level)
+    out = episodes.run_episodes(c, level, [2000, 2001, 2002])
+    assert [o["terminated_reason"] for o in out] == [None] * 3
+    for o in out:
+        m = o["metrics"]
+        assert m["t_end"] == pytest.approx(40.0)
+        assert np.isfinite(m["steady_state_rmse"]["x"])
