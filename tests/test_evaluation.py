@@ -287,12 +287,16 @@ def test_shipped_expands_per_level_and_a_shipped_policy_runs_on_two_seeds():
     plan = ev.plan(["paper", "shipped"], ["paper", "randomized"])
     for level in ("paper", "randomized"):
         names = [c.name for c in plan[level]]
-        assert names == ["paper", "paper:tsk", "paper:none", "paper:oracle", "tuned",
-                         "residual-ppo", "gains-ppo"]
+        assert names == ["paper", "paper:tsk", "paper:none", "paper:oracle", "pd", "pd:kfri",
+                         "pd:oracle", "geometric", "geometric:kfri", "tuned", "residual-ppo",
+                         "gains-ppo"]
+    assert [(c.law, c.estimator) for c in plan["paper"][4:9]] == [
+        ("pd", "none"), ("pd", "kfri"), ("pd", "oracle"), ("geometric", "none"),
+        ("geometric", "kfri")]
     # a name given explicitly keeps its place and its label; `shipped` adds the rest once
     plan = ev.plan(["residual-ppo", "paper", "shipped", "shipped"], ["randomized"])
     assert [c.name for c in plan["randomized"]][:3] == ["residual-ppo", "paper", "paper:tsk"]
-    assert len(plan["randomized"]) == 7
+    assert len(plan["randomized"]) == 12
     with pytest.raises(ValueError, match="labels repeat"):
         ev.plan(["paper", "paper"], ["randomized"])
     # the shipped residual policy on 2 test seeds: it runs, pairs and scores like the rest
@@ -314,7 +318,15 @@ def test_the_hardware_levels_ship_their_own_baselines():
 
     for level in ("actuated", "realistic", "underactuated", "hard"):
         have = baselines.for_level(level)
-        assert set(have) == {"tuned", "residual-ppo", "gains-ppo", "sac-residual"}, level
+        laws = {"actuated": {"tuned-pd"}, "realistic": {"tuned-pd", "tuned-geometric"},
+                "underactuated": {"tuned-geometric"}, "hard": {"tuned-pd", "tuned-geometric"}}
+        assert set(have) == {"tuned", "residual-ppo", "gains-ppo", "sac-residual",
+                             *laws[level]}, level
+        for method in laws[level]:
+            best = json.loads(have[method][0][1].read_text())
+            assert (best["law"], best["scenario"]) == (method[len("tuned-"):], level)
+            (c,) = ev.parse_controllers(method, level)
+            assert (c.law, c.estimator, c.gains) == (best["law"], "none", best["best_params"])
         seeds = ["s0", "s16", "s32"] if level == "realistic" else ["s0"]
         for method in ("residual-ppo", "gains-ppo", "sac-residual"):
             assert [t for t, _ in have[method]] == seeds, (level, method)

@@ -255,10 +255,10 @@ def _policy_controller(label: str, spec: str, path: str | Path,
 
 
 REFERENCES = ("paper", "paper:tsk", "paper:none", "paper:oracle")
-LAW_REFERENCES = ("pd", "pd:kfri", "pd:oracle", "geometric", "geometric:kfri",
-                  "geometric:oracle")
-"""The other analytic laws ``shipped`` includes: without an estimate (the plain law), with
-the paper's K-FRI, and with the oracle (what a perfect estimate would buy)."""
+LAW_REFERENCES = ("pd", "pd:kfri", "pd:oracle", "geometric", "geometric:kfri")
+"""The other analytic laws with their default gains that ``shipped`` includes: without an
+estimate (the plain law), with the paper's K-FRI, and the PD with the oracle (what a perfect
+estimate would buy)."""
 """The paper's controller with each estimator: the reference policies ``shipped`` includes."""
 SHIPPED = "shipped"
 
