@@ -1,13 +1,15 @@
 //! Criterion benchmarks of the core: one physics step (controller + estimator + RK4), the
 //! same with the realistic hexarotor between controller and plant, the 40-s paper run, and
 //! the product's batch (`AgentBatch`, what the vector environments step) of 1024
-//! environments x one agent step (10 physics steps).
+//! environments x one agent step (10 physics steps), and one step of each control law
+//! (`law_step`).
 //!
 //! `cargo bench --bench sim` (add `-- --quick` for a shorter run).
 
 use criterion::{black_box, criterion_group, criterion_main, BatchSize, Criterion, Throughput};
 use uam_env::actuation::ActuationConfig;
 use uam_env::agent::{AgentBatch, AgentConfig, Autoreset, BatchBuffers};
+use uam_env::controller::Law;
 use uam_env::{EstimatorKind, Overrides, Scenario, Sim};
 
 /// The paper scenario started on the reference (ideal actuation): the baseline of the
@@ -93,6 +95,46 @@ fn one_step(c: &mut Criterion) {
     g.finish();
 }
 
+/// One physics step of each law, with no estimator so that the law's own cost shows: on
+/// the paper's scenario started on the reference (ideal actuation), and on `realistic`
+/// (hexarotor, latency; the paper's law loses it within a second, so all three are warmed
+/// 100 steps and measured over 50, as `suite_step`).
+fn law_step(c: &mut Criterion) {
+    let mut g = c.benchmark_group("law_step");
+    for law in Law::ALL {
+        for (level, sc, warm_steps, steps) in [
+            ("on_reference_none", on_reference(), 1_000, 100),
+            (
+                "realistic_none",
+                Scenario::preset("realistic").expect("a preset"),
+                100,
+                50,
+            ),
+        ] {
+            let mut sc = sc.with_estimator(EstimatorKind::None);
+            sc.controller.law = law;
+            let ov = Overrides::nominal(&sc.controller);
+            let mut warm = Sim::with_seed(&sc, 7).unwrap();
+            warm.step(warm_steps, &ov).unwrap();
+            let mut probe = warm.clone();
+            probe.step(steps, &ov).unwrap();
+            let name = format!("{level}_{}", law.as_str());
+            assert!(
+                probe.terminated().is_none(),
+                "{name} ended inside the measured steps"
+            );
+            g.bench_function(name, |b| {
+                b.iter_batched_ref(
+                    || warm.clone(),
+                    |sim| sim.step(black_box(steps), &ov).unwrap(),
+                    BatchSize::SmallInput,
+                )
+            });
+        }
+    }
+    g.finish();
+}
+
 fn paper_run(c: &mut Criterion) {
     let mut g = c.benchmark_group("paper_run_40s");
     g.sample_size(10);
@@ -137,5 +179,5 @@ fn batch(c: &mut Criterion) {
     g.finish();
 }
 
-criterion_group!(benches, one_step, suite_step, paper_run, batch);
+criterion_group!(benches, one_step, suite_step, law_step, paper_run, batch);
 criterion_main!(benches);

@@ -12,9 +12,7 @@ use crate::disturbance::{EvalCache, ExternalDisturbance, PayloadStep, SineGrid};
 use crate::error::{ConfigError, Loc, Termination};
 use crate::estimator::{AnyEstimator, Estimator, EstimatorInput, EstimatorKind};
 use crate::metrics::{Metrics, MetricsAccumulator, Sample};
-use crate::plant::{
-    cholesky_in_place, cholesky_solve, Dynamics, MassFactor, Plant, Pose, State,
-};
+use crate::plant::{cholesky_in_place, cholesky_solve, Dynamics, MassFactor, Plant, Pose, State};
 use crate::reference::RefSample;
 use crate::scenario::{Scenario, ValidScenario};
 use crate::sensing::{Sensor, SensorNoise};
@@ -464,8 +462,7 @@ impl Sim {
         if !tau.iter().all(|v| v.is_finite()) || !minv_delta.iter().all(|v| v.is_finite()) {
             return self.terminate(Termination::NonFinite);
         }
-        let (tau, thrust, attitude_command) =
-            self.shape(&tau, &out, &r, &r_law, &dyn_n, &xi);
+        let (tau, thrust, attitude_command) = self.shape(&tau, &out, &r, &r_law, &dyn_n, &xi);
         let (tau_app, saturated) = self.actuate(&tau, thrust, &xi);
         let exact = !self.mismatch && measured_true;
         let Some((d, k1)) = self.true_disturbance(
@@ -481,7 +478,15 @@ impl Sim {
             return self.terminate(Termination::NonFinite);
         };
         self.k1 = k1;
-        self.record_metrics(t, &eps1_true, &attitude_command, &d, &d_hat, &tau, saturated);
+        self.record_metrics(
+            t,
+            &eps1_true,
+            &attitude_command,
+            &d,
+            &d_hat,
+            &tau,
+            saturated,
+        );
         Some(ControlRecord {
             t,
             state: self.state,

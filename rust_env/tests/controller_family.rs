@@ -22,7 +22,10 @@ fn law_is_selected_by_name_and_defaults_to_the_papers() {
         "[controller]\nlaw = \"pd\"\n[controller.pd]\nomega = [1, 2, 3, 4, 5, 6, 7, 8]\n",
     )
     .unwrap();
-    assert_eq!(sc.controller.pd.omega, [1.0, 2.0, 3.0, 4.0, 5.0, 6.0, 7.0, 8.0]);
+    assert_eq!(
+        sc.controller.pd.omega,
+        [1.0, 2.0, 3.0, 4.0, 5.0, 6.0, 7.0, 8.0]
+    );
     assert_eq!(sc.controller.pd.zeta, PdGains::default().zeta);
 }
 
@@ -55,12 +58,36 @@ fn unknown_law_and_bad_gains_name_the_field() {
         assert!(msg.contains(law), "{msg} does not name {law}");
     }
     let cases = [
-        ("{\"controller\": {\"pd\": {\"omega\": [6, -1, 6, 20, 20, 20, 12, 12]}}}", "controller.pd.omega[1]", "(0, inf)"),
-        ("{\"controller\": {\"pd\": {\"zeta\": [1, 1, 1, 1, 0, 1, 1, 1]}}}", "controller.pd.zeta[4]", "(0, inf)"),
-        ("{\"controller\": {\"pd\": {\"ki\": [0, 0, 0, 0, 0, 0, 0, -2]}}}", "controller.pd.ki[7]", "[0, inf)"),
-        ("{\"controller\": {\"pd\": {\"integral_limit\": [-1, 0, 0, 0, 0, 0, 0, 0]}}}", "controller.pd.integral_limit[0]", "[0, inf)"),
-        ("{\"controller\": {\"geometric\": {\"attitude_omega\": -3}}}", "controller.geometric.attitude_omega", "(0, inf)"),
-        ("{\"controller\": {\"geometric\": {\"joint_zeta\": 0}}}", "controller.geometric.joint_zeta", "(0, inf)"),
+        (
+            "{\"controller\": {\"pd\": {\"omega\": [6, -1, 6, 20, 20, 20, 12, 12]}}}",
+            "controller.pd.omega[1]",
+            "(0, inf)",
+        ),
+        (
+            "{\"controller\": {\"pd\": {\"zeta\": [1, 1, 1, 1, 0, 1, 1, 1]}}}",
+            "controller.pd.zeta[4]",
+            "(0, inf)",
+        ),
+        (
+            "{\"controller\": {\"pd\": {\"ki\": [0, 0, 0, 0, 0, 0, 0, -2]}}}",
+            "controller.pd.ki[7]",
+            "[0, inf)",
+        ),
+        (
+            "{\"controller\": {\"pd\": {\"integral_limit\": [-1, 0, 0, 0, 0, 0, 0, 0]}}}",
+            "controller.pd.integral_limit[0]",
+            "[0, inf)",
+        ),
+        (
+            "{\"controller\": {\"geometric\": {\"attitude_omega\": -3}}}",
+            "controller.geometric.attitude_omega",
+            "(0, inf)",
+        ),
+        (
+            "{\"controller\": {\"geometric\": {\"joint_zeta\": 0}}}",
+            "controller.geometric.joint_zeta",
+            "(0, inf)",
+        ),
     ];
     for (text, field, allowed) in cases {
         let err = Scenario::from_json_str(text).unwrap_err();
@@ -70,14 +97,17 @@ fn unknown_law_and_bad_gains_name_the_field() {
     let err = Scenario::from_json_str("{\"controller\": {\"pd\": {\"kp\": 3}}}").unwrap_err();
     assert_eq!(err.field(), "controller.pd.kp", "{err}");
     assert!(err.to_string().contains("omega"), "{err}");
-    let err =
-        Scenario::from_json_str("{\"controller\": {\"pd\": {\"predict_latency\": 1}}}").unwrap_err();
+    let err = Scenario::from_json_str("{\"controller\": {\"pd\": {\"predict_latency\": 1}}}")
+        .unwrap_err();
     assert_eq!(err.field(), "controller.pd.predict_latency", "{err}");
     let bad = Overrides {
         stiffness_scale: -1.0,
         ..Overrides::nominal(&Default::default())
     };
-    assert_eq!(bad.validate().unwrap_err().field(), "overrides.stiffness_scale");
+    assert_eq!(
+        bad.validate().unwrap_err().field(),
+        "overrides.stiffness_scale"
+    );
 }
 
 /// `UAMGains-v0` on the PD and the geometric law: the first two factors become the
@@ -98,14 +128,21 @@ fn gains_action_scales_stiffness_and_damping_of_the_other_laws() {
         let ov = env.overrides(&[1.0, -1.0, 0.5]);
         assert_eq!((ov.stiffness_scale, ov.damping_scale), (3.0, 0.25));
         assert!((ov.gamma_scale - 2.0).abs() < 1e-12);
-        assert_eq!((ov.rho_1, ov.rho_2), (sc.controller.rho_1, sc.controller.rho_2));
+        assert_eq!(
+            (ov.rho_1, ov.rho_2),
+            (sc.controller.rho_1, sc.controller.rho_2)
+        );
         assert_eq!(env.overrides(&[0.0; 3]), Overrides::nominal(&sc.controller));
         let run = |ov: &Overrides| {
             let mut sim = Sim::new(&sc).unwrap();
             sim.run(ov, |_| {}).unwrap();
             *sim.state()
         };
-        assert_ne!(run(&ov), run(&Overrides::nominal(&sc.controller)), "{law:?}");
+        assert_ne!(
+            run(&ov),
+            run(&Overrides::nominal(&sc.controller)),
+            "{law:?}"
+        );
     }
 }
 
@@ -121,7 +158,10 @@ fn residual_adds_to_every_laws_command() {
         sc.controller.law = law;
         let nominal = Overrides::nominal(&sc.controller);
         let residual = Vec8::from([0.3, -0.2, 0.1, 0.02, -0.01, 0.03, 0.04, -0.05]);
-        let with = Overrides { residual, ..nominal };
+        let with = Overrides {
+            residual,
+            ..nominal
+        };
         let rec = |ov: &Overrides| {
             let mut sim = Sim::new(&sc).unwrap();
             sim.step(1, ov).unwrap();
@@ -136,7 +176,11 @@ fn residual_adds_to_every_laws_command() {
         } else {
             let gap = a.tau - b.tau;
             for k in 0..8 {
-                assert!((gap[k] - residual[k]).abs() < 1e-12, "{law:?}[{k}]: {}", gap[k]);
+                assert!(
+                    (gap[k] - residual[k]).abs() < 1e-12,
+                    "{law:?}[{k}]: {}",
+                    gap[k]
+                );
             }
         }
     }
@@ -153,7 +197,9 @@ fn geometric_flies_realistic_and_actuated_without_an_estimator() {
                 .with_estimator(EstimatorKind::None);
             sc.controller.law = Law::Geometric;
             let mut sim = Sim::with_seed(&sc, seed).unwrap();
-            let m = sim.run(&Overrides::nominal(&sc.controller), |_| {}).unwrap();
+            let m = sim
+                .run(&Overrides::nominal(&sc.controller), |_| {})
+                .unwrap();
             assert_eq!(m.terminated, None, "{level} seed {seed}: t_end {}", m.t_end);
             let x = m.steady_state_rmse["x"];
             assert!(x < 20.0, "{level} seed {seed}: x RMSE {x} cm");

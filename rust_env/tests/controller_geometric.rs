@@ -2,9 +2,7 @@
 //! command against a hand computation, and closed-loop flights.
 
 use nalgebra::Rotation3;
-use uam_env::controller::{
-    ControlLaw, Geometric, GeometricGains, Law, LawInput, Overrides,
-};
+use uam_env::controller::{ControlLaw, Geometric, GeometricGains, Law, LawInput, Overrides};
 use uam_env::plant::{euler_rate_matrix, rotation, Dynamics};
 use uam_env::reference::RefSample;
 use uam_env::{EstimatorKind, Mat8, Scenario, Sim, Vec8};
@@ -59,7 +57,9 @@ fn geometric_thrust_and_attitude_by_hand() {
     // By hand: a_p, a_q, then f_d = h_p + G_p + M_pp a_p + M_pq a_q - d_hat_p.
     let (kx, kv) = (25.0, 2.0 * 0.8 * 5.0);
     let (kq, kqd) = (121.0, 2.0 * 1.2 * 11.0);
-    let a_p: Vec<f64> = (0..3).map(|k| r.xi_ddot[k] + kx * e_p[k] + kv * v_p[k]).collect();
+    let a_p: Vec<f64> = (0..3)
+        .map(|k| r.xi_ddot[k] + kx * e_p[k] + kv * v_p[k])
+        .collect();
     let a_q: Vec<f64> = (0..2)
         .map(|k| r.xi_ddot[6 + k] + kq * e_q[k] + kqd * v_q[k])
         .collect();
@@ -123,8 +123,15 @@ fn geometric_thrust_and_attitude_by_hand() {
     let g = out.geometric.unwrap();
     let z_b = rot.column(2).into_owned();
     assert!((g.thrust - f.dot(&z_b)).abs() < 1e-10, "T = f_d . z_b");
-    assert!((g.e_r - V3::new(0.1f64.sin(), 0.0, 0.0)).norm() < 1e-12, "e_R {:?}", g.e_r);
-    assert!(g.e_omega.norm() < 1e-15, "at rest, no yaw rate: e_Omega = 0");
+    assert!(
+        (g.e_r - V3::new(0.1f64.sin(), 0.0, 0.0)).norm() < 1e-12,
+        "e_R {:?}",
+        g.e_r
+    );
+    assert!(
+        g.e_omega.norm() < 1e-15,
+        "at rest, no yaw rate: e_Omega = 0"
+    );
     // At rest e_Omega = 0, so only the stiffness kR = 18^2 acts.
     let kr = 18.0 * 18.0;
     let alpha = V3::new(-kr * 0.1f64.sin(), 0.0, 0.0);
@@ -189,7 +196,9 @@ fn geometric_converges_on_the_exact_model() {
     sc.initial.xi[1] -= 0.1;
     sc.initial.xi[5] += 0.2;
     let mut sim = Sim::new(&sc).unwrap();
-    let m = sim.run(&Overrides::nominal(&sc.controller), |_| {}).unwrap();
+    let m = sim
+        .run(&Overrides::nominal(&sc.controller), |_| {})
+        .unwrap();
     assert_eq!(m.terminated, None);
     let (e1, _) = sim.true_errors();
     for k in [0, 1, 2, 5, 6, 7] {

@@ -2,9 +2,7 @@
 //! error dynamics it produces on the exact model against the closed-form response, its
 //! integrator's clamp, and that it flies the hexarotor levels (the levels' witness).
 
-use uam_env::controller::{
-    ComputedTorque, ControlLaw, Law, LawInput, Overrides, PdGains,
-};
+use uam_env::controller::{ComputedTorque, ControlLaw, Law, LawInput, Overrides, PdGains};
 use uam_env::plant::Dynamics;
 use uam_env::reference::RefSample;
 use uam_env::{EstimatorKind, Mat8, Scenario, Sim, Vec8};
@@ -123,7 +121,10 @@ fn pd_integrator_is_clamped() {
     // One step: z = eps1 dt (|eps1| dt <= 0.0074 < 0.05, inside the clamp).
     let a1 = law.command(&input).terms.accel;
     for k in 0..8 {
-        assert!((a1[k] - base[k] - 3.0 * eps1[k] * 0.01).abs() < 1e-12, "step 1 [{k}]");
+        assert!(
+            (a1[k] - base[k] - 3.0 * eps1[k] * 0.01).abs() < 1e-12,
+            "step 1 [{k}]"
+        );
     }
     // Many steps: the state stops at the limit with the error's sign.
     for _ in 0..200 {
@@ -198,7 +199,10 @@ fn pd_error_obeys_the_linear_second_order_dynamics() {
     assert!(fine < 1e-6, "gap {fine} at dt = 2 us");
     let coarse = worst_gap_to_closed_form(1e-5, omega, zeta);
     let ratio = coarse / fine;
-    assert!((3.5..7.0).contains(&ratio), "gap {coarse} at 10 us, {fine} at 2 us: ratio {ratio}");
+    assert!(
+        (3.5..7.0).contains(&ratio),
+        "gap {coarse} at 10 us, {fine} at 2 us: ratio {ratio}"
+    );
 }
 
 /// The level's witness: the PD with no estimator flies the whole 40-s episode of the
@@ -212,7 +216,9 @@ fn pd_flies_realistic_and_actuated_without_an_estimator() {
                 .with_estimator(EstimatorKind::None);
             sc.controller.law = Law::Pd;
             let mut sim = Sim::with_seed(&sc, seed).unwrap();
-            let m = sim.run(&Overrides::nominal(&sc.controller), |_| {}).unwrap();
+            let m = sim
+                .run(&Overrides::nominal(&sc.controller), |_| {})
+                .unwrap();
             assert_eq!(m.terminated, None, "{level} seed {seed}: t_end {}", m.t_end);
             assert!(m.t_end >= 40.0 - 1e-9);
             let x = m.steady_state_rmse["x"];

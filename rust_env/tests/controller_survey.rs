@@ -41,13 +41,21 @@ fn survey_laws_on_the_hardware_levels() {
                     .into_par_iter()
                     .map(|seed| {
                         let mut sim = Sim::with_seed(&sc, seed).unwrap();
-                        let m = sim.run(&Overrides::nominal(&sc.controller), |_| {}).unwrap();
+                        let m = sim
+                            .run(&Overrides::nominal(&sc.controller), |_| {})
+                            .unwrap();
                         let pos = ["x", "y", "z"]
                             .iter()
                             .map(|k| m.steady_state_rmse[*k].powi(2))
                             .sum::<f64>()
                             .sqrt();
-                        (seed, m.terminated, m.t_end, pos, m.actuator_saturation_fraction)
+                        (
+                            seed,
+                            m.terminated,
+                            m.t_end,
+                            pos,
+                            m.actuator_saturation_fraction,
+                        )
                     })
                     .collect();
                 let alive = rows.iter().filter(|r| r.1.is_none()).count();

@@ -292,7 +292,15 @@ impl ControlLaw for Paper {
     fn command(&mut self, i: &LawInput) -> LawOutput {
         let ov = i.overrides;
         LawOutput {
-            terms: law_terms(&self.cfg, i.t, ov.rho_1, ov.rho_2, i.reference, i.xi, i.xi_dot),
+            terms: law_terms(
+                &self.cfg,
+                i.t,
+                ov.rho_1,
+                ov.rho_2,
+                i.reference,
+                i.xi,
+                i.xi_dot,
+            ),
             geometric: None,
         }
     }
@@ -326,9 +334,9 @@ impl AnyLaw {
         let predictor = |on: bool| LatencyPredictor::new(if on { latency } else { 0 }, h);
         match cfg.law {
             Law::Paper => AnyLaw::Paper(Paper::new(cfg)),
-            Law::Pd => AnyLaw::Pd(ComputedTorque::new(&cfg.pd).with_predictor(predictor(
-                cfg.pd.predict_latency,
-            ))),
+            Law::Pd => AnyLaw::Pd(
+                ComputedTorque::new(&cfg.pd).with_predictor(predictor(cfg.pd.predict_latency)),
+            ),
             Law::Geometric => AnyLaw::Geometric(
                 Geometric::new(&cfg.geometric, thrust_max, tilt_limit)
                     .with_predictor(predictor(cfg.geometric.predict_latency)),
