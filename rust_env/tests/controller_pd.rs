@@ -82,8 +82,8 @@ fn pd_command_by_hand() {
         }
         for i in 0..8 {
             let mut m_a = 0.0;
-            for j in 0..8 {
-                m_a += dy.m[(i, j)] * a[j];
+            for (j, a_j) in a.iter().enumerate() {
+                m_a += dy.m[(i, j)] * a_j;
             }
             let want = dy.h[i] + dy.g[i] + m_a - d_hat[i] + residual[i];
             assert!(
