@@ -412,11 +412,7 @@ fn an_open_loop_rolling_quadrotor_ends_tilt_with_every_recorded_quantity_finite(
     let mut seen = Vec::new();
     while !sim.done() {
         sim.step_open_loop(&[m, m, 0.0, 0.0], [0.0; 2], |s| {
-            seen.push((
-                s.state().clone(),
-                s.rotor_thrusts().to_vec(),
-                s.terminated(),
-            ))
+            seen.push((*s.state(), s.rotor_thrusts().to_vec(), s.terminated()))
         })
         .unwrap();
     }
