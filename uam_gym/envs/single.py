@@ -75,7 +75,8 @@ _COMMON_DOC = """
       step with ``info["metrics"]``, and the progress observation is ``t / (N agent_period)``.
     - Termination (divergence), with ``info["terminated_reason"]``: ``"error_bound"`` (some
       ``|eps1_i| > 100``), ``"attitude_singularity"`` (``|theta| > 1.4``, the ZYX chart's
-      singularity) or ``"non_finite"``.
+      singularity), ``"tilt"`` (body z more than ``sim.max_tilt`` from the vertical: pi/2 on
+      the rotor vehicles, off with the ideal actuation) or ``"non_finite"``.
 
     ``info`` after every step and reset: ``eps1``, ``eps2`` (SI, unscaled, at the end of the
     step), the true lumped disturbance ``d``, ``d_hat`` and the commanded generalised force
