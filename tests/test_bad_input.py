@@ -21,7 +21,7 @@ NAN, INF = math.nan, math.inf
 @pytest.mark.parametrize(
     ("env_id", "kwargs", "message"),
     [
-        (RES, {"foo": 1}, "foo: unknown keyword: allowed 'scenario', 'estimator'"),
+        (RES, {"foo": 1}, "foo: unknown keyword: allowed 'scenario', 'controller', 'estimator'"),
         (RES, {"gain_range": [2, 2, 2]}, "gain_range: unknown keyword"),
         (GAINS, {"authority": [1] * 8}, "authority: unknown keyword"),
         (RES, {"scenario": "windy"}, "scenario: got 'windy': allowed 'paper', 'randomized'"),
