@@ -5,20 +5,12 @@ use nalgebra::Rotation3;
 use uam_env::controller::{ControlLaw, Geometric, GeometricGains, Law, LawInput, Overrides};
 use uam_env::plant::{euler_rate_matrix, rotation, Dynamics};
 use uam_env::reference::RefSample;
-use uam_env::{EstimatorKind, Mat8, Scenario, Sim, Vec8};
+use uam_env::{EstimatorKind, Scenario, Sim, Vec8};
+
+mod common;
+use common::hand_mass_matrix;
 
 type V3 = nalgebra::Vector3<f64>;
-
-fn hand_mass_matrix() -> Mat8 {
-    Mat8::from_fn(|i, j| {
-        if i == j {
-            2.0 + 0.37 * i as f64
-        } else {
-            let (a, b) = (i.min(j) as f64, i.max(j) as f64);
-            0.05 + 0.013 * a - 0.021 * b + 0.004 * a * b
-        }
-    })
-}
 
 const GAINS: GeometricGains = GeometricGains {
     position_omega: 5.0,

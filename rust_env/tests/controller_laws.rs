@@ -11,7 +11,10 @@
 use uam_env::controller::{control, law_terms, ControllerConfig, LawTerms, PostTa};
 use uam_env::plant::{Dynamics, Plant};
 use uam_env::reference::RefSample;
-use uam_env::{EstimatorKind, Mat8, Overrides, Scenario, Sim, Vec8};
+use uam_env::{EstimatorKind, Overrides, Scenario, Sim, Vec8};
+
+mod common;
+use common::hand_mass_matrix;
 
 const TOL: f64 = 1e-12;
 
@@ -146,18 +149,6 @@ fn literal_mode_after_t_a_has_no_virtual_control_and_no_xi() {
     // Before t_a the literal mode is the full law.
     check_terms_at(&c, 0.9, Some(1.6));
     check_terms_at(&c, 2.49, Some(0.03));
-}
-
-/// A symmetric positive definite, fully populated 8x8 matrix with distinct entries.
-fn hand_mass_matrix() -> Mat8 {
-    Mat8::from_fn(|i, j| {
-        if i == j {
-            2.0 + 0.37 * i as f64
-        } else {
-            let (a, b) = (i.min(j) as f64, i.max(j) as f64);
-            0.05 + 0.013 * a - 0.021 * b + 0.004 * a * b
-        }
-    })
 }
 
 #[test]

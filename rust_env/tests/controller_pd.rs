@@ -5,19 +5,10 @@
 use uam_env::controller::{ComputedTorque, ControlLaw, Law, LawInput, Overrides, PdGains};
 use uam_env::plant::Dynamics;
 use uam_env::reference::RefSample;
-use uam_env::{EstimatorKind, Mat8, Scenario, Sim, Vec8};
+use uam_env::{EstimatorKind, Scenario, Sim, Vec8};
 
-/// A symmetric positive definite, fully populated 8x8 matrix with distinct entries.
-fn hand_mass_matrix() -> Mat8 {
-    Mat8::from_fn(|i, j| {
-        if i == j {
-            2.0 + 0.37 * i as f64
-        } else {
-            let (a, b) = (i.min(j) as f64, i.max(j) as f64);
-            0.05 + 0.013 * a - 0.021 * b + 0.004 * a * b
-        }
-    })
-}
+mod common;
+use common::hand_mass_matrix;
 
 fn hand_case() -> (RefSample, Vec8, Vec8, Dynamics) {
     let r = RefSample {
