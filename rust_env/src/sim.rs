@@ -132,6 +132,7 @@ impl Sim {
             scenario.actuation.tilt_limit_deg.to_radians(),
             scenario.sensing.delay_updates(h),
             h,
+            actuator.as_ref().map(Actuator::allocation),
         );
         let vectoring = match law.law() {
             Law::Geometric => None,

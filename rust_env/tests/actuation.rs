@@ -166,9 +166,15 @@ fn applied_thrusts_never_leave_their_limits_and_torque_is_kept_when_possible() {
                 let (fb, tb) = body_wrench_from_generalized(&tau, &xi);
                 let a = alloc.allocate(&fb, &tb, cfg.thrust_max_n);
                 if a.saturated && a.torque_scale == 1.0 {
+                    // The torque served first is kept; the yaw too unless it was cut.
                     let (_, t2) = rotors.wrench(&a.thrust);
-                    assert!((t2 - tb).amax() < 1e-9, "{t2} vs {tb}");
-                    assert!(a.force_scale < 1.0 || a.lateral_scale < 1.0);
+                    let (first, _) = alloc.split_torque(&tb);
+                    let (t2_first, _) = alloc.split_torque(&t2);
+                    assert!((t2_first - first).amax() < 1e-9, "{t2} vs {tb}");
+                    if a.yaw_scale == 1.0 {
+                        assert!((t2 - tb).amax() < 1e-9, "{t2} vs {tb}");
+                    }
+                    assert!(a.force_scale < 1.0 || a.lateral_scale < 1.0 || a.yaw_scale < 1.0);
                 }
             }
         }
@@ -684,20 +690,31 @@ fn closed_loop_thrusts_stay_in_limits_over_random_actions_seeds_and_levels() {
 // ------------------------------------------------------------ saturated allocation
 
 /// The saturation priority problem solved as before the closed form, by bisection on the
-/// torque scale to `steps` halvings: an independent formulation of the same problem.
-/// Returns `(lambda, s_z, s_xy, thrust)`.
+/// roll and pitch torque scale to `steps` halvings: an independent formulation of the same
+/// problem. Returns `(lambda, s_z, s_xy, s_yaw, thrust)`.
 fn bisected_allocation(
     alloc: &Allocator,
     fb: &Vec3,
     tb: &Vec3,
     u_max: f64,
     steps: usize,
-) -> (f64, f64, f64, Vec<f64>) {
+) -> (f64, f64, f64, f64, Vec<f64>) {
     let n = alloc.len();
     let zero = Vec3::zeros();
-    let u_t = alloc.solve(&zero, tb);
+    let exact = alloc.solve(fb, tb);
+    if exact[..n].iter().all(|u| (0.0..=u_max).contains(u)) {
+        return (1.0, 1.0, 1.0, 1.0, exact[..n].to_vec());
+    }
+    // The quadrotor serves yaw last, the hexarotor with roll and pitch.
+    let (first, yaw) = if n == 4 {
+        (Vec3::new(tb.x, tb.y, 0.0), Vec3::new(0.0, 0.0, tb.z))
+    } else {
+        (*tb, Vec3::zeros())
+    };
+    let u_t = alloc.solve(&zero, &first);
     let u_z = alloc.solve(&Vec3::new(0.0, 0.0, fb.z), &zero);
     let u_xy = alloc.solve(&Vec3::new(fb.x, fb.y, 0.0), &zero);
+    let u_yaw = alloc.solve(&zero, &yaw);
     let interval = |l: f64| scale_interval(&u_t[..n], l, &u_z[..n], u_max);
     let lambda = if interval(1.0).is_some() {
         1.0
@@ -714,16 +731,26 @@ fn bisected_allocation(
         lo
     };
     let s_z = interval(lambda).map_or(0.0, |(_, hi)| hi);
-    let base: Vec<f64> = (0..n).map(|i| lambda * u_t[i] + s_z * u_z[i]).collect();
-    // A rotor that s_z put at a limit may sit an ulp beyond it; the interval is taken from
-    // the limit itself (else a rotor that the lateral force does not load, as every rotor of
-    // the quadrotor, would leave no lateral scale at all).
-    let clamped: Vec<f64> = base.iter().map(|b| b.clamp(0.0, u_max)).collect();
-    let s_xy = scale_interval(&clamped, 1.0, &u_xy[..n], u_max).map_or(0.0, |(_, hi)| hi);
-    let thrust = (0..n)
-        .map(|i| (base[i] + s_xy * u_xy[i]).clamp(0.0, u_max))
-        .collect();
-    (lambda, s_z, s_xy, thrust)
+    let mut base: Vec<f64> = (0..n).map(|i| lambda * u_t[i] + s_z * u_z[i]).collect();
+    // A rotor that a scale put at a limit may sit an ulp beyond it; the next interval is
+    // taken from the limit itself (else a rotor that the next part does not load, as every
+    // rotor of the quadrotor for the lateral force, would leave no room at all).
+    let mut next = |part: &[f64], base: &mut Vec<f64>| {
+        let clamped: Vec<f64> = base.iter().map(|b| b.clamp(0.0, u_max)).collect();
+        let s = scale_interval(&clamped, 1.0, &part[..n], u_max).map_or(0.0, |(_, hi)| hi);
+        for i in 0..n {
+            base[i] += s * part[i];
+        }
+        s
+    };
+    let s_xy = next(&u_xy, &mut base);
+    let s_yaw = if n == 4 {
+        next(&u_yaw, &mut base)
+    } else {
+        lambda
+    };
+    let thrust = base.iter().map(|b| b.clamp(0.0, u_max)).collect();
+    (lambda, s_z, s_xy, s_yaw, thrust)
 }
 
 /// The scales `s in [0, 1]` with `0 <= lambda base[i] + s dir[i] <= u_max` for every `i`, as
@@ -781,7 +808,7 @@ fn saturated_allocation_equals_the_converged_bisection_of_the_priority_problem()
         let alloc = Allocator::new(&RotorSet::from_config(&cfg)).unwrap();
         let m = cfg.thrust_max_n;
         let a = alloc.allocate(&fb, &tb, m);
-        let (lambda, s_z, s_xy, thrust) = bisected_allocation(&alloc, &fb, &tb, m, 200);
+        let (lambda, s_z, s_xy, s_yaw, thrust) = bisected_allocation(&alloc, &fb, &tb, m, 200);
         let what = format!("{:?} f_b {fb:?} tau_b {tb:?}", cfg.model);
         assert!(
             (a.torque_scale - lambda).abs() <= 1e-12,
@@ -794,6 +821,10 @@ fn saturated_allocation_equals_the_converged_bisection_of_the_priority_problem()
         assert!(
             (a.lateral_scale - s_xy).abs() <= 1e-12,
             "s_xy {what}: {a:?} vs {s_xy}"
+        );
+        assert!(
+            (a.yaw_scale - s_yaw).abs() <= 1e-12,
+            "s_yaw {what}: {a:?} vs {s_yaw}"
         );
         for (i, (&f, &g)) in a.thrust.iter().zip(&thrust).enumerate() {
             assert!((f - g).abs() <= 1e-12 * m, "rotor {i} {what}: {f} vs {g}");
@@ -816,36 +847,49 @@ fn nudged(x: f64) -> f64 {
 
 #[test]
 fn saturated_scales_are_the_largest_feasible_and_the_result_is_feasible() {
-    let (mut n_lambda, mut n_z, mut n_xy) = (0, 0, 0);
+    let (mut n_lambda, mut n_z, mut n_xy, mut n_yaw) = (0, 0, 0, 0);
     for (cfg, fb, tb) in random_wrenches(12, 3000) {
         let alloc = Allocator::new(&RotorSet::from_config(&cfg)).unwrap();
         let (n, m) = (alloc.len(), cfg.thrust_max_n);
         let a = alloc.allocate(&fb, &tb, m);
         let what = format!("{:?} f_b {fb:?} tau_b {tb:?}: {a:?}", cfg.model);
         let zero = Vec3::zeros();
-        let u_t = alloc.solve(&zero, &tb);
+        let (first, yaw) = alloc.split_torque(&tb);
+        let u_t = alloc.solve(&zero, &first);
         let u_z = alloc.solve(&Vec3::new(0.0, 0.0, fb.z), &zero);
         let u_xy = alloc.solve(&Vec3::new(fb.x, fb.y, 0.0), &zero);
-        let (l, sz, sxy) = (a.torque_scale, a.force_scale, a.lateral_scale);
-        for s in [l, sz, sxy] {
+        let u_yaw = alloc.solve(&zero, &yaw);
+        // The hexarotor's yaw scale is its torque scale (its u_yaw is zero).
+        let syaw_part = if alloc.yaw_last() { a.yaw_scale } else { 0.0 };
+        let (l, sz, sxy, syaw) = (a.torque_scale, a.force_scale, a.lateral_scale, syaw_part);
+        for s in [l, sz, sxy, a.yaw_scale] {
             assert!((0.0..=1.0).contains(&s), "scale {s} {what}");
         }
-        // Feasible: the command is the three parts so scaled, in the limits before the
+        let u = |i: usize, l: f64, sz: f64, sxy: f64, syaw: f64| {
+            l * u_t[i] + sz * u_z[i] + sxy * u_xy[i] + syaw * u_yaw[i]
+        };
+        // Feasible: the command is the four parts so scaled, in the limits before the
         // clipping (which only removes rounding).
         for i in 0..n {
-            let u = l * u_t[i] + sz * u_z[i] + sxy * u_xy[i];
-            assert!((-1e-12..=m + 1e-12).contains(&u), "rotor {i} at {u} {what}");
-            assert!((a.thrust[i] - u).abs() <= 1e-12, "rotor {i} {what}");
+            let ui = u(i, l, sz, sxy, syaw);
+            assert!(
+                (-1e-12..=m + 1e-12).contains(&ui),
+                "rotor {i} at {ui} {what}"
+            );
+            assert!((a.thrust[i] - ui).abs() <= 1e-12, "rotor {i} {what}");
             assert!((0.0..=m).contains(&a.thrust[i]), "rotor {i} {what}");
         }
         if !a.saturated {
-            assert_eq!((l, sz, sxy), (1.0, 1.0, 1.0));
+            assert_eq!((l, sz, sxy, a.yaw_scale), (1.0, 1.0, 1.0, 1.0));
             continue;
         }
-        // Optimal, in the order of priority: a larger torque scale leaves no body-z scale in
-        // [0, 1]; with the torque scale kept, a larger body-z scale, and with both kept a
-        // larger lateral scale, put some rotor out of its range.
-        let out = |u: f64| !(0.0..=m).contains(&u);
+        if !alloc.yaw_last() {
+            assert_eq!(a.yaw_scale, l, "{what}");
+        }
+        // Optimal, in the order of priority: a larger roll and pitch torque scale leaves no
+        // body-z scale in [0, 1]; with the scales before it kept, a larger body-z, lateral or
+        // yaw scale puts some rotor out of its range.
+        let out = |x: f64| !(0.0..=m).contains(&x);
         if l < 1.0 {
             n_lambda += 1;
             let up = nudged(l);
@@ -858,7 +902,7 @@ fn saturated_scales_are_the_largest_feasible_and_the_result_is_feasible() {
             n_z += 1;
             let up = nudged(sz);
             assert!(
-                (0..n).any(|i| out(l * u_t[i] + up * u_z[i])),
+                (0..n).any(|i| out(u(i, l, up, 0.0, 0.0))),
                 "body-z scale {up} still feasible {what}"
             );
         }
@@ -866,14 +910,22 @@ fn saturated_scales_are_the_largest_feasible_and_the_result_is_feasible() {
             n_xy += 1;
             let up = nudged(sxy);
             assert!(
-                (0..n).any(|i| out(l * u_t[i] + sz * u_z[i] + up * u_xy[i])),
+                (0..n).any(|i| out(u(i, l, sz, up, 0.0))),
                 "lateral scale {up} still feasible {what}"
+            );
+        }
+        if alloc.yaw_last() && syaw < 1.0 {
+            n_yaw += 1;
+            let up = nudged(syaw);
+            assert!(
+                (0..n).any(|i| out(u(i, l, sz, sxy, up))),
+                "yaw scale {up} still feasible {what}"
             );
         }
     }
     assert!(
-        n_lambda > 500 && n_z > 500 && n_xy > 200,
-        "the optimality checks ran ({n_lambda}, {n_z}, {n_xy})"
+        n_lambda > 500 && n_z > 500 && n_xy > 200 && n_yaw > 200,
+        "the optimality checks ran ({n_lambda}, {n_z}, {n_xy}, {n_yaw})"
     );
 }
 

@@ -10,21 +10,33 @@
 //!   attitude command.
 //!
 //! **Saturation.** When the exact solution leaves `[0, thrust_max]` the command is infeasible.
-//! Write it as `u = u_t + u_z + u_xy`, the solutions for the torque alone, the body-z force
-//! alone and the lateral body force alone. The allocation keeps, in this order of priority,
-//! the torques (attitude), the body-z force (thrust against gravity) and the lateral force,
-//! each scaled by the largest factor in `[0, 1]` that the higher priorities leave room for:
+//! Write it as `u = u_t + u_z + u_xy + u_yaw`, the solutions for the torque served first
+//! alone, the body-z force alone, the lateral body force alone and the yaw torque served last
+//! alone. The allocation keeps, in this order of priority, the torque (attitude), the body-z
+//! force (thrust against gravity), the lateral force and the yaw torque served last, each
+//! scaled by the largest factor in `[0, 1]` that the higher priorities leave room for:
 //!
-//! 1. `lambda` (torque) and `s_z` (body z): the largest `lambda` for which some `s_z in [0, 1]`
-//!    gives `0 <= lambda u_t + s_z u_z <= thrust_max`, then the largest such `s_z`;
-//! 2. `s_xy`: the largest factor with `0 <= lambda u_t + s_z u_z + s_xy u_xy <= thrust_max`.
+//! 1. `lambda` (torque) and `s_z` (body z): the largest `lambda` for which some
+//!    `s_z in [0, 1]` gives `0 <= lambda u_t + s_z u_z <= thrust_max`, then the largest such
+//!    `s_z`;
+//! 2. `s_xy`: the largest factor with `0 <= lambda u_t + s_z u_z + s_xy u_xy <= thrust_max`;
+//! 3. `s_yaw`: the largest with the yaw part added as well.
 //!
-//! Each part keeps its direction and is only shortened; `lambda = s_z = s_xy = 0` (all
-//! rotors off) is always feasible. Every scale is exact (no iteration): step 1 is a linear
-//! program in `(lambda, s_z)` whose constraints are the rotors' `2 n` half-planes and the box,
-//! solved by eliminating `s_z` in closed form (`torque_scale`); given `lambda`, and then
-//! `s_z`, the constraints on the next scale are an interval whose top is the least ratio of a
-//! rotor's remaining room to its share (`largest_scale`). The result is finally clipped to
+//! **Which torque is served first** ([`Allocator::split_torque`]): on the hexarotor the whole
+//! torque (`u_yaw = 0`): its 20-degree rotor tilt gives yaw a moment arm (`sin 20 deg` of
+//! 0.275 m, plus the drag torque) of the order of roll's and pitch's. On the quadrotor only
+//! roll and pitch: its yaw torque is the rotors' drag torque, `torque_coefficient_m` 0.016 m
+//! against the 0.19-m arm of roll and pitch, and granting a yaw demand beyond that authority
+//! before the tilt takes the roll and pitch torque that keeps the vehicle upright. Losing the
+//! heading is survivable, losing the tilt is not; PX4's mixer desaturates yaw first for the
+//! same reason.
+//!
+//! Each part keeps its direction and is only shortened; all scales 0 (all rotors off) is
+//! always feasible. Every scale is exact (no iteration): step 1 is a linear program in
+//! `(lambda, s_z)` whose constraints are the rotors' `2 n` half-planes and the box, solved by
+//! eliminating `s_z` in closed form (`torque_scale`); given the scales before it, the
+//! constraints on the next scale are an interval whose top is the least ratio of a rotor's
+//! remaining room to its share (`largest_scale`). The result is finally clipped to
 //! `[0, thrust_max]` against rounding, and [`Allocation::saturated`] is set.
 
 use nalgebra::{SMatrix, SVector};
@@ -39,12 +51,16 @@ pub struct Allocation {
     pub thrust: [f64; MAX_ROTORS],
     /// True when the exact allocation was infeasible and the command was scaled.
     pub saturated: bool,
-    /// Torque scale `lambda` that was kept (1 unless saturated).
+    /// Scale `lambda` of the torque served first that was kept (1 unless saturated): roll and
+    /// pitch on the quadrotor, the whole torque on the hexarotor.
     pub torque_scale: f64,
     /// Body-z force scale `s_z` that was kept (1 unless saturated).
     pub force_scale: f64,
     /// Lateral body force scale `s_xy` that was kept (1 unless saturated).
     pub lateral_scale: f64,
+    /// Yaw torque scale that was kept (1 unless saturated): `s_yaw` on the quadrotor,
+    /// `lambda` on the hexarotor.
+    pub yaw_scale: f64,
 }
 
 /// The allocation of one rotor set.
@@ -109,6 +125,47 @@ impl Allocator {
         out
     }
 
+    /// Whether yaw is served after the other parts (the collective quadrotor) or with the
+    /// roll and pitch torque (the hexarotor; module docs).
+    pub fn yaw_last(&self) -> bool {
+        matches!(self, Allocator::Collective(_))
+    }
+
+    /// `tau_b` as the torque served first and the yaw torque served last (zero when
+    /// [`Allocator::yaw_last`] is false).
+    pub fn split_torque(&self, tau_b: &Vec3) -> (Vec3, Vec3) {
+        if self.yaw_last() {
+            (
+                Vec3::new(tau_b.x, tau_b.y, 0.0),
+                Vec3::new(0.0, 0.0, tau_b.z),
+            )
+        } else {
+            (*tau_b, Vec3::zeros())
+        }
+    }
+
+    /// The yaw torque the allocation grants in full with the body-z force `f_z` and no
+    /// other demand, N m: the largest `t` for which both `(f_z, +-t e_z)` are feasible
+    /// (0 when `f_z` alone is not). With `f_z` of a hover this is the yaw authority the
+    /// saturated allocation keeps once the tilt is served (module docs).
+    pub fn yaw_authority(&self, f_z: f64, thrust_max: f64) -> f64 {
+        let n = self.len();
+        let zero = Vec3::zeros();
+        let base = self.solve(&Vec3::new(0.0, 0.0, f_z), &zero);
+        let dir = self.solve(&zero, &Vec3::new(0.0, 0.0, 1.0));
+        let mut t = f64::INFINITY;
+        for (&b, &d) in base[..n].iter().zip(&dir[..n]) {
+            if !(0.0..=thrust_max).contains(&b) {
+                return 0.0;
+            }
+            // Room above and below, whichever way this rotor's share of +t points.
+            if d != 0.0 {
+                t = t.min((thrust_max - b) / d.abs()).min(b / d.abs());
+            }
+        }
+        t
+    }
+
     /// Rotor commands in `[0, thrust_max]` for the wrench `(f_b, tau_b)` (saturation
     /// strategy: module docs).
     pub fn allocate(&self, f_b: &Vec3, tau_b: &Vec3, thrust_max: f64) -> Allocation {
@@ -121,25 +178,33 @@ impl Allocator {
                 torque_scale: 1.0,
                 force_scale: 1.0,
                 lateral_scale: 1.0,
+                yaw_scale: 1.0,
             };
         }
         let zero = Vec3::zeros();
-        let u_t = self.solve(&zero, tau_b);
+        let (tau_first, tau_yaw) = self.split_torque(tau_b);
+        let u_t = self.solve(&zero, &tau_first);
         let u_z = self.solve(&Vec3::new(0.0, 0.0, f_b.z), &zero);
         let u_xy = self.solve(&Vec3::new(f_b.x, f_b.y, 0.0), &zero);
+        let u_yaw = self.solve(&zero, &tau_yaw);
         let lambda = torque_scale(&u_t[..n], &u_z[..n], thrust_max);
         let mut base = [0.0; MAX_ROTORS];
         for i in 0..n {
             base[i] = lambda * u_t[i];
         }
-        let s_z = largest_scale(&base[..n], &u_z[..n], thrust_max);
-        for i in 0..n {
-            base[i] += s_z * u_z[i];
-        }
-        let s_xy = largest_scale(&base[..n], &u_xy[..n], thrust_max);
+        let add = |part: &[f64; MAX_ROTORS], base: &mut [f64; MAX_ROTORS]| {
+            let s = largest_scale(&base[..n], &part[..n], thrust_max);
+            for i in 0..n {
+                base[i] += s * part[i];
+            }
+            s
+        };
+        let s_z = add(&u_z, &mut base);
+        let s_xy = add(&u_xy, &mut base);
+        let s_yaw = add(&u_yaw, &mut base);
         let mut thrust = [0.0; MAX_ROTORS];
         for i in 0..n {
-            thrust[i] = (base[i] + s_xy * u_xy[i]).clamp(0.0, thrust_max);
+            thrust[i] = base[i].clamp(0.0, thrust_max);
         }
         Allocation {
             thrust,
@@ -147,6 +212,7 @@ impl Allocator {
             torque_scale: lambda,
             force_scale: s_z,
             lateral_scale: s_xy,
+            yaw_scale: if self.yaw_last() { s_yaw } else { lambda },
         }
     }
 }

@@ -381,6 +381,12 @@ pub struct Actuator {
 }
 
 impl Actuator {
+    /// The allocation and the per-rotor thrust limit, N (what a law needs to know the
+    /// authority the allocation leaves it).
+    pub fn allocation(&self) -> (Allocator, f64) {
+        (self.alloc.clone(), self.thrust_max)
+    }
+
     /// The actuator of `cfg` for physics steps of `dt`; `None` for `model = "ideal"`.
     /// `cfg` must have passed [`ActuationConfig::validate`].
     pub fn new(cfg: &ActuationConfig, dt: f64) -> Option<Self> {
@@ -478,6 +484,7 @@ impl Actuator {
             torque_scale: 1.0,
             force_scale: 1.0,
             lateral_scale: 1.0,
+            yaw_scale: 1.0,
         };
         for (c, &f) in a.thrust.iter_mut().zip(thrust) {
             *c = f.clamp(0.0, self.thrust_max);

@@ -18,15 +18,30 @@
 //!    imposed as the ZYX yaw, `R_d = R(phi_c, theta_c, psi_d)` (Lee's paper projects a
 //!    desired heading `b1_c` instead; the ZYX choice keeps `R_d`'s Euler angles those the
 //!    plant's coordinates report, so `eps1` on roll and pitch is against the command).
-//! 5. **Attitude error on SO(3):** `e_R = 0.5 vee(R_d' R - R' R_d)`,
+//! 5. **Attitude error on SO(3), tilt first:** `e_R = 0.5 vee(R_d' R - R' R_d)`,
 //!    `e_Omega = Omega - R' R_d Omega_d`, `Omega = W eta'` the body rate and
 //!    `Omega_d = W(phi_c, theta_c) [0, 0, psi_d']` (the command's roll and pitch rates are
-//!    not differentiated: they contain `d_hat`, whose derivative is not available).
+//!    not differentiated: they contain `d_hat`, whose derivative is not available). The
+//!    roll and pitch components of `e_R` are taken against `R_t = R(phi_t, theta_t, psi)`,
+//!    the rotation with the measured heading `psi` whose body z is `b3_d` (the tilt
+//!    error), its yaw component against `R_d` (Brescianini and D'Andrea, "Tilt-prioritized
+//!    quadrocopter attitude control", IEEE TCST 28(2), 2020): when the heading is off, the
+//!    full error's roll and pitch rows would steer `b3` to where it points in `R_d`'s
+//!    heading, not to `f_d`. For small heading errors the two agree to second order.
 //! 6. **Body angular acceleration** `alpha = -kR e_R - kOmega e_Omega - Omega x (R' R_d
 //!    Omega_d) + R' R_d W_d [0, 0, psi_d'']` (Lee's torque divided by the inertia, whose
 //!    products and the arm's coupling the model rows then supply), turned into Euler
 //!    accelerations `eta'' = W^-1 (alpha - W' eta')`.
-//!
+//! 7. **Yaw within its authority:** on rotor actuation, `alpha_z` is limited so that the
+//!    inertial yaw torque `(J alpha)_z` (`J = W^-T S W^-1`, `S` the base's attitude block of
+//!    `M` with the translation eliminated, `M_rr - M_rp M_pp^-1 M_pr`) stays within the yaw
+//!    torque the allocation grants at this thrust ([`Allocator::yaw_authority`]). The
+//!    allocation serves yaw last; a yaw acceleration it cannot deliver would still enter
+//!    the roll and pitch rows through the products of inertia (and the arm's coupling) and
+//!    cancel the tilt torque it asked for. On the quadrotor (yaw authority `c T`, 0.35 N m
+//!    in hover) against the suite's yaw disturbances (up to ~0.5 N m) this is what keeps
+//!    the tilt (docs/model.md §5.1).
+
 //! The commanded generalised acceleration is `a = [a_p, eta'', a_q]`; the simulation forms
 //! `tau = h + G + M a - d_hat` and sends `T z_b` on the position rows with the attitude and
 //! joint rows corrected for that force (`vectoring::vectored_command`): body torques and
@@ -44,6 +59,7 @@ use serde::{Deserialize, Serialize};
 use super::{ControlLaw, LatencyPredictor, LawInput, LawOutput, LawTerms};
 use crate::actuation::rotors::euler_rate_matrix_inv;
 use crate::actuation::vectoring::{collective_thrust, decompose};
+use crate::actuation::Allocator;
 use crate::error::{check, ConfigError};
 use crate::plant::{euler_rate_matrix, rotation};
 use crate::types::{Mat3, Vec3, Vec8};
@@ -131,6 +147,9 @@ pub struct Geometric {
     thrust_max: f64,
     tilt_limit: f64,
     predictor: LatencyPredictor,
+    /// The rotors' allocation and per-rotor thrust limit, N (step 7; `None` with the ideal
+    /// actuation: no yaw limit).
+    yaw_limit: Option<(Allocator, f64)>,
 }
 
 /// `vee` of a skew-symmetric matrix.
@@ -150,6 +169,29 @@ fn w_dot_eta_dot(xi: &Vec8, xi_dot: &Vec8) -> Vec3 {
     )
 }
 
+/// Limits `alpha_z` so that the inertial body yaw torque `(J alpha)_z` lies in
+/// `[-authority, authority]` (module docs, step 7), `J = W^-T S W^-1` at the attitude of `xi`.
+fn limit_yaw(alpha: &mut Vec3, m: &crate::types::Mat8, xi: &Vec8, authority: f64) {
+    let m_pp: Mat3 = m.fixed_view::<3, 3>(0, 0).into_owned();
+    let m_pr: Mat3 = m.fixed_view::<3, 3>(0, 3).into_owned();
+    let m_rr: Mat3 = m.fixed_view::<3, 3>(3, 3).into_owned();
+    let Some(elim) = m_pp.lu().solve(&m_pr) else {
+        return;
+    };
+    let s = m_rr - m_pr.transpose() * elim;
+    let w_inv = euler_rate_matrix_inv(xi[3], xi[4]);
+    let j = w_inv.transpose() * s * w_inv;
+    let j_zz = j[(2, 2)];
+    if !(j_zz > 0.0 && authority.is_finite()) {
+        return;
+    }
+    let coupled = j[(2, 0)] * alpha.x + j[(2, 1)] * alpha.y;
+    let lo = (-authority - coupled) / j_zz;
+    let hi = (authority - coupled) / j_zz;
+    // lo <= hi since authority >= 0.
+    alpha.z = alpha.z.clamp(lo, hi);
+}
+
 impl Geometric {
     /// The law of `gains` (already validated) for a collective thrust limit `thrust_max`
     /// (N; `inf` for the ideal actuation) and a tilt limit `tilt_limit` (rad).
@@ -159,7 +201,15 @@ impl Geometric {
             thrust_max,
             tilt_limit,
             predictor: LatencyPredictor::new(0, 0.0),
+            yaw_limit: None,
         }
+    }
+
+    /// The same law limiting its yaw acceleration to what the allocation `alloc` of rotors
+    /// of `rotor_max` N each grants (step 7).
+    pub fn with_yaw_limit(mut self, alloc: Option<(Allocator, f64)>) -> Self {
+        self.yaw_limit = alloc;
+        self
     }
 
     /// The same law predicting over the sensor latency with `p`.
@@ -200,7 +250,12 @@ impl ControlLaw for Geometric {
         let z_b = rot.column(2).into_owned();
         let (thrust, clipped) = collective_thrust(&f_d, &z_b, self.thrust_max);
 
-        let e_r = vee(&(rot_d.transpose() * rot - rot.transpose() * rot_d)) * 0.5;
+        let mut e_r = vee(&(rot_d.transpose() * rot - rot.transpose() * rot_d)) * 0.5;
+        let tilt = decompose(&f_d, xi[5], self.tilt_limit);
+        let rot_t = rotation(tilt.phi, tilt.theta, xi[5]);
+        let e_tilt = vee(&(rot_t.transpose() * rot - rot.transpose() * rot_t)) * 0.5;
+        e_r.x = e_tilt.x;
+        e_r.y = e_tilt.y;
         let w = euler_rate_matrix(xi[3], xi[4]);
         let omega = w * Vec3::new(xi_dot[3], xi_dot[4], xi_dot[5]);
         let w_d = euler_rate_matrix(dec.phi, dec.theta);
@@ -208,7 +263,15 @@ impl ControlLaw for Geometric {
         let omega_d = rel * (w_d * Vec3::new(0.0, 0.0, psi_d_dot));
         let omega_d_dot = rel * (w_d * Vec3::new(0.0, 0.0, psi_d_ddot));
         let e_omega = omega - omega_d;
-        let alpha = -e_r * kr - e_omega * kw - omega.cross(&omega_d) + omega_d_dot;
+        let mut alpha = -e_r * kr - e_omega * kw - omega.cross(&omega_d) + omega_d_dot;
+        if let Some((alloc, rotor_max)) = &self.yaw_limit {
+            limit_yaw(
+                &mut alpha,
+                &dy.m,
+                xi,
+                alloc.yaw_authority(thrust, *rotor_max),
+            );
+        }
         let eta_ddot = euler_rate_matrix_inv(xi[3], xi[4]) * (alpha - w_dot_eta_dot(xi, xi_dot));
         for k in 0..3 {
             accel[3 + k] = eta_ddot[k];

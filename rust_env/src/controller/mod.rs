@@ -35,6 +35,7 @@ pub use computed_torque::{ComputedTorque, PdGains};
 pub use geometric::{Geometric, GeometricCommand, GeometricGains};
 pub use paper::{control, law_terms, PostTa, DEFAULT_S_HOLD};
 
+use crate::actuation::Allocator;
 use crate::error::{check, ConfigError};
 use crate::plant::Dynamics;
 use crate::reference::RefSample;
@@ -322,14 +323,16 @@ pub enum AnyLaw {
 impl AnyLaw {
     /// The law a validated scenario selects; `thrust_max` is the largest collective thrust
     /// the actuation gives (N, `inf` when ideal) and `tilt_limit` the largest commanded
-    /// tilt (rad), both used by the geometric law only; the PD and geometric laws predict
-    /// over `latency` control periods of `h` s when their `predict_latency` is on.
+    /// tilt (rad), both used by the geometric law only, as is `allocation` (the rotors'
+    /// allocation and per-rotor limit, `None` when ideal: its yaw limit); the PD and geometric
+    /// laws predict over `latency` control periods of `h` s when their `predict_latency` is on.
     pub fn new(
         cfg: &ControllerConfig,
         thrust_max: f64,
         tilt_limit: f64,
         latency: usize,
         h: f64,
+        allocation: Option<(Allocator, f64)>,
     ) -> Self {
         let predictor = |on: bool| LatencyPredictor::new(if on { latency } else { 0 }, h);
         match cfg.law {
@@ -339,7 +342,8 @@ impl AnyLaw {
             ),
             Law::Geometric => AnyLaw::Geometric(
                 Geometric::new(&cfg.geometric, thrust_max, tilt_limit)
-                    .with_predictor(predictor(cfg.geometric.predict_latency)),
+                    .with_predictor(predictor(cfg.geometric.predict_latency))
+                    .with_yaw_limit(allocation),
             ),
         }
     }
