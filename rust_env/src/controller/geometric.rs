@@ -36,12 +36,12 @@
 //!    inertial yaw torque `(J alpha)_z` (`J = W^-T S W^-1`, `S` the base's attitude block of
 //!    `M` with the translation eliminated, `M_rr - M_rp M_pp^-1 M_pr`) stays within the yaw
 //!    torque the allocation grants at this thrust ([`Allocator::yaw_authority`]). The
-//!    allocation serves yaw last; a yaw acceleration it cannot deliver would still enter
-//!    the roll and pitch rows through the products of inertia (and the arm's coupling) and
-//!    cancel the tilt torque it asked for. On the quadrotor (yaw authority `c T`, 0.35 N m
-//!    in hover) against the suite's yaw disturbances (up to ~0.5 N m) this is what keeps
-//!    the tilt (docs/model.md §5.1).
-
+//!    quadrotor's allocation serves yaw last; a yaw acceleration it cannot deliver would
+//!    still enter the roll and pitch rows through the products of inertia (and the arm's
+//!    coupling) and cancel the tilt torque it asked for. On the quadrotor (yaw authority
+//!    `c T`, 0.35 N m in hover) against the suite's yaw disturbances (up to ~0.5 N m) this is
+//!    what keeps the tilt (docs/model.md §5.1).
+//!
 //! The commanded generalised acceleration is `a = [a_p, eta'', a_q]`; the simulation forms
 //! `tau = h + G + M a - d_hat` and sends `T z_b` on the position rows with the attitude and
 //! joint rows corrected for that force (`vectoring::vectored_command`): body torques and
