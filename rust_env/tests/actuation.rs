@@ -735,7 +735,7 @@ fn bisected_allocation(
     // A rotor that a scale put at a limit may sit an ulp beyond it; the next interval is
     // taken from the limit itself (else a rotor that the next part does not load, as every
     // rotor of the quadrotor for the lateral force, would leave no room at all).
-    let mut next = |part: &[f64], base: &mut Vec<f64>| {
+    let next = |part: &[f64], base: &mut Vec<f64>| {
         let clamped: Vec<f64> = base.iter().map(|b| b.clamp(0.0, u_max)).collect();
         let s = scale_interval(&clamped, 1.0, &part[..n], u_max).map_or(0.0, |(_, hi)| hi);
         for i in 0..n {
