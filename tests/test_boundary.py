@@ -127,8 +127,8 @@ def test_names_and_numbers_come_from_the_core():
     assert env._core.episode_steps == _core.EPISODE_STEPS == round(40.0 / 0.01)
     assert _core.ESTIMATORS[0] == "kfri" and "oracle" in _core.ESTIMATORS
     assert _core.POST_TA == ["hold", "literal"]
-    assert _core.PRESETS == ["paper", "randomized", "actuated", "realistic", "underactuated",
-                             "hard"]
+    assert _core.PRESETS == ["paper", "randomized", "delayed", "limited", "actuated", "realistic",
+                             "underactuated", "hard"]
     assert _core.PAPER_GAINS["rho_1"] == 3.5 and _core.PAPER_GAINS["t_a"] == 3.0
     assert _core.PAPER_BODIES["m_u"] == 1.5
 

@@ -3,8 +3,10 @@
 //!
 //! # Presets and partial settings
 //! A scenario is read as a *partial* document over a named preset: its `name` selects the
-//! preset ([`PRESETS`]: `paper`, the default, `randomized`, or a level of the suite, `actuated`,
-//! `realistic`, `underactuated`, `hard`; any other name is a label over `paper`), and every given field replaces the preset's, tables merging key by key (a `null`
+//! preset ([`PRESETS`]: `paper`, the default, `randomized`, a ladder rung, `delayed`,
+//! `limited`, or a hardware level, `actuated`, `realistic`, `underactuated`, `hard`; any other
+//! name is a label over `paper`), and every given field replaces the preset's, tables merging
+//! key by key (a `null`
 //! / `None` replaces, e.g. switches a disturbance family off). So
 //! `{"name": "randomized", "sim": {"duration": 5}}` is the randomised family cut to 5 s.
 //!
@@ -244,10 +246,14 @@ pub struct Scenario {
 }
 
 /// Names of the preset scenarios, in the order [`Scenario::preset`] knows them: the paper's
-/// idealisation, its randomised family, then the graded suite (see [`Scenario::realistic`]).
-pub const PRESETS: [&str; 6] = [
+/// idealisation, its randomised family, the two ladder rungs between it and the hardware
+/// ([`Scenario::delayed`], [`Scenario::limited`]), then the hardware levels (see
+/// [`Scenario::realistic`]).
+pub const PRESETS: [&str; 8] = [
     "paper",
     "randomized",
+    "delayed",
+    "limited",
     "actuated",
     "realistic",
     "underactuated",
@@ -362,6 +368,34 @@ impl Scenario {
         s
     }
 
+    /// The ladder's first rung: [`Scenario::randomized`] with the measurement one control
+    /// period old (`sensing.latency_s` = 1 ms, the least a sampled loop has; actuation
+    /// ideal). Where the paper's law starts to fail: on seeds 2000-2031 it survives 25 of 32
+    /// episodes here, 1 of 32 at 2 ms, 32 of 32 without latency; the PD and geometric laws
+    /// 32 of 32 at both (docs/suite.md, the ladder).
+    pub fn delayed() -> Self {
+        let mut s = Scenario::randomized();
+        s.name = "delayed".into();
+        s.sensing.latency_s = 1e-3;
+        s
+    }
+
+    /// The ladder's second rung: [`Scenario::randomized`] on the hexarotor's limits with
+    /// neither motor nor servo lag (8 N per rotor, 4.1 N m per joint, 20-degree rotor tilt;
+    /// no latency, the randomised family's noise and start). The paper's law saturates the
+    /// allocation in nearly every update and is lost within about 2 s; the geometric law
+    /// flies it.
+    pub fn limited() -> Self {
+        let mut s = Scenario::randomized();
+        s.name = "limited".into();
+        s.actuation = ActuationConfig {
+            motor_time_constant_s: 0.0,
+            servo_time_constant_s: 0.0,
+            ..ActuationConfig::hexarotor()
+        };
+        s
+    }
+
     /// The suite's hardware-typical level: the [`Scenario::randomized`] families on a
     /// ~2-kg class fully actuated hexarotor with realistic lags, latency and sensor noise.
     ///
@@ -437,6 +471,8 @@ impl Scenario {
             "randomized" => Some(Scenario::randomized()),
             "actuated" => Some(Scenario::actuated()),
             "realistic" => Some(Scenario::realistic()),
+            "delayed" => Some(Scenario::delayed()),
+            "limited" => Some(Scenario::limited()),
             "underactuated" => Some(Scenario::underactuated()),
             "hard" => Some(Scenario::hard()),
             _ => None,
