@@ -5,9 +5,11 @@ TSK/K-FRI disturbance estimator simulated by a Rust core.
 ``import uam_gym`` registers
 
 - ``uam_gym/UAMResidual-v0``: the agent adds a residual generalised force to the controller;
-- ``uam_gym/UAMGains-v0``: the agent schedules the controller's gains.
+- ``uam_gym/UAMGains-v0``: the agent schedules the controller's gains;
+- ``uam_gym/UAMDirect-v0``: the agent commands the actuators (rotor thrusts and servo
+  torques; on the ideal plant the generalised force), no control law underneath.
 
-Both have a ``vector_entry_point`` (``gym.make_vec(id, num_envs=N,
+All have a ``vector_entry_point`` (``gym.make_vec(id, num_envs=N,
 vectorization_mode="vector_entry_point")`` steps N environments in parallel in Rust);
 ``uam_gym.sb3.UAMSB3VecEnv`` is the Stable-Baselines3 counterpart (:mod:`uam_gym.envs.sb3`);
 ``uam_gym.baselines`` gives the shipped policies, tuned gains and training configs by name.
@@ -20,9 +22,11 @@ from __future__ import annotations
 import gymnasium as gym
 
 from uam_gym import baselines, plant
-from uam_gym._config import ENV_IDS, GAINS_ID, RESIDUAL_ID, default_scenario
+from uam_gym._config import DIRECT_ID, ENV_IDS, GAINS_ID, RESIDUAL_ID, default_scenario
 from uam_gym._core import ConfigError
 from uam_gym.envs import (
+    UAMDirectEnv,
+    UAMDirectVectorEnv,
     UAMEnv,
     UAMGainsEnv,
     UAMGainsVectorEnv,
@@ -34,6 +38,8 @@ from uam_gym.envs import (
 __all__ = [
     "ENV_IDS",
     "ConfigError",
+    "UAMDirectEnv",
+    "UAMDirectVectorEnv",
     "UAMEnv",
     "UAMGainsEnv",
     "UAMGainsVectorEnv",
@@ -49,6 +55,7 @@ __version__ = "0.1.0"
 _ENTRY_POINTS = {
     RESIDUAL_ID: ("uam_gym.envs.single:UAMResidualEnv", "uam_gym.envs.vector:UAMResidualVectorEnv"),
     GAINS_ID: ("uam_gym.envs.single:UAMGainsEnv", "uam_gym.envs.vector:UAMGainsVectorEnv"),
+    DIRECT_ID: ("uam_gym.envs.single:UAMDirectEnv", "uam_gym.envs.vector:UAMDirectVectorEnv"),
 }
 
 for _id, (_entry, _vector) in _ENTRY_POINTS.items():

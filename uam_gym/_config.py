@@ -34,13 +34,17 @@ STATES: tuple[str, ...] = tuple(_core.STATE_NAMES)
 
 RESIDUAL_ID = "uam_gym/UAMResidual-v0"
 GAINS_ID = "uam_gym/UAMGains-v0"
+DIRECT_ID = "uam_gym/UAMDirect-v0"
 #: The registered environment ids and the core's action mode of each.
-ENV_MODES: dict[str, str] = {RESIDUAL_ID: "residual", GAINS_ID: "gains"}
+ENV_MODES: dict[str, str] = {RESIDUAL_ID: "residual", GAINS_ID: "gains", DIRECT_ID: "direct"}
 ENV_IDS: tuple[str, ...] = tuple(ENV_MODES)
 #: The environment id of each action mode (``uam-gym train --env``).
 MODE_IDS: dict[str, str] = {m: i for i, m in ENV_MODES.items()}
-#: The environment whose action space has each dimension (an SB3 policy's env).
-ID_OF_ACTION_DIM: dict[int, str] = {int(_core.ACTION_DIMS[m]): i for i, m in ENV_MODES.items()}
+#: The environment whose action space has each dimension, for an SB3 policy without a
+#: training record naming its ``env_id`` (the residual and gains ids: the direct one's
+#: dimension is the scenario's).
+ID_OF_ACTION_DIM: dict[int, str] = {int(_core.ACTION_DIMS[m]): i for i, m in ENV_MODES.items()
+                                    if m in _core.ACTION_DIMS}
 
 #: The Stable-Baselines3 algorithms of training and of the policies evaluated.
 ALGOS = ("ppo", "sac", "td3")
@@ -67,11 +71,21 @@ COMMON_KEYWORDS = (
     "disturbance",
     "reward_weights",
     "agent_period",
+    "observe_actuation",
+    "action_history",
+    "attitude_matrix",
+    "privileged",
 )
 #: The extra keyword of each action mode.
-MODE_KEYWORDS = {"residual": ("authority",), "gains": ("gain_range",)}
+MODE_KEYWORDS = {"residual": ("authority",), "gains": ("gain_range",), "direct": ()}
 #: Keywords that go into the agent configuration (under the same name).
-AGENT_KEYWORDS = ("agent_period", "reward_weights", "authority", "gain_range")
+AGENT_KEYWORDS = ("agent_period", "reward_weights", "authority", "gain_range",
+                  "observe_actuation", "action_history", "attitude_matrix", "privileged")
+#: The observation keywords, and the values that give the observation of the policies
+#: trained before they existed (36 entries on every level): a training record without
+#: them is evaluated with these.
+OBSERVATION_KEYWORDS: dict[str, Any] = {"observe_actuation": False, "action_history": 0,
+                                        "attitude_matrix": False}
 
 
 def config_error(field: str, message: str) -> ConfigError:

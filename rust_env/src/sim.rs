@@ -4,9 +4,10 @@
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 
-use crate::actuation::{vectoring, Actuator, AttitudeCommand, RotorFault, Vectoring};
+use crate::actuation::{vectoring, Actuator, AttitudeCommand, RotorFault, Vectoring, MAX_ROTORS};
 use crate::controller::{
-    computed_torque, AnyLaw, ControlLaw, Law, LawInput, LawOutput, LawTerms, Overrides,
+    computed_torque, AnyLaw, ControlLaw, DirectCommand, Law, LawInput, LawOutput, LawTerms,
+    Overrides,
 };
 use crate::disturbance::{EvalCache, ExternalDisturbance, PayloadStep, SineGrid};
 use crate::error::{ConfigError, Loc, Termination};
@@ -448,7 +449,12 @@ impl Sim {
         if let Some(why) = error_bound(&eps1_true, self.scenario.sim.max_abs_error) {
             return self.terminate(why);
         }
-        let r_law = self.law_reference(&r, &xi);
+        // A direct command skips the thrust vectoring: the law tracks the reference itself.
+        let r_law = if ov.direct.is_some() {
+            r
+        } else {
+            self.law_reference(&r, &xi)
+        };
         let pose_measured = Pose::new(&xi, &xi_dot);
         let dyn_n = self.nominal.dynamics_at(&pose_measured);
         let out = self.command(t, &r_law, &measured, &dyn_n, ov);
@@ -462,8 +468,18 @@ impl Sim {
         if !tau.iter().all(|v| v.is_finite()) || !minv_delta.iter().all(|v| v.is_finite()) {
             return self.terminate(Termination::NonFinite);
         }
-        let (tau, thrust, attitude_command) = self.shape(&tau, &out, &r, &r_law, &dyn_n, &xi);
-        let (tau_app, saturated) = self.actuate(&tau, thrust, &xi);
+        let (tau, tau_app, saturated, attitude_command) = match &ov.direct {
+            Some(cmd) => {
+                let (tau, tau_app, saturated) = self.actuate_direct(cmd, &xi);
+                (tau, tau_app, saturated, None)
+            }
+            None => {
+                let (tau, thrust, attitude_command) =
+                    self.shape(&tau, &out, &r, &r_law, &dyn_n, &xi);
+                let (tau_app, saturated) = self.actuate(&tau, thrust, &xi);
+                (tau, tau_app, saturated, attitude_command)
+            }
+        };
         let exact = !self.mismatch && measured_true;
         let Some((d, k1)) = self.true_disturbance(
             &tau,
@@ -656,6 +672,35 @@ impl Sim {
                 };
                 self.actuator_advanced = true;
                 (act.advance(&self.state.xi), sat)
+            }
+        }
+    }
+
+    /// Actuate a direct command: the agent's generalised force on the ideal actuation, or its
+    /// rotor and servo commands (clamped to their limits, then lagged as any command). A
+    /// command that does not match the actuation (a force with rotors, rotor commands
+    /// without) acts as zero thrust and torque. Returns the command as a generalised force
+    /// (for rotors: the commanded thrusts' wrench at the measured `xi`), the force applied
+    /// and whether a command was clamped.
+    fn actuate_direct(&mut self, cmd: &DirectCommand, xi: &Vec8) -> (Vec8, Vec8, bool) {
+        match (self.actuator.as_mut(), cmd) {
+            (None, DirectCommand::Force(tau)) => (*tau, *tau, false),
+            (None, DirectCommand::Actuators { .. }) => (Vec8::zeros(), Vec8::zeros(), false),
+            (Some(act), _) => {
+                let n = act.rotors().len();
+                let (thrust, servo) = match cmd {
+                    DirectCommand::Actuators {
+                        thrust,
+                        rotors,
+                        servo,
+                    } if *rotors == n => (*thrust, *servo),
+                    _ => ([0.0; MAX_ROTORS], [0.0; 2]),
+                };
+                // Finite and of the rotor count by construction (validated overrides).
+                let saturated = act.command_rotors(&thrust[..n], servo).unwrap_or(true);
+                let tau = act.commanded_tau(xi);
+                self.actuator_advanced = true;
+                (tau, act.advance(&self.state.xi), saturated)
             }
         }
     }

@@ -3,10 +3,17 @@ environment stepped in Rust (:mod:`~uam_gym.envs.vector`) over the batch plumbin
 (:mod:`~uam_gym.envs.batch`), the Stable-Baselines3 adapter (:mod:`~uam_gym.envs.sb3`, needs
 ``stable-baselines3``) and the renderer (:mod:`~uam_gym.envs.render`)."""
 
-from uam_gym.envs.single import UAMEnv, UAMGainsEnv, UAMResidualEnv
-from uam_gym.envs.vector import UAMGainsVectorEnv, UAMResidualVectorEnv, UAMVectorEnv
+from uam_gym.envs.single import UAMDirectEnv, UAMEnv, UAMGainsEnv, UAMResidualEnv
+from uam_gym.envs.vector import (
+    UAMDirectVectorEnv,
+    UAMGainsVectorEnv,
+    UAMResidualVectorEnv,
+    UAMVectorEnv,
+)
 
 __all__ = [
+    "UAMDirectEnv",
+    "UAMDirectVectorEnv",
     "UAMEnv",
     "UAMGainsEnv",
     "UAMGainsVectorEnv",

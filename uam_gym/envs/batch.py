@@ -23,6 +23,7 @@ INFO_KEYS: tuple[str, ...] = tuple(_core.INFO_KEYS)
 #: ``commanded_attitude``); the rotor slices hold ``MAX_ROTORS`` entries, cut to the count.
 ACT_INFO_LAYOUT: dict[str, tuple[int, int]] = dict(_core.ACT_INFO_LAYOUT)
 ROTOR_KEYS = ("rotor_thrust", "rotor_command")
+OBS_BUFFERS: tuple[str, ...] = tuple(_core.OBS_BUFFERS)
 
 
 def _draw(rng: np.random.Generator) -> int:
@@ -47,6 +48,8 @@ class Buffers:
     #: Written only when lent (some member has rotors): the ideal path copies nothing.
     actuation: np.ndarray
     actuation_flags: np.ndarray
+    #: Written only when the configuration asks for it (``privileged=True``).
+    privileged: np.ndarray
 
     def __post_init__(self) -> None:
         names = tuple(f.name for f in dataclasses.fields(self))
@@ -55,9 +58,11 @@ class Buffers:
             raise TypeError(f"Buffers has the fields {names}; the core's batch writes {core}")
 
     @classmethod
-    def allocate(cls, n: int) -> Buffers:
-        """Zeroed buffers for ``n`` members, of the core's dtypes and shapes."""
-        return cls(**{name: np.zeros((n, *shape), np.dtype(dtype))
+    def allocate(cls, n: int, obs_dim: int = _core.OBS_DIM) -> Buffers:
+        """Zeroed buffers for ``n`` members, of the core's dtypes and shapes; the rows of
+        ``_core.OBS_BUFFERS`` hold ``obs_dim`` entries (the batch's ``obs_dim``)."""
+        return cls(**{name: np.zeros((n, *([obs_dim] if name in OBS_BUFFERS else shape)),
+                                     np.dtype(dtype))
                       for name, dtype, shape, _ in _core.BATCH_OUTPUTS})
 
     def member_actuation(self, k: int, actuated: bool) -> dict[str, Any]:

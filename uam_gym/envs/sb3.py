@@ -75,12 +75,14 @@ class UAMSB3VecEnv(VecEnv):
             self._settings.config, self._settings.scenario, int(num_envs)
         )
         n = int(num_envs)
-        self._buf = Buffers.allocate(n)
+        self._buf = Buffers.allocate(n, self._core.obs_dim)
+        self._privileged = bool(self._settings.config.to_dict()["privileged"])
         self._streams = SeedStreams(n)
         self._next_seeds = np.zeros(n, np.uint64)
         self._actions: np.ndarray | None = None
         self.render_mode = None
-        obs_space = spaces.Box(-_core.OBS_CLIP, _core.OBS_CLIP, (_core.OBS_DIM,), np.float32)
+        obs_space = spaces.Box(-_core.OBS_CLIP, _core.OBS_CLIP, (self._core.obs_dim,),
+                               np.float32)
         act_space = spaces.Box(-1.0, 1.0, (self._core.act_dim,), np.float32)
         self.closed = False
         self._members = Members(
@@ -95,6 +97,10 @@ class UAMSB3VecEnv(VecEnv):
         super().__init__(n, obs_space, act_space)
         if seed is not None:
             self.seed(seed)
+
+    def interface(self) -> dict[str, Any]:
+        """The configuration resolved on the base scenario (the core's ``interface``)."""
+        return self._core.interface()
 
     def _episode_scenario(self, scenario: Any) -> Any:
         if scenario is None or self._max_steps is None:
@@ -138,6 +144,9 @@ class UAMSB3VecEnv(VecEnv):
             }
             for k in range(self.num_envs)
         ]
+        if self._privileged:
+            for k, d in enumerate(self.reset_infos):
+                d["privileged"] = b.privileged[k].copy()
         self._reset_seeds()
         self._reset_options()
         return b.obs.copy()
@@ -171,6 +180,10 @@ class UAMSB3VecEnv(VecEnv):
         if self._actuated:
             for k, d in enumerate(infos):
                 d.update(b.member_actuation(k, True))
+        if self._privileged:
+            priv = b.privileged.copy()
+            for k, d in enumerate(infos):
+                d["privileged"] = priv[k]
         for k in np.flatnonzero(dones) if n_ended else ():
             k = int(k)
             end = self._core.take_end(k)

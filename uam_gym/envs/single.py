@@ -1,4 +1,5 @@
-"""The single environments: ``uam_gym/UAMResidual-v0`` and ``uam_gym/UAMGains-v0``.
+"""The single environments: ``uam_gym/UAMResidual-v0``, ``uam_gym/UAMGains-v0`` and
+``uam_gym/UAMDirect-v0``.
 
 The simulation, the action maps, the observation and the reward are in the Rust core
 (``uam_env::agent``); this module holds the Gymnasium API, seeding and rendering.
@@ -17,15 +18,18 @@ from uam_gym import _config, _core
 from uam_gym._config import PATH_SAMPLES
 from uam_gym.envs import _episode
 
-#: Observation length and bound (see the environments' docstrings for the layout).
+#: Observation length without the optional blocks, and the bound of every entry (see the
+#: environments' docstrings for the layout; ``env.obs_layout`` names each slice).
 OBS_DIM: int = _core.OBS_DIM
 OBS_CLIP: float = _core.OBS_CLIP
 
 _COMMON_DOC = """
     ## Observation Space
 
-    ``Box(-10, 10, (36,), float32)``, always finite. With ``symlog(x) = sign(x) ln(1 + |x|)``
-    (mm-level errors resolved, 100-m errors still below 10) and every entry clipped to ±10:
+    ``Box(-10, 10, (obs_dim,), float32)``, always finite: 36 entries, then the optional
+    blocks below (``env.obs_layout`` names every slice, from ``_core``). With ``symlog(x) =
+    sign(x) ln(1 + |x|)`` (mm-level errors resolved, 100-m errors still below 10) and every
+    entry clipped to ±10:
 
     | index | observation                                                   | units     |
     |-------|---------------------------------------------------------------|-----------|
@@ -38,18 +42,55 @@ _COMMON_DOC = """
 
     Channels in the order of ``xi = [x, y, z, phi, theta, psi, q1, q2]``.
 
+    Then, in this order, each present or absent as a whole:
+
+    | slice              | entries         | observation                                  |
+    |--------------------|-----------------|----------------------------------------------|
+    | ``rotor_thrust``   | 6               | thrusts over the last physics step           |
+    |                    |                 | ``/ thrust_max_n``, in [0, 1] (zero beyond   |
+    |                    |                 | the rotor count)                             |
+    | ``rotor_command``  | 6               | thrust commands of the last control update   |
+    |                    |                 | ``/ thrust_max_n``                           |
+    | ``servo_torque``   | 2               | joint servo output torques                   |
+    |                    |                 | ``/ servo_torque_max_nm``, in [-1, 1]        |
+    | ``servo_command``  | 2               | joint servo torque commands (same scale)     |
+    | ``saturated``      | 1               | 1 if the last command hit a limit, else 0    |
+    | ``action_history`` | ``k * act_dim`` | the last ``k`` clipped actions, most recent  |
+    |                    |                 | first (zero at reset)                        |
+    | ``attitude_matrix``| 9               | the true ``R = Rz(psi) Ry(theta) Rx(phi)``,  |
+    |                    |                 | row-major                                    |
+
+    The first five are the block ``observe_actuation``; ``action_history = k`` and
+    ``attitude_matrix`` add the last two.
+
+    Defaults: ``observe_actuation`` on and ``action_history = 4`` where the base scenario has
+    rotors (the suite's levels: 36 + 17 + 4 ``act_dim`` entries), both off on the ideal
+    actuation (``paper``, ``randomized``: the 36 entries, bit for bit as before); the
+    actuation entries are zero there. ``attitude_matrix`` is off by default. The layout is
+    fixed when the environment is built, from its base scenario.
+
     The errors are the plant's true errors at the end of the step (sensor noise, when the
     scenario has it, perturbs what the controller and estimator measure, not this
     observation); ``d_hat`` is the estimate of the last control update.
 
     ## Rewards
 
-    ``r = -(w_eps1 |eps1|^2 + w_eps2 |eps2|^2 + w_action |a|^2) - w_termination [terminated]``
+    ``r = alive [not terminated] - min(cost, cost_cap) - termination [terminated]``,
+    ``cost = eps1 |eps1|^2 + eps2 |eps2|^2 + action |a|^2 + action_rate |a - a_prev|^2``
     with the SI errors at the end of the step, clipped to ±10 per component (so a diverging
-    step costs at most a few hundred), and the clipped action ``a``. Defaults:
-    ``reward_weights = {"eps1": 1.0, "eps2": 0.1, "action": 0.01, "termination": 100.0}``;
-    the termination penalty keeps an agent from preferring to end a run of negative rewards
-    early.
+    step costs at most 880), the clipped action ``a`` and the previous one ``a_prev`` (zero
+    at reset). Defaults per level (``_core``):
+
+    - ideal actuation (``paper``, ``randomized``): ``{"eps1": 1.0, "eps2": 0.1, "action":
+      0.01, "action_rate": 0.0, "termination": 100.0, "alive": 0.0}`` and no cap
+      (``_core.LEGACY_REWARD_WEIGHTS``, the reward of the shipped results);
+    - with rotors (the suite's levels): ``alive = 1``, ``cost_cap = 1``, ``action_rate =
+      0.01``, the rest as above (``_core.HARDWARE_REWARD_WEIGHTS``). Every step the vehicle
+      stays up then scores ``>= 0``, so lasting longer never scores worse; the cap keeps the
+      tracking gradient up to errors of about 1 m or 1 rad.
+
+    ``reward_weights`` sets any of these and keeps the level's others;
+    ``reward_weights=_core.LEGACY_REWARD_WEIGHTS`` gives the old reward on every level.
 
     ## Starting State
 
@@ -140,7 +181,14 @@ _COMMON_DOC = """
       ``noise``, ``mismatch``). The measurement's noise, latency and bias are
       ``scenario["sensing"]``, e.g. ``scenario={"name": "randomized", "sensing": {"noise":
       None}}`` (noise off; ``{"xi_std": [...8], "xi_dot_std": [...8]}`` sets it).
-    - ``reward_weights``: a dict with any of ``eps1``, ``eps2``, ``action``, ``termination``.
+    - ``reward_weights``: a dict with any of ``eps1``, ``eps2``, ``action``, ``action_rate``,
+      ``termination``, ``alive``, ``cost_cap`` (the others: the level's, see Rewards).
+    - ``observe_actuation``, ``action_history``, ``attitude_matrix``: the optional
+      observation blocks (see Observation Space; ``None`` gives the level's default).
+    - ``privileged``: ``True`` adds ``info["privileged"]``, float64 ``(33,)``: the true
+      ``xi``, ``xi_dot``, the true ``d`` of the last control update, the motor thrust
+      states (N, 6 slots) and servo torque states (N m), and ``t`` (``_core.PRIV_LAYOUT``).
+      For an asymmetric critic in training only: a deployed policy cannot know it.
     - ``agent_period``: seconds per agent step, an integer multiple of the physics step
       (1 ms); default 0.01 s = 10 physics steps, during which the action is held.
     {extra_doc}
@@ -154,7 +202,9 @@ _COMMON_DOC = """
 
     ## Version History
 
-    - v0: initial version.
+    - v0: initial version; the optional observation blocks, the privileged info and the
+      survival terms of the reward added (the defaults of ``paper`` and ``randomized``
+      unchanged).
 """
 
 
@@ -175,7 +225,8 @@ class UAMEnv(gym.Env[np.ndarray, np.ndarray]):
         period = self._settings.config.agent_period
         self.metadata = {**self.metadata, "render_fps": max(1, round(1.0 / period))}
         self.action_space = spaces.Box(-1.0, 1.0, (self._core.act_dim,), np.float32)
-        self.observation_space = spaces.Box(-OBS_CLIP, OBS_CLIP, (OBS_DIM,), np.float32)
+        self.observation_space = spaces.Box(-OBS_CLIP, OBS_CLIP, (self._core.obs_dim,),
+                                            np.float32)
         self._path: np.ndarray | None = None
         self._spec: EnvSpec | None = None
         self._episode_steps = self._core.episode_steps
@@ -200,6 +251,16 @@ class UAMEnv(gym.Env[np.ndarray, np.ndarray]):
     def agent_period(self) -> float:
         """Seconds of simulated time per step."""
         return self._settings.config.agent_period
+
+    @property
+    def obs_layout(self) -> dict[str, tuple[int, int]]:
+        """The observation's named slices ``name -> (start, stop)``, from the core."""
+        return dict(self._core.interface()["obs_layout"])
+
+    def interface(self) -> dict[str, Any]:
+        """The configuration resolved on the base scenario (the core's): ``act_dim``,
+        ``obs_dim``, ``obs_layout``, ``authority``, ``reward_weights``, ``rotors``."""
+        return self._core.interface()
 
     @property
     def t(self) -> float:
@@ -318,3 +379,45 @@ class UAMGainsEnv(UAMEnv):
         " above.",
     )
     _mode = "gains"
+
+
+class UAMDirectEnv(UAMEnv):
+    __doc__ = """The actuators commanded directly: no control law underneath.
+
+    ## Description
+
+    The aerial manipulator of ``uam_gym/UAMResidual-v0`` with the analytic law's force
+    removed: the agent's action *is* the actuator command, held over the agent period and
+    re-issued at every control update (the rotor and servo lags, limits and, on the suite's
+    levels, the measurement latency act on it as on any command). The estimator still runs
+    on the scenario law's errors and is observed (``d_hat``), so the observation is the
+    other environments'. The usual learned baseline of the field (gym-pybullet-drones' RPM
+    actions, OmniDrones, Learning to Fly in Seconds).
+
+    ## Action Space
+
+    ``Box(-1, 1, (act_dim,), float32)``, affine on each component:
+
+    - with rotors (``hexarotor``: ``act_dim = 8``, ``quadrotor``: 6): the thrust command of
+      rotor ``i`` is ``(a_i + 1) / 2 * thrust_max_n`` (``[-1, 1]`` onto ``[0,
+      thrust_max_n]``; rotor order and geometry: ``_core.rotor_geometry(scenario)``), then
+      the two joint servo torques ``a_j * servo_torque_max_nm``;
+    - on the ideal actuation (``paper``, ``randomized``: ``act_dim = 8``): the generalised
+      force ``tau_k = box_k a_k`` with ``box = _core.DIRECT_FORCE_BOX = [45, 45, 45, 5, 5,
+      5, 4.1, 4.1]`` (N on x, y, z: twice the weight of the default bodies; N m on the Euler
+      and joint channels).
+
+    The zero action is half thrust on every rotor (above the hover thrust of the default
+    hexarotor, 0.48 ``thrust_max_n``), and on the ideal plant no force at all: this
+    environment has no reference controller inside. The box is the actuators' limits, so
+    ``info["saturated"]`` stays ``False``. A reset onto a scenario with another rotor count
+    is a ``ConfigError``.
+""" + _COMMON_DOC.replace("{env_id}", "uam_gym/UAMDirect-v0").replace(
+        "             {extra_arg}=None, render_mode=None)", "             render_mode=None)"
+    ).replace("{extra_doc}", "").replace(
+        "The residual adds to any law's generalised\n      force; the gains action scales the"
+        " paper's ``rho_1``, ``rho_2`` and the estimator's\n      ``Gamma``, and on the other"
+        " laws their stiffness and damping gains.",
+        "Here the law only feeds the estimator; its force is not applied.",
+    )
+    _mode = "direct"

@@ -109,11 +109,12 @@ class UAMVectorEnv(VectorEnv):
         self.render_mode = None
         self.single_action_space = spaces.Box(-1.0, 1.0, (self._core.act_dim,), np.float32)
         self.single_observation_space = spaces.Box(
-            -_core.OBS_CLIP, _core.OBS_CLIP, (_core.OBS_DIM,), np.float32
+            -_core.OBS_CLIP, _core.OBS_CLIP, (self._core.obs_dim,), np.float32
         )
         self.action_space = batch_space(self.single_action_space, self.num_envs)
         self.observation_space = batch_space(self.single_observation_space, self.num_envs)
-        self._buf = Buffers.allocate(self.num_envs)
+        self._buf = Buffers.allocate(self.num_envs, self._core.obs_dim)
+        self._privileged = bool(self._settings.config.to_dict()["privileged"])
         self._streams = SeedStreams(self.num_envs)
         self._autoreset = np.zeros(self.num_envs, np.bool_)
         self._n_autoreset = 0
@@ -288,6 +289,12 @@ class UAMVectorEnv(VectorEnv):
             infos[f"_{key}"] = present[row]
         infos["rule_count"] = rc
         infos["_rule_count"] = present[-1]
+        if self._privileged:
+            priv = b.privileged.copy()
+            if mask is not None:
+                priv[~mask] = 0.0
+            infos["privileged"] = priv
+            infos["_privileged"] = present[-1]
         if self._actuated:
             self._actuation_infos(infos, mask, present[-1])
         else:
@@ -337,3 +344,9 @@ class UAMGainsVectorEnv(UAMVectorEnv):
     """Vector ``uam_gym/UAMGains-v0`` (see ``UAMGainsEnv`` and ``UAMVectorEnv``)."""
 
     _mode = "gains"
+
+
+class UAMDirectVectorEnv(UAMVectorEnv):
+    """Vector ``uam_gym/UAMDirect-v0`` (see ``UAMDirectEnv`` and ``UAMVectorEnv``)."""
+
+    _mode = "direct"

@@ -48,7 +48,7 @@ from uam_gym._config import ALGOS, ESTIMATORS, POST_TA, RESIDUAL_ID
 TUNED_KEYS = ("rho_1", "rho_2", "s_hold", "gamma_scale")
 
 Policy = Callable[[np.ndarray], np.ndarray]
-"""Observations ``(N, 36)`` → actions ``(N, act_dim)``."""
+"""Observations ``(N, obs_dim)`` → actions ``(N, act_dim)``."""
 
 
 @dataclass
@@ -73,36 +73,63 @@ class Controller:
     record's ``env_kwargs``); empty: the environment's defaults."""
 
     def env_kwargs(self, scenario: str) -> dict[str, Any]:
-        """The environment keywords of this controller on ``scenario``."""
+        """The environment keywords of this controller on ``scenario``: the benchmark's
+        reward (:data:`BENCHMARK_REWARD`) on every level, so that returns compare across
+        controllers and with the published results."""
         sc: Any = scenario
         if self.gains is not None:
             sc = tuned_scenario(scenario, self.gains, self.law)
         law = {} if self.law == "paper" else {"controller": self.law}
         return {"scenario": sc, **law, "estimator": self.estimator, "post_ta": self.post_ta,
-                **self.action_kwargs}
+                "reward_weights": dict(BENCHMARK_REWARD), **self.action_kwargs}
 
 
-ACTION_KEYS = ("authority", "gain_range", "agent_period")
-"""Environment keywords that give a policy's actions their meaning: a policy is evaluated
-with the values it was trained with (the reward's weights and the scenario are not among
-them: the evaluation's are the benchmark's)."""
+BENCHMARK_REWARD: dict[str, float] = dict(_core.LEGACY_REWARD_WEIGHTS)
+"""The reward of an evaluation's ``return``: the ideal levels' default on every level (the
+hardware levels' training default adds the survival terms, which would make returns of
+different levels and of the published table incomparable)."""
+
+ACTION_KEYS = ("authority", "gain_range", "agent_period", *_config.OBSERVATION_KEYWORDS)
+"""Environment keywords that give a policy's actions and observations their meaning: a
+policy is evaluated with the values it was trained with (the reward's weights and the
+scenario are not among them: the evaluation's are the benchmark's)."""
+
+LEGACY_POLICY_KWARGS: dict[str, Any] = {**_config.OBSERVATION_KEYWORDS,
+                                        "authority": list(_core.DEFAULT_AUTHORITY)}
+"""What a training record that does not state them was trained with: the 36-entry
+observation and the residual authority of before the per-level defaults (every policy
+shipped before those keywords existed)."""
 
 
-def training_action_kwargs(path: str | Path) -> dict[str, Any]:
-    """The :data:`ACTION_KEYS` of the training record beside an SB3 zip: ``NAME.json`` (a
-    shipped ``s<seed>.zip``'s) or the trainer's ``train.json`` in the same folder; empty when
-    there is none."""
+def training_record(path: str | Path) -> dict[str, Any] | None:
+    """The training record beside an SB3 zip: ``NAME.json`` (a shipped ``s<seed>.zip``'s)
+    or the trainer's ``train.json`` in the same folder; None when there is none."""
     p = Path(path)
     for rec in (p.with_suffix(".json"), p.parent / "train.json"):
         if not rec.is_file():
             continue
         try:
-            data = json.loads(rec.read_text())
+            return json.loads(rec.read_text())
         except (UnicodeDecodeError, json.JSONDecodeError) as e:
             raise ValueError(f"training record {str(rec)!r} is not JSON ({e})") from None
-        kw = (data.get("hyperparameters") or {}).get("env_kwargs") or {}
-        return {k: kw[k] for k in ACTION_KEYS if k in kw}
-    return {}
+    return None
+
+
+def training_action_kwargs(path: str | Path, env_id: str = RESIDUAL_ID) -> dict[str, Any]:
+    """The :data:`ACTION_KEYS` of the training record beside an SB3 zip
+    (:func:`training_record`); a key the record does not state takes its
+    :data:`LEGACY_POLICY_KWARGS` value (the authority only for the residual env). Without a
+    record: empty (the environment's defaults)."""
+    data = training_record(path)
+    if data is None:
+        return {}
+    kw = (data.get("hyperparameters") or {}).get("env_kwargs") or {}
+    out = {k: kw[k] for k in ACTION_KEYS if k in kw}
+    for k, v in LEGACY_POLICY_KWARGS.items():
+        if k == "authority" and _config.ENV_MODES.get(env_id) != "residual":
+            continue
+        out.setdefault(k, v)
+    return out
 
 
 LAW_GAINS: dict[str, tuple[str, ...]] = {
@@ -235,7 +262,9 @@ def _policy_controller(label: str, spec: str, path: str | Path,
         _MODELS[key] = load_sb3(check_policy_file(path), algo)
     model = _MODELS[key]
     dim = int(model.action_space.shape[0])
-    env_id = _config.ID_OF_ACTION_DIM.get(dim)
+    record = training_record(path) or {}
+    env_id = record.get("env_id") if record.get("env_id") in _config.ENV_MODES else None
+    env_id = env_id or _config.ID_OF_ACTION_DIM.get(dim)
     if env_id is None:
         raise ValueError(f"{path}: action dimension {dim} fits no environment (allowed "
                          f"{' or '.join(map(str, _config.ID_OF_ACTION_DIM))})")
@@ -251,7 +280,7 @@ def _policy_controller(label: str, spec: str, path: str | Path,
         return np.asarray(np.concatenate(act)[:n], dtype=np.float32)
 
     return Controller(label, spec, env_id=env_id, policy=policy, member=member,
-                      action_kwargs=training_action_kwargs(path))
+                      action_kwargs=training_action_kwargs(path, env_id))
 
 
 REFERENCES = ("paper", "paper:tsk", "paper:none", "paper:oracle")

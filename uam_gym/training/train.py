@@ -89,6 +89,21 @@ SB3_LEARNING_STARTS = 100
 """SB3's default ``learning_starts`` of SAC and TD3."""
 
 
+def resolved_kwargs(venv: Any) -> dict[str, Any]:
+    """The observation keywords and (residual) authority a ``UAMSB3VecEnv`` resolved from
+    its level."""
+    layout = venv.interface()["obs_layout"]
+    hist = layout.get("action_history")
+    out: dict[str, Any] = {
+        "observe_actuation": "rotor_thrust" in layout,
+        "action_history": 0 if hist is None else (hist[1] - hist[0]) // venv.action_space.shape[0],
+        "attitude_matrix": "attitude_matrix" in layout,
+    }
+    if _config.ENV_MODES[venv.env_id] == "residual":
+        out["authority"] = list(venv.interface()["authority"])
+    return out
+
+
 def default_config(algo: str) -> Path:
     """The shipped rl-zoo3 YAML of ``algo`` (package data)."""
     return baselines.config(algo)
@@ -284,6 +299,9 @@ def run(
     out.mkdir(parents=True, exist_ok=True)
 
     venv = UAMSB3VecEnv(env_id, num_envs=n, seed=seed, **dict(hp.get("env_kwargs") or {}))
+    # The record states the observation and authority the policy was trained with (the
+    # level's defaults resolved), so that its evaluation builds the same spaces.
+    hp = dict(hp, env_kwargs={**resolved_kwargs(venv), **dict(hp.get("env_kwargs") or {})})
     venv = VecMonitor(venv)
     for cls_, kw in _wrappers(hp.get("vec_env_wrapper")):
         venv = cls_(venv, **kw)

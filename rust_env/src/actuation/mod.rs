@@ -545,6 +545,24 @@ impl Actuator {
         tau
     }
 
+    /// The generalised force the current commands ask for at coordinates `xi` (the rotor
+    /// thrust commands' body wrench mapped at `xi`, the servo commands on the joints): what a
+    /// direct command requests before the lags.
+    pub fn commanded_tau(&self, xi: &Vec8) -> Vec8 {
+        let n = self.rotors.len();
+        let (f_b, tau_b) = self.rotors.wrench(&self.cmd[..n]);
+        let mut tau = rotors::generalized_from_body_wrench(&f_b, &tau_b, xi);
+        let q = self.servo.commands();
+        tau[6] = q[0];
+        tau[7] = q[1];
+        tau
+    }
+
+    /// The rotor thrust limit, N.
+    pub fn thrust_max(&self) -> f64 {
+        self.thrust_max
+    }
+
     /// Rotor thrust commands of the last control update, N.
     pub fn commands(&self) -> &[f64] {
         &self.cmd[..self.rotors.len()]

@@ -67,6 +67,11 @@ impl Servo {
         self.cmd
     }
 
+    /// Output torque applied over the last step (its exact mean), N m.
+    pub fn applied(&self) -> [f64; 2] {
+        self.applied
+    }
+
     /// Output torque states now, N m.
     pub fn torques(&self) -> [f64; 2] {
         self.torque

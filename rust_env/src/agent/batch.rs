@@ -8,7 +8,7 @@ use rayon::prelude::*;
 
 use super::env::{
     AgentConfig, AgentEnv, AgentError, ACT_FLAGS, ACT_INFO_LEN, INFO_LEN, INFO_ROWS, MAX_ACT_DIM,
-    OBS_DIM,
+    OBS_DIM, PRIV_LEN,
 };
 use crate::actuation::ActuationModel;
 use crate::error::{ConfigError, Loc, Termination};
@@ -35,6 +35,9 @@ pub enum Lent {
     SameStep,
     /// A call where some member can have rotors ([`AgentBatch::actuated`]).
     Actuated,
+    /// A batch whose configuration asks for the privileged block
+    /// ([`AgentConfig::privileged`]).
+    Privileged,
 }
 
 impl Lent {
@@ -44,6 +47,7 @@ impl Lent {
             Lent::Always => "always",
             Lent::SameStep => "same_step",
             Lent::Actuated => "actuated",
+            Lent::Privileged => "privileged",
         }
     }
 }
@@ -63,9 +67,14 @@ pub struct BufferSpec {
     pub lent: Lent,
 }
 
+/// The buffers whose row is one observation: their declared shape is the default layout's
+/// `[OBS_DIM]`; a batch's own is `[AgentBatch::obs_dim]`.
+pub const OBS_BUFFERS: [&str; 2] = ["obs", "final_obs"];
+
 /// The output buffers of a batch call, in [`BatchOut`]'s field order: the one declaration
-/// that the bindings read the caller's buffers by and that the Python layer allocates from.
-pub const BATCH_OUTPUTS: [BufferSpec; 9] = [
+/// that the bindings read the caller's buffers by and that the Python layer allocates from
+/// (the rows of [`OBS_BUFFERS`] sized by the batch's observation).
+pub const BATCH_OUTPUTS: [BufferSpec; 10] = [
     BufferSpec {
         name: "obs",
         dtype: "float32",
@@ -120,6 +129,12 @@ pub const BATCH_OUTPUTS: [BufferSpec; 9] = [
         shape: &[ACT_FLAGS],
         lent: Lent::Actuated,
     },
+    BufferSpec {
+        name: "privileged",
+        dtype: "float64",
+        shape: &[PRIV_LEN],
+        lent: Lent::Privileged,
+    },
 ];
 
 /// Output buffers of a batch step, one row per environment ([`BATCH_OUTPUTS`] describes
@@ -144,6 +159,9 @@ pub struct BatchOut<'a> {
     /// The actuation blocks ([`AgentEnv::actuation_info`]); lent only when some member has
     /// rotors, so that the ideal path writes nothing more.
     pub actuation: Option<ActuationOut<'a>>,
+    /// `N x PRIV_LEN` privileged blocks ([`AgentEnv::privileged`]); lent only when the
+    /// configuration asks for them.
+    pub privileged: Option<&'a mut [f64]>,
 }
 
 /// The actuation output buffers of a batch step, one row per environment.
@@ -177,21 +195,30 @@ pub struct BatchBuffers {
     pub actuation: Vec<f64>,
     /// `n x ACT_FLAGS` actuation flags.
     pub actuation_flags: Vec<i64>,
+    /// `n x PRIV_LEN` privileged blocks.
+    pub privileged: Vec<f64>,
 }
 
 impl BatchBuffers {
-    /// Zeroed buffers for `n` environments.
+    /// Zeroed buffers for `n` environments of the default observation ([`OBS_DIM`]).
     pub fn new(n: usize) -> Self {
+        BatchBuffers::with_obs_dim(n, OBS_DIM)
+    }
+
+    /// Zeroed buffers for `n` environments with observations of `obs_dim` entries
+    /// ([`AgentBatch::obs_dim`]).
+    pub fn with_obs_dim(n: usize, obs_dim: usize) -> Self {
         BatchBuffers {
-            obs: vec![0.0; n * OBS_DIM],
+            obs: vec![0.0; n * obs_dim],
             reward: vec![0.0; n],
             terminated: vec![false; n],
             truncated: vec![false; n],
             info: vec![0.0; n * INFO_LEN],
             rule_count: vec![0; n],
-            final_obs: vec![0.0; n * OBS_DIM],
+            final_obs: vec![0.0; n * obs_dim],
             actuation: vec![0.0; n * ACT_INFO_LEN],
             actuation_flags: vec![0; n * ACT_FLAGS],
+            privileged: vec![0.0; n * PRIV_LEN],
         }
     }
 
@@ -203,6 +230,16 @@ impl BatchBuffers {
 
     /// As [`BatchBuffers::out`]; `with_actuation` also lends the actuation buffers.
     pub fn out_with(&mut self, with_final: bool, with_actuation: bool) -> BatchOut<'_> {
+        self.out_all(with_final, with_actuation, false)
+    }
+
+    /// As [`BatchBuffers::out_with`]; `with_privileged` also lends the privileged blocks.
+    pub fn out_all(
+        &mut self,
+        with_final: bool,
+        with_actuation: bool,
+        with_privileged: bool,
+    ) -> BatchOut<'_> {
         BatchOut {
             obs: &mut self.obs,
             reward: &mut self.reward,
@@ -215,6 +252,7 @@ impl BatchBuffers {
                 info: &mut self.actuation,
                 flags: &mut self.actuation_flags,
             }),
+            privileged: with_privileged.then_some(&mut self.privileged[..]),
         }
     }
 }
@@ -263,6 +301,7 @@ struct Row<'r> {
     rule_count: &'r mut i64,
     final_obs: Option<&'r mut [f32]>,
     actuation: Option<(&'r mut [f64], &'r mut [i64])>,
+    privileged: Option<&'r mut [f64]>,
 }
 
 impl Row<'_> {
@@ -272,6 +311,9 @@ impl Row<'_> {
         *self.rule_count = self.env.rule_count() as i64;
         if let Some((info, flags)) = self.actuation.as_mut() {
             flags.copy_from_slice(&self.env.actuation_info(info).flags());
+        }
+        if let Some(p) = self.privileged.as_deref_mut() {
+            self.env.privileged(p);
         }
     }
 }
@@ -329,6 +371,11 @@ impl AgentBatch {
         self.envs[0].act_dim()
     }
 
+    /// Length of one observation.
+    pub fn obs_dim(&self) -> usize {
+        self.envs[0].obs_dim()
+    }
+
     /// The configuration every member shares.
     pub fn config(&self) -> &AgentConfig {
         self.envs[0].config()
@@ -382,8 +429,19 @@ impl AgentBatch {
                 return Err(bad("reset_mask", m.len(), n));
             }
         }
+        let od = self.obs_dim();
+        if self.config().privileged != out.privileged.is_some() {
+            return Err(AgentError::Input(ConfigError::invalid(
+                "privileged",
+                format!(
+                    "lent = {}: allowed exactly when the configuration's privileged = {}",
+                    out.privileged.is_some(),
+                    self.config().privileged
+                ),
+            )));
+        }
         for (name, len, want) in [
-            ("obs", out.obs.len(), n * OBS_DIM),
+            ("obs", out.obs.len(), n * od),
             ("info", out.info.len(), n * INFO_LEN),
             ("reward", out.reward.len(), n),
             ("terminated", out.terminated.len(), n),
@@ -391,8 +449,13 @@ impl AgentBatch {
             ("rule_count", out.rule_count.len(), n),
             (
                 "final_obs",
-                out.final_obs.as_ref().map_or(n * OBS_DIM, |f| f.len()),
-                n * OBS_DIM,
+                out.final_obs.as_ref().map_or(n * od, |f| f.len()),
+                n * od,
+            ),
+            (
+                "privileged",
+                out.privileged.as_ref().map_or(n * PRIV_LEN, |p| p.len()),
+                n * PRIV_LEN,
             ),
             (
                 "actuation",
@@ -419,7 +482,9 @@ impl AgentBatch {
     /// One [`Row`] per environment; `actions` holds one clipped action per environment (or
     /// is empty for a reset).
     fn rows<'r>(&'r mut self, actions: &[[f64; MAX_ACT_DIM]], out: BatchOut<'r>) -> Vec<Row<'r>> {
-        let mut fin = out.final_obs.map(|f| f.chunks_mut(OBS_DIM));
+        let od = self.obs_dim();
+        let mut fin = out.final_obs.map(|f| f.chunks_mut(od));
+        let mut prv = out.privileged.map(|p| p.chunks_mut(PRIV_LEN));
         let mut act = out.actuation.map(|a| {
             a.info
                 .chunks_mut(ACT_INFO_LEN)
@@ -428,7 +493,7 @@ impl AgentBatch {
         self.envs
             .iter_mut()
             .zip(self.ends.iter_mut())
-            .zip(out.obs.chunks_mut(OBS_DIM))
+            .zip(out.obs.chunks_mut(od))
             .zip(out.info.chunks_mut(INFO_LEN))
             .zip(out.reward.iter_mut())
             .zip(out.terminated.iter_mut())
@@ -453,6 +518,7 @@ impl AgentBatch {
                         rule_count,
                         final_obs: fin.as_mut().and_then(Iterator::next),
                         actuation: act.as_mut().and_then(Iterator::next),
+                        privileged: prv.as_mut().and_then(Iterator::next),
                     }
                 },
             )
@@ -471,7 +537,7 @@ impl AgentBatch {
         out: BatchOut,
     ) -> Result<(), AgentError> {
         self.check(None, seeds.len(), mask, &out)?;
-        let plan = scenario.map(|sc| self.config().plan(sc)).transpose()?;
+        let plan = scenario.map(|sc| self.envs[0].plan_for(sc)).transpose()?;
         let plan = plan.as_ref();
         let rows = self.rows(&[], out);
         for_each_row(rows, |mut row| {

@@ -3,7 +3,8 @@
 
 use serde::{Deserialize, Serialize};
 
-use crate::actuation::{ActuationModel, MAX_ROTORS};
+use crate::actuation::{ActuationModel, RotorSet, MAX_ROTORS};
+use crate::controller::DirectCommand;
 use crate::controller::{Law, Overrides};
 use crate::error::{check, Category, ConfigError, Loc, Termination};
 use crate::estimator::Estimator;
@@ -37,6 +38,41 @@ pub const OBS_LAYOUT: [(&str, usize, usize); 6] = [
     ("progress", OBS_PROGRESS, OBS_PHASES),
     ("phases", OBS_PHASES, OBS_DIM),
 ];
+/// Entries of the actuation observation ([`ObsLayout::actuation`]): rotor thrusts and rotor
+/// commands ([`MAX_ROTORS`] each, zero beyond the rotor count), servo torques and servo
+/// commands (2 each), the saturation flag.
+pub const OBS_ACTUATION_LEN: usize = 2 * MAX_ROTORS + 2 + 2 + 1;
+/// Entries of the attitude as a rotation matrix ([`ObsLayout::attitude_matrix`]).
+pub const OBS_ATTITUDE_LEN: usize = 9;
+/// Largest `action_history`.
+pub const MAX_ACTION_HISTORY: usize = 64;
+/// Default `action_history` where the actuation is not ideal: 4 agent periods (40 ms at the
+/// default 10 ms) span the suite's 10-ms measurement latency plus the 30-ms motor time
+/// constant, the commands still in the pipe when the observation is taken.
+pub const DEFAULT_ACTION_HISTORY_ACTUATED: usize = 4;
+/// The privileged block's named slices `(name, start, stop)` ([`AgentEnv::privileged`]):
+/// the true state, the true lumped disturbance of the last control update, the motor
+/// thrust states (N, [`MAX_ROTORS`] entries, zero beyond the count), the servo torque
+/// states (N m) and the time (s).
+pub const PRIV_LAYOUT: [(&str, usize, usize); 6] = [
+    ("xi", 0, NDOF),
+    ("xi_dot", NDOF, 2 * NDOF),
+    ("d", 2 * NDOF, 3 * NDOF),
+    ("motor_thrust", 3 * NDOF, 3 * NDOF + MAX_ROTORS),
+    (
+        "servo_torque",
+        3 * NDOF + MAX_ROTORS,
+        3 * NDOF + MAX_ROTORS + 2,
+    ),
+    ("t", 3 * NDOF + MAX_ROTORS + 2, PRIV_LEN),
+];
+/// Length of the privileged block.
+pub const PRIV_LEN: usize = 3 * NDOF + MAX_ROTORS + 3;
+/// Box of the direct generalised force on the ideal actuation, per unit action (N on x, y,
+/// z; N m on the Euler and joint channels): forces up to twice the weight of the default
+/// bodies (`2 x 2.2 kg x 9.81 = 43 N`, the default hexarotor's thrust-to-weight 2.09), the
+/// Euler torques 5 N m and the joints the default servo's 4.1 N m.
+pub const DIRECT_FORCE_BOX: [f64; NDOF] = [45.0, 45.0, 45.0, 5.0, 5.0, 5.0, 4.1, 4.1];
 /// Names of the per-step info rows, in the order of [`AgentEnv::info`].
 pub const INFO_KEYS: [&str; INFO_ROWS] = ["eps1", "eps2", "d", "d_hat", "tau", "tau_applied"];
 /// Largest action dimension (the residual's).
@@ -94,40 +130,162 @@ pub enum ActionMode {
     /// the geometric law, of the stiffness and damping multipliers and the `Gamma` scale
     /// ([`Overrides::stiffness_scale`], [`Overrides::damping_scale`]).
     Gains,
+    /// The actuators themselves, no law's force underneath: with rotors, one thrust per rotor
+    /// `(a_i + 1) / 2 thrust_max_n` and the two servo torques `a_j servo_torque_max_nm`
+    /// (rotors + 2 components); with the ideal actuation, the generalised force
+    /// `DIRECT_FORCE_BOX_k a_k` (8 components).
+    Direct,
 }
 
 impl ActionMode {
-    /// Number of action components.
-    pub fn act_dim(&self) -> usize {
+    /// Number of action components on an actuation with `rotors` rotors (0: ideal).
+    pub fn act_dim(&self, rotors: usize) -> usize {
         match self {
             ActionMode::Residual => NDOF,
             ActionMode::Gains => 3,
+            ActionMode::Direct if rotors == 0 => NDOF,
+            ActionMode::Direct => rotors + 2,
+        }
+    }
+
+    /// The number of action components when it does not depend on the actuation.
+    pub fn fixed_act_dim(&self) -> Option<usize> {
+        match self {
+            ActionMode::Direct => None,
+            m => Some(m.act_dim(0)),
         }
     }
 }
 
-/// Weights of the reward terms; all must be finite and `>= 0`.
-#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+/// Weights of the reward terms as given: a field left out takes the level's default
+/// ([`Reward::level_default`]); all must be finite and `>= 0` (`cost_cap` `> 0`).
+#[derive(Debug, Clone, Copy, PartialEq, Default, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
 pub struct RewardWeights {
     /// Weight of `|eps1|^2` (per m^2 or rad^2).
-    pub eps1: f64,
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub eps1: Option<f64>,
     /// Weight of `|eps2|^2` (per (m/s)^2 or (rad/s)^2).
-    pub eps2: f64,
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub eps2: Option<f64>,
     /// Weight of `|a|^2` (dimensionless action).
-    pub action: f64,
-    /// Penalty paid once when the episode terminates (diverges); without it an agent facing
-    /// negative rewards could learn to end the episode early.
-    pub termination: f64,
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub action: Option<f64>,
+    /// Weight of `|a - a_prev|^2`, the action rate (the previous action is zero at reset).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub action_rate: Option<f64>,
+    /// Penalty paid once when the episode terminates (diverges).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub termination: Option<f64>,
+    /// Bonus paid every step the episode is running at its end (not on the terminating step).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub alive: Option<f64>,
+    /// Bound on the per-step cost (the weighted sum of the four squared terms); any value
+    /// above [`Reward::worst_cost`] leaves the cost unbounded in effect.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub cost_cap: Option<f64>,
 }
 
-impl Default for RewardWeights {
-    fn default() -> Self {
+/// The reward of an environment, every weight resolved:
+/// `r = alive [not terminated] - min(cost, cost_cap) - termination [terminated]` with
+/// `cost = eps1 |eps1|^2 + eps2 |eps2|^2 + action |a|^2 + action_rate |a - a_prev|^2`.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Reward {
+    /// Weight of `|eps1|^2`.
+    pub eps1: f64,
+    /// Weight of `|eps2|^2`.
+    pub eps2: f64,
+    /// Weight of `|a|^2`.
+    pub action: f64,
+    /// Weight of `|a - a_prev|^2`.
+    pub action_rate: f64,
+    /// Penalty of the terminating step.
+    pub termination: f64,
+    /// Bonus of every other step.
+    pub alive: f64,
+    /// Bound on the per-step cost (`f64::INFINITY`: none).
+    pub cost_cap: f64,
+}
+
+/// The reward of the ideal-actuation levels (`paper`, `randomized`), as before the survival
+/// terms: no alive bonus, no cap, no action-rate term. A hardware level reaches it with
+/// `reward_weights = {"alive": 0, "action_rate": 0, "cost_cap": 1e9}` (1e9 is above any
+/// step's cost, so `min` is the identity) or `_core.LEGACY_REWARD_WEIGHTS`.
+pub const LEGACY_REWARD: Reward = Reward {
+    eps1: 1.0,
+    eps2: 0.1,
+    action: 0.01,
+    action_rate: 0.0,
+    termination: 100.0,
+    alive: 0.0,
+    cost_cap: f64::INFINITY,
+};
+
+/// The reward of the levels with rotors: the cost bounded by the alive bonus, so that every
+/// step the vehicle stays up scores `>= 0` and lasting longer never scores worse. A bound
+/// of 1 keeps the tracking gradient up to about 1 m (or 1 rad) of error, where
+/// `|eps1|^2 = 1`; the action-rate weight is the action's.
+pub const HARDWARE_REWARD: Reward = Reward {
+    eps1: 1.0,
+    eps2: 0.1,
+    action: 0.01,
+    action_rate: 0.01,
+    termination: 100.0,
+    alive: 1.0,
+    cost_cap: 1.0,
+};
+
+impl Reward {
+    /// The default of a level: [`HARDWARE_REWARD`] where the actuation has rotors,
+    /// [`LEGACY_REWARD`] on the ideal actuation.
+    pub fn level_default(scenario: &Scenario) -> Reward {
+        if scenario.actuation.model == ActuationModel::Ideal {
+            LEGACY_REWARD
+        } else {
+            HARDWARE_REWARD
+        }
+    }
+
+    /// The largest per-step cost before the cap for an action of `act_dim` components in
+    /// `[-1, 1]`: every error component at `ERR_CLIP`, every action component at 1 and every
+    /// action change 2.
+    pub fn worst_cost(&self, act_dim: usize) -> f64 {
+        let n = NDOF as f64;
+        let e = ERR_CLIP * ERR_CLIP;
+        let m = act_dim as f64;
+        self.eps1 * n * e + self.eps2 * n * e + self.action * m + self.action_rate * 4.0 * m
+    }
+
+    /// The worst reward of a step that does not terminate: `alive - min(worst cost, cap)`.
+    /// When it is `>= 0` (the hardware default: 0), lasting longer never scores worse.
+    pub fn worst_running_reward(&self, act_dim: usize) -> f64 {
+        self.alive - self.worst_cost(act_dim).min(self.cost_cap)
+    }
+
+    /// `given` over this reward: the fields it sets replace these.
+    pub fn with(&self, given: &RewardWeights) -> Reward {
+        Reward {
+            eps1: given.eps1.unwrap_or(self.eps1),
+            eps2: given.eps2.unwrap_or(self.eps2),
+            action: given.action.unwrap_or(self.action),
+            action_rate: given.action_rate.unwrap_or(self.action_rate),
+            termination: given.termination.unwrap_or(self.termination),
+            alive: given.alive.unwrap_or(self.alive),
+            cost_cap: given.cost_cap.unwrap_or(self.cost_cap),
+        }
+    }
+
+    /// As the [`RewardWeights`] that give it on any level (`cost_cap` left out when
+    /// infinite, for JSON).
+    pub fn as_weights(&self) -> RewardWeights {
         RewardWeights {
-            eps1: 1.0,
-            eps2: 0.1,
-            action: 0.01,
-            termination: 100.0,
+            eps1: Some(self.eps1),
+            eps2: Some(self.eps2),
+            action: Some(self.action),
+            action_rate: Some(self.action_rate),
+            termination: Some(self.termination),
+            alive: Some(self.alive),
+            cost_cap: self.cost_cap.is_finite().then_some(self.cost_cap),
         }
     }
 }
@@ -140,8 +298,10 @@ pub struct AgentConfig {
     pub mode: ActionMode,
     /// Agent period, s: an integer multiple of the scenario's physics step `sim.dt`.
     pub agent_period: f64,
-    /// Residual authority per channel (N or N m per unit action), `> 0`.
-    pub authority: [f64; NDOF],
+    /// Residual authority per channel (N or N m per unit action), `> 0`; `None`: the level's
+    /// ([`level_authority`]).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub authority: Option<[f64; NDOF]>,
     /// Ranges `[lo, hi]` (`0 < lo <= 1 <= hi`) of the factors the gains action applies to
     /// `rho_1`, `rho_2` and the `Gamma` scale: `factor = hi^a` for `a >= 0`, `lo^(-a)` for
     /// `a < 0`, so the zero action is the nominal gain exactly.
@@ -161,8 +321,22 @@ pub struct AgentConfig {
     /// - the reference TSK (no K-FRI), already fragile at nominal gains, survives only some
     ///   of the corners on the paper scenario.
     pub gain_range: [[f64; 2]; 3],
-    /// Reward weights.
+    /// Reward weights (those left out: the level's, [`Reward::level_default`]).
     pub reward_weights: RewardWeights,
+    /// Observe the actuation ([`ObsLayout::actuation`]); `None`: where the base scenario has
+    /// rotors.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub observe_actuation: Option<bool>,
+    /// Observe the last `k` actions, most recent first (`0..=MAX_ACTION_HISTORY`); `None`:
+    /// [`DEFAULT_ACTION_HISTORY_ACTUATED`] where the base scenario has rotors, else 0.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub action_history: Option<usize>,
+    /// Observe the attitude as the rotation matrix `R = Rz(psi) Ry(theta) Rx(phi)` (9
+    /// entries, row-major).
+    pub attitude_matrix: bool,
+    /// Write the privileged block ([`PRIV_LAYOUT`]) for an asymmetric critic: training only,
+    /// a deployed policy cannot know it.
+    pub privileged: bool,
 }
 
 impl Default for AgentConfig {
@@ -170,9 +344,13 @@ impl Default for AgentConfig {
         AgentConfig {
             mode: ActionMode::Residual,
             agent_period: 0.01,
-            authority: DEFAULT_AUTHORITY,
+            authority: None,
             gain_range: DEFAULT_GAIN_RANGE,
             reward_weights: RewardWeights::default(),
+            observe_actuation: None,
+            action_history: None,
+            attitude_matrix: false,
+            privileged: false,
         }
     }
 }
@@ -203,8 +381,17 @@ impl AgentConfig {
                 ),
             ));
         }
-        for (k, &a) in self.authority.iter().enumerate() {
+        for (k, &a) in self.authority.iter().flatten().enumerate() {
             check::positive(&format!("authority[{k}]"), a)?;
+        }
+        if let Some(k) = self.action_history {
+            if k > MAX_ACTION_HISTORY {
+                return Err(ConfigError::out_of_range(
+                    "action_history",
+                    k as f64,
+                    format!("[0, {MAX_ACTION_HISTORY}]"),
+                ));
+            }
         }
         for (k, &[lo, hi]) in self.gain_range.iter().enumerate() {
             let at = |j: usize| Loc::root().key("gain_range").index(k).index(j);
@@ -218,10 +405,21 @@ impl AgentConfig {
             }
         }
         let w = &self.reward_weights;
-        check::non_negative("reward_weights.eps1", w.eps1)?;
-        check::non_negative("reward_weights.eps2", w.eps2)?;
-        check::non_negative("reward_weights.action", w.action)?;
-        check::non_negative("reward_weights.termination", w.termination)?;
+        for (name, v) in [
+            ("eps1", w.eps1),
+            ("eps2", w.eps2),
+            ("action", w.action),
+            ("action_rate", w.action_rate),
+            ("termination", w.termination),
+            ("alive", w.alive),
+        ] {
+            if let Some(v) = v {
+                check::non_negative(&format!("reward_weights.{name}"), v)?;
+            }
+        }
+        if let Some(c) = w.cost_cap {
+            check::positive("reward_weights.cost_cap", c)?;
+        }
         Ok(n as u64)
     }
 }
@@ -321,10 +519,182 @@ impl AgentConfig {
     }
 }
 
+/// The observation's layout: the 36 entries of [`OBS_LAYOUT`], then the optional blocks in
+/// this order (each present or absent as a whole).
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct ObsLayout {
+    /// The actuation block ([`OBS_ACTUATION_LEN`] entries): rotor thrusts applied over the
+    /// last physics step and rotor commands of the last control update, each
+    /// `/ thrust_max_n` in `[0, 1]` ([`MAX_ROTORS`] slots, zero beyond the rotor count);
+    /// servo output torques and commands `/ servo_torque_max_nm` in `[-1, 1]`; the
+    /// saturation flag (0/1). All zero with the ideal actuation.
+    pub actuation: bool,
+    /// Actions kept, most recent first (the clipped actions; zero at reset).
+    pub history: usize,
+    /// Components of one action.
+    pub act_dim: usize,
+    /// The rotation matrix ([`OBS_ATTITUDE_LEN`] entries) of the true attitude.
+    pub attitude_matrix: bool,
+}
+
+impl ObsLayout {
+    /// Offset of the actuation block.
+    pub fn actuation_start(&self) -> usize {
+        OBS_DIM
+    }
+
+    /// Offset of the action history.
+    pub fn history_start(&self) -> usize {
+        OBS_DIM + if self.actuation { OBS_ACTUATION_LEN } else { 0 }
+    }
+
+    /// Offset of the rotation matrix.
+    pub fn attitude_start(&self) -> usize {
+        self.history_start() + self.history * self.act_dim
+    }
+
+    /// Length of the observation.
+    pub fn dim(&self) -> usize {
+        self.attitude_start()
+            + if self.attitude_matrix {
+                OBS_ATTITUDE_LEN
+            } else {
+                0
+            }
+    }
+
+    /// The named slices `(name, start, stop)`, in order, covering `0..dim()`.
+    pub fn slices(&self) -> Vec<(&'static str, usize, usize)> {
+        let mut out = OBS_LAYOUT.to_vec();
+        if self.actuation {
+            let a = self.actuation_start();
+            let r = MAX_ROTORS;
+            out.extend([
+                ("rotor_thrust", a, a + r),
+                ("rotor_command", a + r, a + 2 * r),
+                ("servo_torque", a + 2 * r, a + 2 * r + 2),
+                ("servo_command", a + 2 * r + 2, a + 2 * r + 4),
+                ("saturated", a + 2 * r + 4, a + OBS_ACTUATION_LEN),
+            ]);
+        }
+        if self.history > 0 {
+            out.push((
+                "action_history",
+                self.history_start(),
+                self.attitude_start(),
+            ));
+        }
+        if self.attitude_matrix {
+            out.push(("attitude_matrix", self.attitude_start(), self.dim()));
+        }
+        out
+    }
+}
+
+/// An agent configuration resolved against its base scenario: what the environment's
+/// spaces and reward are, fixed for its life (a reset onto another scenario keeps them).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Interface {
+    /// Rotors the direct action commands (0: ideal, or not the direct mode).
+    pub rotors: usize,
+    /// Number of action components.
+    pub act_dim: usize,
+    /// The residual authority per channel.
+    pub authority: [f64; NDOF],
+    /// The reward.
+    pub reward: Reward,
+    /// The observation's layout.
+    pub layout: ObsLayout,
+}
+
+/// The residual authority of each hardware level, N on x, y, z and N m on the other
+/// channels, from the measured gap between the laws (docs/environments.md, "Residual
+/// authority").
+pub const LEVEL_AUTHORITY: [(&str, [f64; NDOF]); 0] = [];
+
+/// The default residual authority on `scenario`: [`DEFAULT_AUTHORITY`] on the ideal
+/// actuation; with rotors the level's [`LEVEL_AUTHORITY`] (by preset name), or the largest
+/// of them for a scenario that is not one of those levels.
+pub fn level_authority(scenario: &Scenario) -> [f64; NDOF] {
+    if scenario.actuation.model == ActuationModel::Ideal {
+        return DEFAULT_AUTHORITY;
+    }
+    if let Some((_, a)) = LEVEL_AUTHORITY.iter().find(|(n, _)| *n == scenario.name) {
+        return *a;
+    }
+    let mut out = DEFAULT_AUTHORITY;
+    for (_, a) in &LEVEL_AUTHORITY {
+        for k in 0..NDOF {
+            out[k] = out[k].max(a[k]);
+        }
+    }
+    out
+}
+
+impl AgentConfig {
+    /// This configuration resolved against its base scenario (validated first).
+    pub fn interface(&self, scenario: &Scenario) -> Result<Interface, ConfigError> {
+        self.validate(scenario)?;
+        let actuated = scenario.actuation.model != ActuationModel::Ideal;
+        let rotors = match (self.mode, actuated) {
+            (ActionMode::Direct, true) => rotor_count(scenario),
+            _ => 0,
+        };
+        let act_dim = self.mode.act_dim(rotors);
+        Ok(Interface {
+            rotors,
+            act_dim,
+            authority: self.authority.unwrap_or_else(|| level_authority(scenario)),
+            reward: Reward::level_default(scenario).with(&self.reward_weights),
+            layout: ObsLayout {
+                actuation: self.observe_actuation.unwrap_or(actuated),
+                history: self.action_history.unwrap_or(if actuated {
+                    DEFAULT_ACTION_HISTORY_ACTUATED
+                } else {
+                    0
+                }),
+                act_dim,
+                attitude_matrix: self.attitude_matrix,
+            },
+        })
+    }
+}
+
+/// Rotors of a scenario's actuation (0: ideal).
+fn rotor_count(scenario: &Scenario) -> usize {
+    match scenario.actuation.model {
+        ActuationModel::Ideal => 0,
+        _ => RotorSet::from_config(&scenario.actuation).len(),
+    }
+}
+
+impl Interface {
+    /// Checks that `scenario` (a reset's) fits this interface: the direct action commands a
+    /// fixed actuation (ideal or that many rotors).
+    pub fn fits(&self, scenario: &Scenario, mode: ActionMode) -> Result<(), ConfigError> {
+        if mode != ActionMode::Direct {
+            return Ok(());
+        }
+        let rotors = rotor_count(scenario);
+        if rotors != self.rotors {
+            return Err(ConfigError::invalid(
+                Loc::root().key("actuation").key("model"),
+                format!(
+                    "has {rotors} rotors: the direct environment was built for {} (a reset \
+                     scenario must have the base scenario's actuation)",
+                    self.rotors
+                ),
+            ));
+        }
+        Ok(())
+    }
+}
+
 /// One environment: a [`Sim`] driven every `agent_period` by an action.
 #[derive(Debug, Clone)]
 pub struct AgentEnv {
     cfg: AgentConfig,
+    iface: Interface,
     base: Plan,
     /// The plan of the current episode when it is not the base's.
     other: Option<Plan>,
@@ -334,6 +704,9 @@ pub struct AgentEnv {
     /// Actions of the current episode (clipped), kept only when recording; with the seed and
     /// the scenario they reproduce the episode exactly (used to pickle).
     log: Option<Vec<f64>>,
+    /// The last `max(history, 1)` clipped actions, most recent first (zero at reset): the
+    /// observed history and the action rate's previous action.
+    recent: Vec<f64>,
 }
 
 fn symlog(x: f64) -> f64 {
@@ -353,20 +726,40 @@ impl AgentEnv {
 
     /// An environment over an already valid scenario; only `cfg` is checked (against it).
     pub fn from_valid(cfg: AgentConfig, scenario: ValidScenario) -> Result<Self, ConfigError> {
-        Ok(AgentEnv::from_plan(cfg.plan(scenario)?, cfg))
+        let iface = cfg.interface(&scenario)?;
+        Ok(AgentEnv::from_plan(cfg.plan(scenario)?, cfg, iface))
     }
 
-    fn from_plan(base: Plan, cfg: AgentConfig) -> Self {
+    fn from_plan(base: Plan, cfg: AgentConfig, iface: Interface) -> Self {
         let seed = base.scenario.seed;
         AgentEnv {
             cfg,
+            iface,
             sim: Sim::from_valid(&base.scenario, seed),
             base,
             other: None,
             started: false,
             seed,
             log: None,
+            recent: vec![0.0; iface.layout.history.max(1) * iface.act_dim],
         }
+    }
+
+    /// The configuration resolved against the base scenario: spaces, authority, reward.
+    pub fn interface(&self) -> &Interface {
+        &self.iface
+    }
+
+    /// Length of the observation.
+    pub fn obs_dim(&self) -> usize {
+        self.iface.layout.dim()
+    }
+
+    /// A plan of `scenario` for this environment: the configuration checked against it, and
+    /// the scenario against the interface ([`Interface::fits`]).
+    pub fn plan_for(&self, scenario: ValidScenario) -> Result<Plan, ConfigError> {
+        self.iface.fits(&scenario, self.cfg.mode)?;
+        self.cfg.plan(scenario)
     }
 
     /// Keep (or stop keeping) the actions of each episode, for [`AgentEnv::episode_actions`].
@@ -390,7 +783,7 @@ impl AgentEnv {
 
     /// Number of action components.
     pub fn act_dim(&self) -> usize {
-        self.cfg.mode.act_dim()
+        self.iface.act_dim
     }
 
     /// The scenario every reset without an explicit one uses.
@@ -453,7 +846,7 @@ impl AgentEnv {
         seed: u64,
         scenario: Option<ValidScenario>,
     ) -> Result<(), ConfigError> {
-        let plan = scenario.map(|sc| self.cfg.plan(sc)).transpose()?;
+        let plan = scenario.map(|sc| self.plan_for(sc)).transpose()?;
         self.reset_planned(seed, plan.as_ref());
         Ok(())
     }
@@ -474,6 +867,7 @@ impl AgentEnv {
         }
         self.seed = seed;
         self.started = true;
+        self.recent.fill(0.0);
         if let Some(log) = self.log.as_mut() {
             log.clear();
         }
@@ -484,7 +878,27 @@ impl AgentEnv {
         let mut ov = self.plan().nominal;
         match self.cfg.mode {
             ActionMode::Residual => {
-                ov.residual = Vec8::from_fn(|k, _| self.cfg.authority[k] * a[k]);
+                ov.residual = Vec8::from_fn(|k, _| self.iface.authority[k] * a[k]);
+            }
+            ActionMode::Direct => {
+                let act = &self.sim.scenario().actuation;
+                ov.direct = Some(if self.iface.rotors == 0 {
+                    DirectCommand::Force(Vec8::from_fn(|k, _| DIRECT_FORCE_BOX[k] * a[k]))
+                } else {
+                    let n = self.iface.rotors;
+                    let mut thrust = [0.0; MAX_ROTORS];
+                    for (f, &x) in thrust.iter_mut().zip(&a[..n]) {
+                        *f = 0.5 * (x + 1.0) * act.thrust_max_n;
+                    }
+                    DirectCommand::Actuators {
+                        thrust,
+                        rotors: n,
+                        servo: [
+                            a[n] * act.servo_torque_max_nm,
+                            a[n + 1] * act.servo_torque_max_nm,
+                        ],
+                    }
+                });
             }
             ActionMode::Gains => {
                 let r = &self.cfg.gain_range;
@@ -584,7 +998,7 @@ impl AgentEnv {
             log.extend_from_slice(&a[..n]);
         }
         let terminated = self.sim.terminated().is_some();
-        let w = &self.cfg.reward_weights;
+        let w = &self.iface.reward;
         let (e1, e2) = self.sim.true_errors();
         let sq = |v: &Vec8| -> f64 {
             v.iter()
@@ -599,10 +1013,26 @@ impl AgentEnv {
                 .sum()
         };
         let effort: f64 = a[..n].iter().map(|x| x * x).sum();
-        let mut reward = -(w.eps1 * sq(&e1) + w.eps2 * sq(&e2) + w.action * effort);
+        let mut cost = w.eps1 * sq(&e1) + w.eps2 * sq(&e2) + w.action * effort;
+        // Skipped at weight 0 so that the legacy reward is bit for bit the old one.
+        if w.action_rate != 0.0 {
+            let rate: f64 = a[..n]
+                .iter()
+                .zip(&self.recent[..n])
+                .map(|(x, p)| (x - p) * (x - p))
+                .sum();
+            cost += w.action_rate * rate;
+        }
+        let mut reward = -cost.min(w.cost_cap);
         if terminated {
             reward -= w.termination;
+        } else if w.alive != 0.0 {
+            reward += w.alive;
         }
+        // Most recent first: shift the older actions back by one.
+        let kept = self.recent.len() - n;
+        self.recent.copy_within(..kept, n);
+        self.recent[..n].copy_from_slice(&a[..n]);
         StepOutcome {
             reward,
             terminated,
@@ -630,8 +1060,93 @@ impl AgentEnv {
         self.sim.terminated()
     }
 
-    /// Writes the observation (see the module docs and [`OBS_LAYOUT`]) into `out[..OBS_DIM]`.
+    /// Writes the observation (see the module docs and [`ObsLayout`]) into
+    /// `out[..obs_dim()]`.
     pub fn observe(&self, out: &mut [f32]) {
+        self.observe_base(out);
+        let layout = &self.iface.layout;
+        if layout.actuation {
+            self.observe_actuation(&mut out[layout.actuation_start()..layout.history_start()]);
+        }
+        if layout.history > 0 {
+            let h = &mut out[layout.history_start()..layout.attitude_start()];
+            for (o, &a) in h.iter_mut().zip(&self.recent) {
+                *o = a as f32;
+            }
+        }
+        if layout.attitude_matrix {
+            let xi = &self.sim.state().xi;
+            let r = crate::plant::rotation(xi[3], xi[4], xi[5]);
+            let m = &mut out[layout.attitude_start()..layout.dim()];
+            for i in 0..3 {
+                for j in 0..3 {
+                    // Non-finite only on a diverged state: 0 keeps the observation finite.
+                    let v = r[(i, j)];
+                    m[3 * i + j] = if v.is_finite() { v as f32 } else { 0.0 };
+                }
+            }
+        }
+    }
+
+    /// The actuation block of the observation ([`ObsLayout::actuation`]).
+    fn observe_actuation(&self, out: &mut [f32]) {
+        out.fill(0.0);
+        let Some(act) = self.sim.actuator() else {
+            return;
+        };
+        let cfg = &self.sim.scenario().actuation;
+        let unit = |x: f64, max: f64, lo: f64| -> f32 {
+            let v = x / max;
+            if v.is_finite() {
+                v.clamp(lo, 1.0) as f32
+            } else {
+                0.0
+            }
+        };
+        let r = MAX_ROTORS;
+        let tm = cfg.thrust_max_n;
+        for (o, &f) in out[..r].iter_mut().zip(act.applied_thrusts()) {
+            *o = unit(f, tm, 0.0);
+        }
+        for (o, &f) in out[r..2 * r].iter_mut().zip(act.commands()) {
+            *o = unit(f, tm, 0.0);
+        }
+        let sm = cfg.servo_torque_max_nm;
+        let servo = act.servo();
+        let (applied, commands) = (servo.applied(), servo.commands());
+        for j in 0..2 {
+            out[2 * r + j] = unit(applied[j], sm, -1.0);
+            out[2 * r + 2 + j] = unit(commands[j], sm, -1.0);
+        }
+        out[2 * r + 4] = if self.saturated() { 1.0 } else { 0.0 };
+    }
+
+    /// Writes the privileged block ([`PRIV_LAYOUT`]) into `out[..PRIV_LEN]`: the true
+    /// state now, the true lumped disturbance `d` of the last control update (zero before
+    /// the first), the motor thrust states and servo torque states now (zero when ideal),
+    /// and the time. Training only: a deployed policy cannot know these.
+    pub fn privileged(&self, out: &mut [f64]) {
+        let out = &mut out[..PRIV_LEN];
+        out.fill(0.0);
+        let sim = &self.sim;
+        let st = sim.state();
+        out[..NDOF].copy_from_slice(st.xi.as_slice());
+        out[NDOF..2 * NDOF].copy_from_slice(st.xi_dot.as_slice());
+        if let Some(r) = sim.last_control() {
+            out[2 * NDOF..3 * NDOF].copy_from_slice(r.d.as_slice());
+        }
+        if let Some(act) = sim.actuator() {
+            let m = 3 * NDOF;
+            let th = act.thrust_states();
+            out[m..m + th.len()].copy_from_slice(th);
+            let q = act.servo().torques();
+            out[m + MAX_ROTORS..m + MAX_ROTORS + 2].copy_from_slice(&q);
+        }
+        out[PRIV_LEN - 1] = sim.t();
+    }
+
+    /// The 36 entries of [`OBS_LAYOUT`].
+    fn observe_base(&self, out: &mut [f32]) {
         let sim = &self.sim;
         let sc = sim.scenario();
         let t = sim.t();

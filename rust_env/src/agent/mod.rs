@@ -42,6 +42,6 @@ pub mod env;
 
 pub use batch::{
     ActuationOut, AgentBatch, Autoreset, BatchBuffers, BatchOut, BufferSpec, EpisodeEnd, Lent,
-    BATCH_OUTPUTS,
+    BATCH_OUTPUTS, OBS_BUFFERS,
 };
 pub use env::*;

@@ -35,6 +35,7 @@ pub use computed_torque::{ComputedTorque, PdGains};
 pub use geometric::{Geometric, GeometricCommand, GeometricGains};
 pub use paper::{control, law_terms, PostTa, DEFAULT_S_HOLD};
 
+use crate::actuation::MAX_ROTORS;
 use crate::error::{check, ConfigError};
 use crate::plant::Dynamics;
 use crate::reference::RefSample;
@@ -203,6 +204,26 @@ pub struct Overrides {
     pub damping_scale: f64,
     /// Additive generalised force on top of the law's (N, and N m for the angular channels).
     pub residual: Vec8,
+    /// The actuators commanded directly instead of the law's force (`UAMDirect-v0`): the
+    /// law still runs, for the estimator's input, but its force is not applied.
+    pub direct: Option<DirectCommand>,
+}
+
+/// A command that bypasses the control law (and, with rotors, the allocation).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum DirectCommand {
+    /// The generalised force itself (the ideal actuation), N / N m.
+    Force(Vec8),
+    /// Rotor thrust commands (N; the first `rotors` entries are used) and joint servo torque
+    /// commands (N m), clamped to their limits before the motor and servo lags.
+    Actuators {
+        /// Thrust command per rotor, N.
+        thrust: [f64; MAX_ROTORS],
+        /// Number of rotors commanded.
+        rotors: usize,
+        /// Joint servo torque commands, N m.
+        servo: [f64; 2],
+    },
 }
 
 impl Overrides {
@@ -215,6 +236,7 @@ impl Overrides {
             stiffness_scale: 1.0,
             damping_scale: 1.0,
             residual: Vec8::zeros(),
+            direct: None,
         }
     }
 
@@ -227,6 +249,33 @@ impl Overrides {
         check::positive("overrides.damping_scale", self.damping_scale)?;
         for (k, v) in self.residual.iter().enumerate() {
             check::finite(&format!("overrides.residual[{k}]"), *v)?;
+        }
+        match &self.direct {
+            None => {}
+            Some(DirectCommand::Force(tau)) => {
+                for (k, v) in tau.iter().enumerate() {
+                    check::finite(&format!("overrides.direct.force[{k}]"), *v)?;
+                }
+            }
+            Some(DirectCommand::Actuators {
+                thrust,
+                rotors,
+                servo,
+            }) => {
+                if *rotors > MAX_ROTORS {
+                    return Err(ConfigError::out_of_range(
+                        "overrides.direct.rotors",
+                        *rotors as f64,
+                        format!("[0, {MAX_ROTORS}]"),
+                    ));
+                }
+                for (k, v) in thrust[..*rotors].iter().enumerate() {
+                    check::finite(&format!("overrides.direct.thrust[{k}]"), *v)?;
+                }
+                for (k, v) in servo.iter().enumerate() {
+                    check::finite(&format!("overrides.direct.servo[{k}]"), *v)?;
+                }
+            }
         }
         Ok(())
     }

@@ -19,9 +19,10 @@ use crate::error::{Category, ConfigError, Loc};
 /// `AgentBatch(config, scenario, num_envs)` (arguments as `AgentEnv`'s). `reset` and `step`
 /// write into the caller's buffers, one object `out` whose attributes are named as
 /// `_core.BATCH_OUTPUTS` declares them ([`BATCH_OUTPUTS`]: name, dtype, shape per
-/// environment, when lent), each C-contiguous of shape `(N, *shape)`; the actuation pair is
-/// lent when `actuation=True` (when [`actuated`](PyAgentBatch::actuated) says so) and
-/// `final_obs` on a same-step `step` (no `mask`).
+/// environment, when lent), each C-contiguous of shape `(N, *shape)` (the rows of
+/// `_core.OBS_BUFFERS` of length `obs_dim`); the actuation pair is lent when
+/// `actuation=True` (when [`actuated`](PyAgentBatch::actuated) says so), `final_obs` on a
+/// same-step `step` (no `mask`) and `privileged` when the configuration asks for it.
 #[pyclass(module = "uam_gym._core", name = "AgentBatch")]
 pub struct PyAgentBatch {
     inner: AgentBatch,
@@ -45,6 +46,7 @@ struct Borrowed<'py> {
     rule_count: PyReadwriteArray1<'py, i64>,
     final_obs: Option<PyReadwriteArray2<'py, f32>>,
     actuation: Option<(PyReadwriteArray2<'py, f64>, PyReadwriteArray2<'py, i64>)>,
+    privileged: Option<PyReadwriteArray2<'py, f64>>,
 }
 
 /// The buffer `spec` names, as a writable array of its dtype.
@@ -78,8 +80,13 @@ fn buffer<'py, T: FromPyObject<'py>>(out: &Bound<'py, PyAny>, spec: &BufferSpec)
 impl<'py> Borrowed<'py> {
     /// The buffers of `out` a call lends: `final_obs` on a same-step step, the actuation
     /// pair with `actuation`.
-    fn from(out: &Bound<'py, PyAny>, same_step: bool, actuation: bool) -> PyResult<Self> {
-        let [obs, reward, terminated, truncated, info, rule_count, final_obs, act, flags] =
+    fn from(
+        out: &Bound<'py, PyAny>,
+        same_step: bool,
+        actuation: bool,
+        privileged: bool,
+    ) -> PyResult<Self> {
+        let [obs, reward, terminated, truncated, info, rule_count, final_obs, act, flags, prv] =
             &BATCH_OUTPUTS;
         Ok(Borrowed {
             obs: buffer(out, obs)?,
@@ -92,12 +99,13 @@ impl<'py> Borrowed<'py> {
             actuation: actuation
                 .then(|| Ok::<_, PyErr>((buffer(out, act)?, buffer(out, flags)?)))
                 .transpose()?,
+            privileged: privileged.then(|| buffer(out, prv)).transpose()?,
         })
     }
 
     /// The buffers as the core's [`BatchOut`].
     fn out(&mut self) -> PyResult<BatchOut<'_>> {
-        let [obs, reward, terminated, truncated, info, rule_count, final_obs, act, flags] =
+        let [obs, reward, terminated, truncated, info, rule_count, final_obs, act, flags, prv] =
             &BATCH_OUTPUTS;
         Ok(BatchOut {
             obs: slice_mut(&mut self.obs, obs.name)?,
@@ -115,6 +123,10 @@ impl<'py> Borrowed<'py> {
                     info: slice_mut(i, act.name)?,
                     flags: slice_mut(f, flags.name)?,
                 }),
+                None => None,
+            },
+            privileged: match self.privileged.as_mut() {
+                Some(p) => Some(slice_mut(p, prv.name)?),
                 None => None,
             },
         })
@@ -157,6 +169,17 @@ impl PyAgentBatch {
         self.inner.act_dim()
     }
 
+    /// Length of one observation (the row of `obs` and `final_obs`).
+    #[getter]
+    fn obs_dim(&self) -> usize {
+        self.inner.obs_dim()
+    }
+
+    /// The configuration resolved against the base scenario (`AgentConfig.interface`).
+    fn interface<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyDict>> {
+        guard(|| super::env::interface_dict(py, self.inner.envs()[0].interface()))
+    }
+
     /// Agent steps in a full episode of the base scenario.
     #[getter]
     fn episode_steps(&self) -> u64 {
@@ -195,7 +218,8 @@ impl PyAgentBatch {
                 .filter(|s| !s.is_none())
                 .map(scenario_arg)
                 .transpose()?;
-            let mut lent = Borrowed::from(out, false, actuation)?;
+            let privileged = self.inner.config().privileged;
+            let mut lent = Borrowed::from(out, false, actuation, privileged)?;
             let out = lent.out()?;
             let seeds = contiguous(&seeds, "seeds")?;
             let mask = mask.as_ref().map(|m| contiguous(m, "mask")).transpose()?;
@@ -229,7 +253,8 @@ impl PyAgentBatch {
             }
             let seeds = contiguous(&seeds, "seeds")?;
             let mask = mask.as_ref().map(|m| contiguous(m, "mask")).transpose()?;
-            let mut lent = Borrowed::from(out, mask.is_none(), actuation)?;
+            let privileged = self.inner.config().privileged;
+            let mut lent = Borrowed::from(out, mask.is_none(), actuation, privileged)?;
             let out = lent.out()?;
             let autoreset = match mask {
                 Some(mask) => Autoreset::NextStep { mask, seeds },
@@ -327,5 +352,6 @@ pub fn register(m: &Bound<'_, PyModule>) -> PyResult<()> {
         .iter()
         .map(|b| (b.name, b.dtype, b.shape.to_vec(), b.lent.as_str()))
         .collect();
-    m.add("BATCH_OUTPUTS", outputs)
+    m.add("BATCH_OUTPUTS", outputs)?;
+    m.add("OBS_BUFFERS", crate::agent::OBS_BUFFERS.to_vec())
 }

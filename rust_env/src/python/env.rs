@@ -10,8 +10,8 @@ use super::errors::{agent_err, config_err, guard, input_err};
 use super::plant::body_params_dict;
 use super::scenario::{scenario_arg, PyScenario};
 use crate::agent::{
-    AgentConfig, AgentEnv, ACT_COMMANDED_ATTITUDE, ACT_INFO_LEN, ACT_ROTOR_COMMAND,
-    ACT_ROTOR_THRUST, INFO_KEYS, INFO_LEN, OBS_DIM,
+    AgentConfig, AgentEnv, Interface, ACT_COMMANDED_ATTITUDE, ACT_INFO_LEN, ACT_ROTOR_COMMAND,
+    ACT_ROTOR_THRUST, INFO_KEYS, INFO_LEN, PRIV_LEN,
 };
 use crate::error::Loc;
 use crate::types::NDOF;
@@ -66,19 +66,36 @@ impl PyAgentConfig {
         self.inner.agent_period
     }
 
-    /// `"residual"` or `"gains"`.
+    /// `"residual"`, `"gains"` or `"direct"`.
     #[getter]
     fn mode(&self) -> &'static str {
         match self.inner.mode {
             crate::agent::ActionMode::Residual => "residual",
             crate::agent::ActionMode::Gains => "gains",
+            crate::agent::ActionMode::Direct => "direct",
         }
     }
 
-    /// Number of action components.
+    /// Number of action components; None for `"direct"`, whose count is the scenario's
+    /// (`interface(scenario)["act_dim"]`).
     #[getter]
-    fn act_dim(&self) -> usize {
-        self.inner.mode.act_dim()
+    fn act_dim(&self) -> Option<usize> {
+        self.inner.mode.fixed_act_dim()
+    }
+
+    /// This configuration resolved against `scenario` (its base scenario): `act_dim`,
+    /// `obs_dim`, `obs_layout` (name -> `(start, stop)`), `authority` and the resolved
+    /// `reward_weights`; a `ConfigError` if it does not fit.
+    fn interface<'py>(
+        &self,
+        py: Python<'py>,
+        scenario: &Bound<'_, PyAny>,
+    ) -> PyResult<Bound<'py, PyDict>> {
+        guard(|| {
+            let sc = scenario_arg(scenario)?;
+            let i = self.inner.interface(&sc).map_err(|e| config_err(&e))?;
+            interface_dict(py, &i)
+        })
     }
 
     /// Physics steps per agent step on `scenario` (`agent_period / sim.dt`); a
@@ -116,6 +133,22 @@ impl PyAgentConfig {
     }
 }
 
+/// An [`Interface`] as a dict.
+pub fn interface_dict<'py>(py: Python<'py>, i: &Interface) -> PyResult<Bound<'py, PyDict>> {
+    let d = PyDict::new(py);
+    d.set_item("act_dim", i.act_dim)?;
+    d.set_item("obs_dim", i.layout.dim())?;
+    let layout = PyDict::new(py);
+    for (name, start, stop) in i.layout.slices() {
+        layout.set_item(name, (start, stop))?;
+    }
+    d.set_item("obs_layout", layout)?;
+    d.set_item("authority", i.authority.to_vec())?;
+    d.set_item("reward_weights", write(py, &i.reward.as_weights())?)?;
+    d.set_item("rotors", i.rotors)?;
+    Ok(d)
+}
+
 /// The per-step info dict of one environment.
 fn info_dict<'py>(py: Python<'py>, env: &AgentEnv) -> PyResult<Bound<'py, PyDict>> {
     let mut buf = [0.0; INFO_LEN];
@@ -123,6 +156,11 @@ fn info_dict<'py>(py: Python<'py>, env: &AgentEnv) -> PyResult<Bound<'py, PyDict
     let d = PyDict::new(py);
     for (row, key) in INFO_KEYS.iter().enumerate() {
         d.set_item(*key, array1(py, &buf[row * NDOF..(row + 1) * NDOF]))?;
+    }
+    if env.config().privileged {
+        let mut p = [0.0; PRIV_LEN];
+        env.privileged(&mut p);
+        d.set_item("privileged", array1(py, &p))?;
     }
     d.set_item("rule_count", env.rule_count())?;
     d.set_item("saturated", env.saturated())?;
@@ -144,7 +182,7 @@ fn info_dict<'py>(py: Python<'py>, env: &AgentEnv) -> PyResult<Bound<'py, PyDict
 }
 
 fn obs_array<'py>(py: Python<'py>, env: &AgentEnv) -> Bound<'py, PyArray1<f32>> {
-    let mut obs = [0.0f32; OBS_DIM];
+    let mut obs = vec![0.0f32; env.obs_dim()];
     env.observe(&mut obs);
     PyArray1::from_slice(py, &obs)
 }
@@ -175,6 +213,17 @@ impl PyAgentEnv {
     #[getter]
     fn act_dim(&self) -> usize {
         self.inner.act_dim()
+    }
+
+    /// Length of the observation.
+    #[getter]
+    fn obs_dim(&self) -> usize {
+        self.inner.obs_dim()
+    }
+
+    /// The configuration resolved against the base scenario (`AgentConfig.interface`).
+    fn interface<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyDict>> {
+        guard(|| interface_dict(py, self.inner.interface()))
     }
 
     /// Physics steps per agent step.

@@ -31,9 +31,11 @@ use pyo3::types::PyDict;
 
 use crate::actuation::MAX_ROTORS;
 use crate::agent::{
-    ActionMode, AgentConfig, RewardWeights, ACT_FLAGS, ACT_INFO_LAYOUT, ACT_INFO_LEN,
-    DEFAULT_AUTHORITY, DEFAULT_GAIN_RANGE, D_HAT_SCALE, EPS1_SCALE, EPS2_SCALE, ERR_CLIP,
-    INFO_KEYS, INFO_ROWS, OBS_CLIP, OBS_DIM, OBS_LAYOUT,
+    ActionMode, AgentConfig, ACT_FLAGS, ACT_INFO_LAYOUT, ACT_INFO_LEN,
+    DEFAULT_ACTION_HISTORY_ACTUATED, DEFAULT_AUTHORITY, DEFAULT_GAIN_RANGE, DIRECT_FORCE_BOX,
+    D_HAT_SCALE, EPS1_SCALE, EPS2_SCALE, ERR_CLIP, HARDWARE_REWARD, INFO_KEYS, INFO_ROWS,
+    LEGACY_REWARD, LEVEL_AUTHORITY, MAX_ACTION_HISTORY, OBS_ACTUATION_LEN, OBS_ATTITUDE_LEN,
+    OBS_CLIP, OBS_DIM, OBS_LAYOUT, PRIV_LAYOUT, PRIV_LEN,
 };
 use crate::controller::{ControllerConfig, Law, PostTa};
 use crate::estimator::{EstimatorKind, DEFAULT_GAMMA, PAPER_GAMMA};
@@ -66,21 +68,54 @@ fn constants(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add("D_HAT_SCALE", D_HAT_SCALE)?;
     m.add("OBS_CLIP", OBS_CLIP)?;
     m.add("ERR_CLIP", ERR_CLIP)?;
-    m.add("ACTION_MODES", ["residual", "gains"].to_vec())?;
+    m.add("ACTION_MODES", ["residual", "gains", "direct"].to_vec())?;
+    // The modes whose dimension is fixed (the direct one's is the scenario's rotors + 2).
     m.add("ACTION_DIMS", {
         let d = PyDict::new(py);
-        d.set_item("residual", ActionMode::Residual.act_dim())?;
-        d.set_item("gains", ActionMode::Gains.act_dim())?;
+        for (name, mode) in [
+            ("residual", ActionMode::Residual),
+            ("gains", ActionMode::Gains),
+        ] {
+            d.set_item(name, mode.fixed_act_dim())?;
+        }
         d
     })?;
     m.add("DEFAULT_AUTHORITY", DEFAULT_AUTHORITY.to_vec())?;
+    let level_authority = PyDict::new(py);
+    for (name, a) in LEVEL_AUTHORITY {
+        level_authority.set_item(name, a.to_vec())?;
+    }
+    m.add("LEVEL_AUTHORITY", level_authority)?;
+    m.add("DIRECT_FORCE_BOX", DIRECT_FORCE_BOX.to_vec())?;
+    m.add("OBS_ACTUATION_LEN", OBS_ACTUATION_LEN)?;
+    m.add("OBS_ATTITUDE_LEN", OBS_ATTITUDE_LEN)?;
+    m.add("MAX_ACTION_HISTORY", MAX_ACTION_HISTORY)?;
+    m.add(
+        "DEFAULT_ACTION_HISTORY_ACTUATED",
+        DEFAULT_ACTION_HISTORY_ACTUATED,
+    )?;
+    let priv_layout = PyDict::new(py);
+    for (name, start, stop) in PRIV_LAYOUT {
+        priv_layout.set_item(name, (start, stop))?;
+    }
+    m.add("PRIV_LAYOUT", priv_layout)?;
+    m.add("PRIV_LEN", PRIV_LEN)?;
+    m.add(
+        "LEGACY_REWARD_WEIGHTS",
+        conversions::write(py, &LEGACY_REWARD.as_weights())?,
+    )?;
+    m.add(
+        "HARDWARE_REWARD_WEIGHTS",
+        conversions::write(py, &HARDWARE_REWARD.as_weights())?,
+    )?;
     m.add(
         "DEFAULT_GAIN_RANGE",
         DEFAULT_GAIN_RANGE.map(|r| r.to_vec()).to_vec(),
     )?;
+    // The ideal levels' reward (the hardware levels': HARDWARE_REWARD_WEIGHTS).
     m.add(
         "DEFAULT_REWARD_WEIGHTS",
-        conversions::write(py, &RewardWeights::default())?,
+        conversions::write(py, &LEGACY_REWARD.as_weights())?,
     )?;
     m.add(
         "DEFAULT_AGENT_CONFIG",
