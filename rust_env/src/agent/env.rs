@@ -607,14 +607,19 @@ pub struct Interface {
     pub layout: ObsLayout,
 }
 
-/// The residual authority of each hardware level, N on x, y, z and N m on the other
-/// channels, from the measured gap between the laws (docs/environments.md, "Residual
-/// authority").
-pub const LEVEL_AUTHORITY: [(&str, [f64; NDOF]); 0] = [];
+/// The residual authority of the hardware levels where the gap between the flying law and
+/// the paper's is finite, N on x, y, z and N m on the other channels: the 95th percentile
+/// of `|tau_pd - tau_paper|` over `[t_a, T]` along the tuned PD's episodes (seeds
+/// 1000-1009, `scripts/law_gap.py`; docs/environments.md, "Residual authority"), rounded
+/// up. On `actuated`, `underactuated` and `hard` the same measurement is unbounded (p95 of
+/// 1e4 to 1e73 N: E14/E17 are exponential in the errors, and off the paper's own
+/// trajectory they grow without bound), so no authority expresses it; they take these.
+pub const LEVEL_AUTHORITY: [(&str, [f64; NDOF]); 1] =
+    [("realistic", [17.0, 16.0, 15.0, 2.4, 2.4, 2.3, 1.8, 0.56])];
 
 /// The default residual authority on `scenario`: [`DEFAULT_AUTHORITY`] on the ideal
-/// actuation; with rotors the level's [`LEVEL_AUTHORITY`] (by preset name), or the largest
-/// of them for a scenario that is not one of those levels.
+/// actuation; with rotors the level's [`LEVEL_AUTHORITY`] (by preset name), or, for the
+/// other scenarios with rotors, the largest of them per channel (and at least the default).
 pub fn level_authority(scenario: &Scenario) -> [f64; NDOF] {
     if scenario.actuation.model == ActuationModel::Ideal {
         return DEFAULT_AUTHORITY;

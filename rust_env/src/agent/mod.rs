@@ -37,9 +37,11 @@
 //! observation, reward) and [`batch`] (N environments stepped in parallel, with Gymnasium's
 //! and SB3's autoreset), which knows nothing about the environment's logic.
 
+pub mod authority;
 pub mod batch;
 pub mod env;
 
+pub use authority::{law_gap, LawGap};
 pub use batch::{
     ActuationOut, AgentBatch, Autoreset, BatchBuffers, BatchOut, BufferSpec, EpisodeEnd, Lent,
     BATCH_OUTPUTS, OBS_BUFFERS,

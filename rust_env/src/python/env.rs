@@ -415,8 +415,45 @@ impl PyAgentEnv {
     }
 }
 
+/// The gap between the scenario's law and the `base` law along one episode of `seed` flown
+/// by the scenario's law, over the control updates at `t >= from_t` s
+/// (`uam_env::agent::law_gap`): a dict of per-channel `rms`, `p95`, `max` (N, N m),
+/// `updates` and `terminated` (the reason, or None).
+#[pyfunction]
+#[pyo3(signature = (scenario, seed, base="paper", from_t=0.0))]
+fn law_gap<'py>(
+    py: Python<'py>,
+    scenario: &Bound<'py, PyAny>,
+    seed: u64,
+    base: &str,
+    from_t: f64,
+) -> PyResult<Bound<'py, PyDict>> {
+    guard(|| {
+        let sc = scenario_arg(scenario)?;
+        let law = crate::controller::Law::ALL
+            .into_iter()
+            .find(|l| l.as_str() == base)
+            .ok_or_else(|| {
+                let names: Vec<&str> = crate::controller::Law::ALL.map(|l| l.as_str()).to_vec();
+                input_err(
+                    "base",
+                    format!("got {base:?}: allowed {}", names.join(", ")),
+                )
+            })?;
+        let g = py.detach(|| crate::agent::law_gap(&sc, seed, law, from_t));
+        let d = PyDict::new(py);
+        d.set_item("rms", g.rms.to_vec())?;
+        d.set_item("p95", g.p95.to_vec())?;
+        d.set_item("max", g.max.to_vec())?;
+        d.set_item("updates", g.updates)?;
+        d.set_item("terminated", g.terminated.map(|t| t.as_str()))?;
+        Ok(d)
+    })
+}
+
 /// Registers the configuration and environment classes.
 pub fn register(m: &Bound<'_, PyModule>) -> PyResult<()> {
+    m.add_function(wrap_pyfunction!(law_gap, m)?)?;
     m.add_class::<PyAgentConfig>()?;
     m.add_class::<PyAgentEnv>()?;
     m.add("REFERENCE_PATH_SAMPLES", REFERENCE_PATH_SAMPLES)?;
