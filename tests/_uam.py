@@ -12,7 +12,9 @@ import numpy as np
 import uam_gym
 
 ENV_IDS = uam_gym.ENV_IDS
-ACT_DIM = {"uam_gym/UAMResidual-v0": 8, "uam_gym/UAMGains-v0": 3}
+#: Action dimension on the ideal actuation (the direct env's is the rotor count + 2 with
+#: rotors).
+ACT_DIM = {"uam_gym/UAMResidual-v0": 8, "uam_gym/UAMGains-v0": 3, "uam_gym/UAMDirect-v0": 8}
 
 
 def short_randomized(duration: float = 0.3, **sim: Any) -> dict[str, Any]:

@@ -40,7 +40,7 @@ fn zero_residual_and_nominal_gains_are_the_papers_controller() {
             ..AgentConfig::default()
         };
         let mut env = AgentEnv::new(cfg, &sc).unwrap();
-        let zero = vec![0.0; mode.act_dim()];
+        let zero = vec![0.0; mode.act_dim(0)];
         let (rewards, steps) = run_agent(&mut env, 99, &zero);
         assert_eq!(steps, 4000);
         assert_eq!(rewards.len(), 400, "10 physics steps per agent step");
@@ -190,7 +190,7 @@ fn bad_actions_and_configs_name_the_field() {
         ),
         (
             AgentConfig {
-                authority: [2.0, 2.0, 2.0, 0.4, 0.0, 0.4, 0.4, 0.4],
+                authority: Some([2.0, 2.0, 2.0, 0.4, 0.0, 0.4, 0.4, 0.4]),
                 ..AgentConfig::default()
             },
             "authority[4]",
@@ -200,7 +200,7 @@ fn bad_actions_and_configs_name_the_field() {
         assert_eq!(err.field(), field, "{err}");
     }
     let mut cfg = AgentConfig::default();
-    cfg.reward_weights.eps2 = f64::NAN;
+    cfg.reward_weights.eps2 = Some(f64::NAN);
     let err = AgentEnv::new(cfg, &sc).unwrap_err();
     assert_eq!(err.field(), "reward_weights.eps2");
 }

@@ -121,6 +121,7 @@ fn batch_equals_single_runs_on_one_and_two_threads() {
                         rule_count: &mut rc,
                         final_obs: $final,
                         actuation: None,
+                        privileged: None,
                     }
                 };
             }

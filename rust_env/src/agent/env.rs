@@ -180,15 +180,20 @@ pub struct RewardWeights {
     /// Bonus paid every step the episode is running at its end (not on the terminating step).
     #[serde(skip_serializing_if = "Option::is_none")]
     pub alive: Option<f64>,
-    /// Bound on the per-step cost (the weighted sum of the four squared terms); any value
-    /// above [`Reward::worst_cost`] leaves the cost unbounded in effect.
+    /// Bound on the per-step cost (the weighted sum of the four squared terms);
+    /// [`NO_COST_CAP`]: none.
     #[serde(skip_serializing_if = "Option::is_none")]
     pub cost_cap: Option<f64>,
 }
 
+/// `cost_cap` of no cap: `min(cost, NO_COST_CAP)` is `cost` for every finite cost.
+pub const NO_COST_CAP: f64 = f64::MAX;
+
 /// The reward of an environment, every weight resolved:
-/// `r = alive [not terminated] - min(cost, cost_cap) - termination [terminated]` with
-/// `cost = eps1 |eps1|^2 + eps2 |eps2|^2 + action |a|^2 + action_rate |a - a_prev|^2`.
+/// `r = alive - min(cost, cost_cap)` on a step that does not terminate, with
+/// `cost = eps1 |eps1|^2 + eps2 |eps2|^2 + action |a|^2 + action_rate |a - a_prev|^2`;
+/// the terminating step scores `-cost_cap - termination` with a cap (the most a running
+/// step can cost, so that no termination saves cost), `-cost - termination` without.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Reward {
     /// Weight of `|eps1|^2`.
@@ -203,14 +208,13 @@ pub struct Reward {
     pub termination: f64,
     /// Bonus of every other step.
     pub alive: f64,
-    /// Bound on the per-step cost (`f64::INFINITY`: none).
+    /// Bound on the per-step cost ([`NO_COST_CAP`]: none).
     pub cost_cap: f64,
 }
 
 /// The reward of the ideal-actuation levels (`paper`, `randomized`), as before the survival
 /// terms: no alive bonus, no cap, no action-rate term. A hardware level reaches it with
-/// `reward_weights = {"alive": 0, "action_rate": 0, "cost_cap": 1e9}` (1e9 is above any
-/// step's cost, so `min` is the identity) or `_core.LEGACY_REWARD_WEIGHTS`.
+/// `reward_weights = _core.LEGACY_REWARD_WEIGHTS` (`cost_cap` = [`NO_COST_CAP`]).
 pub const LEGACY_REWARD: Reward = Reward {
     eps1: 1.0,
     eps2: 0.1,
@@ -218,7 +222,7 @@ pub const LEGACY_REWARD: Reward = Reward {
     action_rate: 0.0,
     termination: 100.0,
     alive: 0.0,
-    cost_cap: f64::INFINITY,
+    cost_cap: NO_COST_CAP,
 };
 
 /// The reward of the levels with rotors: the cost bounded by the alive bonus, so that every
@@ -275,8 +279,7 @@ impl Reward {
         }
     }
 
-    /// As the [`RewardWeights`] that give it on any level (`cost_cap` left out when
-    /// infinite, for JSON).
+    /// As the [`RewardWeights`] that give it on any level.
     pub fn as_weights(&self) -> RewardWeights {
         RewardWeights {
             eps1: Some(self.eps1),
@@ -285,7 +288,7 @@ impl Reward {
             action_rate: Some(self.action_rate),
             termination: Some(self.termination),
             alive: Some(self.alive),
-            cost_cap: self.cost_cap.is_finite().then_some(self.cost_cap),
+            cost_cap: Some(self.cost_cap),
         }
     }
 }
@@ -1028,12 +1031,20 @@ impl AgentEnv {
                 .sum();
             cost += w.action_rate * rate;
         }
-        let mut reward = -cost.min(w.cost_cap);
-        if terminated {
-            reward -= w.termination;
-        } else if w.alive != 0.0 {
-            reward += w.alive;
-        }
+        let capped = w.cost_cap < NO_COST_CAP;
+        let reward = if !terminated {
+            // Added only when set so that the legacy reward is bit for bit the old one.
+            let r = -cost.min(w.cost_cap);
+            if w.alive != 0.0 {
+                r + w.alive
+            } else {
+                r
+            }
+        } else if capped {
+            -w.cost_cap - w.termination
+        } else {
+            -cost - w.termination
+        };
         // Most recent first: shift the older actions back by one.
         let kept = self.recent.len() - n;
         self.recent.copy_within(..kept, n);
