@@ -2,8 +2,8 @@
 analytic law (its shipped ``tuned-pd``, else ``tuned-geometric``, with the estimator it was
 tuned with; the default PD where neither is shipped) and the paper's law, along the
 surviving episodes flown by the former (``_core.law_gap``: the laws' ``h + G + M a -
-d_hat`` at the same measured state). Prints, per level and channel, the RMS, and the 95th percentile and
-maximum of ``|tau_law - tau_paper|`` over the episodes' control updates, and the authority
+d_hat`` at the same measured state). Prints, per level and channel, the RMS, and the 95th
+percentile and maximum of ``|tau_law - tau_paper|`` over the episodes' control updates, and the authority
 ``LEVEL_AUTHORITY`` holds (``agent/env.rs``): the 95th percentile over all updates rounded
 up to two significant digits, at least the default.
 

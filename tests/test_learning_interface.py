@@ -50,7 +50,7 @@ def test_actuation_observation_equals_the_cores_rotor_and_servo_state():
     env = gym.make(RESIDUAL, scenario=sc)
     lay = env.unwrapped.obs_layout
     act = uam_gym.default_scenario("realistic")["actuation"]
-    tm, sm = act["thrust_max_n"], act["servo_torque_max_nm"]
+    tm = act["thrust_max_n"]
     rng = np.random.default_rng(1)
     obs, info = env.reset(seed=3)
     lo, hi = lay["rotor_thrust"]
@@ -235,6 +235,7 @@ def test_direct_vector_and_sb3_envs_equal_the_single_env_bit_for_bit(level):
         obs_v, r_v, *_ = venv.step(acts[t])
         obs_s, r_s, _, _ = sb3.step(acts[t])
         np.testing.assert_array_equal(obs_v, obs_s)
+        np.testing.assert_array_equal(r_v.astype(np.float32), r_s)
         for k, e in enumerate(singles):
             o, r, *_ = e.step(acts[t, k])
             np.testing.assert_array_equal(o, obs_v[k])
