@@ -1,11 +1,12 @@
-"""The residual authority each hardware level needs: the gap between the level's flying
-analytic law (its shipped ``tuned-pd``, else ``tuned-geometric``, with the estimator it was
-tuned with; the default PD where neither is shipped) and the paper's law, along the
-surviving episodes flown by the former (``_core.law_gap``: the laws' ``h + G + M a -
-d_hat`` at the same measured state). Prints, per level and channel, the RMS, and the 95th
-percentile and maximum of ``|tau_law - tau_paper|`` over the episodes' control updates, and the authority
-``LEVEL_AUTHORITY`` holds (``agent/env.rs``): the 95th percentile over all updates rounded
-up to two significant digits, at least the default.
+"""The residual authority each hardware level needs: the gap between a level's flying
+analytic law and the paper's law along the surviving episodes flown by the former
+(``_core.law_gap``: the laws' ``h + G + M a - d_hat`` at the same measured state). The
+flying law is the one of the default PD (no estimate), the shipped ``tuned-pd`` and
+``tuned-geometric`` (with their estimators) that survives most seeds. Prints, per level and
+channel, the RMS, the 95th percentile (the largest over seeds) and the maximum of
+``|tau_law - tau_paper|`` over the control updates, and the authority that covers the 95th
+percentile (rounded up to two significant digits, at least the default): what
+``LEVEL_AUTHORITY`` (``rust_env/src/agent/env.rs``) holds where it is finite.
 
 Before ``t_a`` the paper's gains ``rho / (t_a - t)`` grow without bound on any state that
 is not the paper's own converging one, so the whole-episode gap (``--window all``) is not
