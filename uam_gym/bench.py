@@ -143,7 +143,7 @@ def bench_vector(
 
     settings = _config.settings(_config.ENV_MODES[env_id], kwargs)
     batch = _core.AgentBatch(settings.config, settings.scenario, n)
-    buf = Buffers.allocate(n)
+    buf = Buffers.allocate(n, batch.obs_dim)
     streams = SeedStreams(n)
     for k in range(n):  # the episodes make_vec's reset(seed=0) runs
         streams.seed(k, k)
