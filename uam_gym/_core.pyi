@@ -9,6 +9,18 @@ import numpy as np
 import numpy.typing as npt
 
 __all__ = [
+    "DEFAULT_ACTION_HISTORY_ACTUATED",
+    "DIRECT_FORCE_BOX",
+    "HARDWARE_REWARD_WEIGHTS",
+    "LEGACY_REWARD_WEIGHTS",
+    "LEVEL_AUTHORITY",
+    "MAX_ACTION_HISTORY",
+    "OBS_ACTUATION_LEN",
+    "OBS_ATTITUDE_LEN",
+    "OBS_BUFFERS",
+    "PRIV_LAYOUT",
+    "PRIV_LEN",
+    "law_gap",
     "ACTION_DIMS",
     "ACTION_MODES",
     "ACT_FLAGS",
@@ -82,6 +94,17 @@ ACTION_DIMS: dict[str, int]
 DEFAULT_AUTHORITY: list[float]
 DEFAULT_GAIN_RANGE: list[list[float]]
 DEFAULT_REWARD_WEIGHTS: dict[str, float]
+LEGACY_REWARD_WEIGHTS: dict[str, float]
+HARDWARE_REWARD_WEIGHTS: dict[str, float]
+LEVEL_AUTHORITY: dict[str, list[float]]
+DIRECT_FORCE_BOX: list[float]
+OBS_ACTUATION_LEN: int
+OBS_ATTITUDE_LEN: int
+MAX_ACTION_HISTORY: int
+DEFAULT_ACTION_HISTORY_ACTUATED: int
+PRIV_LAYOUT: dict[str, tuple[int, int]]
+PRIV_LEN: int
+OBS_BUFFERS: list[str]
 DEFAULT_AGENT_CONFIG: dict[str, Any]
 EPISODE_STEPS: int
 #: The batch's output buffers: (name, dtype, shape per environment, when lent).
@@ -121,6 +144,9 @@ def forward_dynamics(
     params: dict[str, Any] | None = None,
 ) -> npt.NDArray[np.float64]: ...
 def default_scenario(name: str) -> str: ...
+def law_gap(
+    scenario: Scenario | str | dict[str, Any], seed: int, base: str = "paper", from_t: float = 0.0
+) -> dict[str, Any]: ...
 def rotor_geometry(scenario: Scenario | str | dict[str, Any]) -> dict[str, Any]: ...
 def run_scenario(
     scenario: Scenario | str | dict[str, Any], seed: int | None = None
@@ -169,7 +195,8 @@ class AgentConfig:
     @property
     def mode(self) -> str: ...
     @property
-    def act_dim(self) -> int: ...
+    def act_dim(self) -> int | None: ...
+    def interface(self, scenario: _ScenarioLike) -> dict[str, Any]: ...
     def substeps(self, scenario: _ScenarioLike) -> int: ...
     def episode_steps(self, scenario: _ScenarioLike) -> int: ...
     def episode_duration(self, scenario: _ScenarioLike, steps: int) -> float: ...
@@ -187,6 +214,9 @@ class AgentEnv:
     def __new__(cls, config: _ConfigLike, scenario: _ScenarioLike) -> AgentEnv: ...
     @property
     def act_dim(self) -> int: ...
+    @property
+    def obs_dim(self) -> int: ...
+    def interface(self) -> dict[str, Any]: ...
     @property
     def substeps(self) -> int: ...
     @property
@@ -226,6 +256,9 @@ class AgentBatch:
     def __len__(self) -> int: ...
     @property
     def act_dim(self) -> int: ...
+    @property
+    def obs_dim(self) -> int: ...
+    def interface(self) -> dict[str, Any]: ...
     @property
     def episode_steps(self) -> int: ...
     @property
