@@ -14,7 +14,7 @@ import uam_gym
 from uam_gym import ConfigError, _core
 from uam_gym.sb3 import UAMSB3VecEnv
 
-RES, GAINS = ENV_IDS
+RES, GAINS, DIRECT = ENV_IDS
 NAN, INF = math.nan, math.inf
 
 
@@ -220,7 +220,7 @@ def test_bad_vector_actions_and_sizes():
         (
             lambda: _core.AgentConfig({"mode": "dance"}),
             ConfigError,
-            r"^mode: unknown variant `dance`, expected `residual` or `gains`",
+            r"^mode: unknown variant `dance`, expected one of `residual`, `gains`, `direct`",
         ),
     ],
 )
