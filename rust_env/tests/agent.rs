@@ -291,7 +291,9 @@ fn a_batch_writes_its_members_actuation_blocks_only_when_lent() {
         let seeds: Vec<u64> = (0..n as u64).map(|k| 40 + k).collect();
         let mut batch = AgentBatch::new(AgentConfig::default(), &sc, n).unwrap();
         assert!(batch.actuated());
-        let mut b = BatchBuffers::new(n);
+        // With rotors the observation has the actuation block and the action history.
+        assert!(batch.obs_dim() > OBS_DIM);
+        let mut b = BatchBuffers::with_obs_dim(n, batch.obs_dim());
         batch
             .reset(&seeds, None, None, b.out_with(false, true))
             .unwrap();
