@@ -40,7 +40,7 @@ fn zero_residual_and_nominal_gains_are_the_papers_controller() {
             ..AgentConfig::default()
         };
         let mut env = AgentEnv::new(cfg, &sc).unwrap();
-        let zero = vec![0.0; mode.act_dim()];
+        let zero = vec![0.0; mode.act_dim(0)];
         let (rewards, steps) = run_agent(&mut env, 99, &zero);
         assert_eq!(steps, 4000);
         assert_eq!(rewards.len(), 400, "10 physics steps per agent step");
@@ -190,7 +190,7 @@ fn bad_actions_and_configs_name_the_field() {
         ),
         (
             AgentConfig {
-                authority: [2.0, 2.0, 2.0, 0.4, 0.0, 0.4, 0.4, 0.4],
+                authority: Some([2.0, 2.0, 2.0, 0.4, 0.0, 0.4, 0.4, 0.4]),
                 ..AgentConfig::default()
             },
             "authority[4]",
@@ -200,7 +200,7 @@ fn bad_actions_and_configs_name_the_field() {
         assert_eq!(err.field(), field, "{err}");
     }
     let mut cfg = AgentConfig::default();
-    cfg.reward_weights.eps2 = f64::NAN;
+    cfg.reward_weights.eps2 = Some(f64::NAN);
     let err = AgentEnv::new(cfg, &sc).unwrap_err();
     assert_eq!(err.field(), "reward_weights.eps2");
 }
@@ -291,7 +291,9 @@ fn a_batch_writes_its_members_actuation_blocks_only_when_lent() {
         let seeds: Vec<u64> = (0..n as u64).map(|k| 40 + k).collect();
         let mut batch = AgentBatch::new(AgentConfig::default(), &sc, n).unwrap();
         assert!(batch.actuated());
-        let mut b = BatchBuffers::new(n);
+        // With rotors the observation has the actuation block and the action history.
+        assert!(batch.obs_dim() > OBS_DIM);
+        let mut b = BatchBuffers::with_obs_dim(n, batch.obs_dim());
         batch
             .reset(&seeds, None, None, b.out_with(false, true))
             .unwrap();
