@@ -969,3 +969,25 @@ fn quadrotor_roll_torque_saturation_matches_hand_computation() {
         );
     }
 }
+
+/// The quadrotor's yaw authority by hand: each rotor carries `T / 4` and a yaw torque `t`
+/// adds `+-t / (4 c)` to it, so `t` is bounded by the room below (`T / 4`) and above
+/// (`f_max - T / 4`): `c min(T, 4 f_max - T)`, and 0 outside `[0, 4 f_max]`.
+#[test]
+fn quadrotor_yaw_authority_matches_hand_computation() {
+    let cfg = ActuationConfig::quadrotor();
+    let alloc = Allocator::new(&RotorSet::from_config(&cfg)).unwrap();
+    let (c, f_max) = (cfg.torque_coefficient_m, cfg.thrust_max_n);
+    for t in [0.0f64, 5.0, 21.6, 24.0, 30.0, 47.0, 48.0] {
+        let want = c * t.min(4.0 * f_max - t);
+        let got = alloc.yaw_authority(t, f_max);
+        assert!((got - want).abs() < 1e-12, "T {t}: {got} vs {want}");
+    }
+    assert_eq!(alloc.yaw_authority(-1.0, f_max), 0.0);
+    assert_eq!(alloc.yaw_authority(49.0, f_max), 0.0);
+    // The hexarotor's tilted rotors give it 7 times the quadrotor's yaw (2.5 N m in hover).
+    let hex = ActuationConfig::hexarotor();
+    let alloc = Allocator::new(&RotorSet::from_config(&hex)).unwrap();
+    let hex_yaw = alloc.yaw_authority(21.6, hex.thrust_max_n);
+    assert!(hex_yaw > 5.0 * c * 21.6, "{hex_yaw}");
+}

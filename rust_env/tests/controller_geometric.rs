@@ -197,3 +197,59 @@ fn geometric_converges_on_the_exact_model() {
         assert!(e1[k].abs() < 5e-3, "eps1[{k}] = {} at 8 s", e1[k]);
     }
 }
+
+/// The tilt-prioritised error (module docs, step 5): a level vehicle whose heading is 1.2 rad
+/// off the reference's must tilt its body z towards `f_d` about the axis `z_b x b3_d`, as
+/// if the heading were right. The body-frame `e_R` is minus that rotation, so its roll and
+/// pitch part, taken to the world frame, is anti-parallel to `z_b x b3_d` with the size of
+/// the tilt's sine. (Against the full `R_d` it would be turned by the heading error:
+/// `cos 1.2 = 0.36`.)
+#[test]
+fn geometric_tilt_error_ignores_the_heading_error() {
+    let m = hand_mass_matrix();
+    let dy = Dynamics {
+        m,
+        h: Vec8::zeros(),
+        g: Vec8::from([0.0, 0.0, 21.6, 0.0, 0.0, 0.0, 0.0, 0.0]),
+    };
+    let psi_d = 0.3;
+    let r = RefSample {
+        xi: Vec8::from([0.25, -0.15, 0.0, 0.0, 0.0, psi_d, 0.5, -0.4]),
+        xi_dot: Vec8::zeros(),
+        xi_ddot: Vec8::zeros(),
+    };
+    let mut xi = Vec8::zeros();
+    xi[5] = psi_d + 1.2;
+    xi[6] = r.xi[6];
+    xi[7] = r.xi[7];
+    let mut law = Geometric::new(&GAINS, f64::INFINITY, 1.2);
+    let ov = Overrides::nominal(&Default::default());
+    let out = law.command(&LawInput {
+        t: 0.0,
+        reference: &r,
+        xi: &xi,
+        xi_dot: &Vec8::zeros(),
+        dynamics: &dy,
+        overrides: &ov,
+        d_hat_prev: &Vec8::zeros(),
+        dt: 1e-3,
+    });
+    let g = out.geometric.unwrap();
+    let rot = rotation(xi[3], xi[4], xi[5]);
+    let z_b = rot.column(2).into_owned();
+    let b3 = g.force.normalize();
+    let axis = z_b.cross(&b3);
+    let e_xy = rot * V3::new(g.e_r.x, g.e_r.y, 0.0);
+    assert!(axis.norm() > 0.05, "a real tilt: {axis:?}");
+    let cos = -e_xy.dot(&axis) / (e_xy.norm() * axis.norm());
+    assert!(cos > 0.999, "tilt error along the tilt axis: cos {cos}");
+    // |axis| = sin of the tilt; e_R's size is the same to second order in the heading.
+    assert!(
+        (e_xy.norm() - axis.norm()).abs() < 0.02 * axis.norm(),
+        "{} vs {}",
+        e_xy.norm(),
+        axis.norm()
+    );
+    // The heading error is e_R's z part (sin 1.2 about body z, the vehicle level).
+    assert!((g.e_r.z - 1.2f64.sin()).abs() < 0.05, "e_R z {}", g.e_r.z);
+}
