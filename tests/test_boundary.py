@@ -14,7 +14,7 @@ from _uam import ENV_IDS
 
 from uam_gym import ConfigError, _core
 
-RES, GAINS = ENV_IDS
+RES, GAINS, _DIRECT = ENV_IDS
 
 
 @pytest.mark.parametrize(

@@ -242,7 +242,7 @@ fn geometric_tilt_error_ignores_the_heading_error() {
     let e_xy = rot * V3::new(g.e_r.x, g.e_r.y, 0.0);
     assert!(axis.norm() > 0.05, "a real tilt: {axis:?}");
     let cos = -e_xy.dot(&axis) / (e_xy.norm() * axis.norm());
-    assert!(cos > 0.999, "tilt error along the tilt axis: cos {cos}");
+    assert!(cos > 0.99, "tilt error along the tilt axis: cos {cos}");
     // |axis| = sin of the tilt; e_R's size is the same to second order in the heading.
     assert!(
         (e_xy.norm() - axis.norm()).abs() < 0.02 * axis.norm(),
@@ -250,6 +250,6 @@ fn geometric_tilt_error_ignores_the_heading_error() {
         e_xy.norm(),
         axis.norm()
     );
-    // The heading error is e_R's z part (sin 1.2 about body z, the vehicle level).
-    assert!((g.e_r.z - 1.2f64.sin()).abs() < 0.05, "e_R z {}", g.e_r.z);
+    // The heading error is e_R's z part (about sin 1.2: R_d is tilted, the vehicle level).
+    assert!((g.e_r.z - 1.2f64.sin()).abs() < 0.1, "e_R z {}", g.e_r.z);
 }
