@@ -88,11 +88,16 @@ def test_a_pd_study_starts_from_the_cores_default_gains(tmp_path):
 
 @pytest.mark.parametrize(("level", "spec"), [("actuated", "pd"), ("realistic", "pd"),
                                              ("realistic", "geometric"),
-                                             ("actuated", "tuned-pd"), ("realistic", "tuned-pd")])
+                                             ("actuated", "tuned-pd"), ("realistic", "tuned-pd"),
+                                             ("underactuated", "geometric"),
+                                             ("underactuated", "tuned-geometric"),
+                                             ("delayed", "pd"), ("limited", "geometric")])
 def test_an_analytic_law_flies_the_hardware_level(level, spec):
-    # The level's witness (the shipped tuned PD) and the laws' defaults, kept alive on three
-    # test seeds for the whole 40-s episode (the paper's law loses every one of them within
-    # 1.1 s).
+    # The levels' witnesses (the shipped tuned laws) and the laws' defaults, kept alive on
+    # three test seeds for the whole 40-s episode (the paper's law loses every one of them
+    # within 1.1 s on the hardware levels). On the quadrotor this needs the yaw-last
+    # allocation, the tilt-prioritised error and the yaw limit together (docs/model.md
+    # §5.1): without any one of them the geometric law is lost within 14 s.
     c = controllers.parse_controller(spec, level)
     out = episodes.run_episodes(c, level, [2000, 2001, 2002])
     assert [o["terminated_reason"] for o in out] == [None] * 3

@@ -18,7 +18,7 @@ from stable_baselines3.common.vec_env import DummyVecEnv
 import uam_gym
 from uam_gym.sb3 import UAMSB3VecEnv
 
-RESIDUAL, GAINS = ENV_IDS
+RESIDUAL, GAINS, _DIRECT = ENV_IDS
 
 
 def episode_length(env, act_dim):
