@@ -12,6 +12,8 @@ import numpy as np
 import uam_gym
 
 ENV_IDS = uam_gym.ENV_IDS
+#: The ids with an analytic law under the agent (the direct id commands the actuators).
+LAW_IDS = tuple(i for i in ENV_IDS if uam_gym._config.ENV_MODES[i] != "direct")
 #: Action dimension on the ideal actuation (the direct env's is the rotor count + 2 with
 #: rotors).
 ACT_DIM = {"uam_gym/UAMResidual-v0": 8, "uam_gym/UAMGains-v0": 3, "uam_gym/UAMDirect-v0": 8}
@@ -25,10 +27,14 @@ def short_randomized(duration: float = 0.3, **sim: Any) -> dict[str, Any]:
     return sc
 
 
-def actions(env_id: str, n_steps: int, n_envs: int, seed: int = 0) -> np.ndarray:
-    """A fixed random action sequence, shape (n_steps, n_envs, act_dim), float32."""
+def actions(
+    env_id: str, n_steps: int, n_envs: int, seed: int = 0, act_dim: int | None = None
+) -> np.ndarray:
+    """A fixed random action sequence, shape (n_steps, n_envs, act_dim), float32 (``act_dim``
+    defaults to the id's on the ideal actuation)."""
     rng = np.random.default_rng(seed)
-    return rng.uniform(-1, 1, (n_steps, n_envs, ACT_DIM[env_id])).astype(np.float32)
+    dim = ACT_DIM[env_id] if act_dim is None else act_dim
+    return rng.uniform(-1, 1, (n_steps, n_envs, dim)).astype(np.float32)
 
 
 def assert_info_equal(a: dict[str, Any], b: dict[str, Any]) -> None:

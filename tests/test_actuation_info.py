@@ -11,7 +11,7 @@ from typing import Any
 import gymnasium as gym
 import numpy as np
 import pytest
-from _uam import ENV_IDS, actions, assert_info_equal
+from _uam import ENV_IDS, LAW_IDS, actions, assert_info_equal
 
 import uam_gym
 from uam_gym import _core
@@ -109,7 +109,7 @@ def per_physics_step(env_id: str, sc: dict, n: int, seed: int, **kw: Any):
 # -- keys, shapes, dtypes ------------------------------------------------------------------
 
 
-@pytest.mark.parametrize("env_id", ENV_IDS)
+@pytest.mark.parametrize("env_id", LAW_IDS)
 @pytest.mark.parametrize(
     ("actuation", "rotors"), [(None, 0), ({"model": "ideal"}, 0), (HEX, 6), (QUAD, 4)]
 )

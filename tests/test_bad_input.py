@@ -25,8 +25,8 @@ NAN, INF = math.nan, math.inf
         (RES, {"gain_range": [2, 2, 2]}, "gain_range: unknown keyword"),
         (GAINS, {"authority": [1] * 8}, "authority: unknown keyword"),
         (RES, {"scenario": "windy"}, "scenario: got 'windy': allowed 'paper', 'randomized'"),
-        (RES, {"scenario": 3}, "scenario: got int: allowed 'paper', 'randomized', 'actuated', "
-         "'realistic', 'underactuated', 'hard' or a scenario"),
+        (RES, {"scenario": 3}, "scenario: got int: allowed 'paper', 'randomized', 'delayed', "
+         "'limited', 'actuated', 'realistic', 'underactuated', 'hard' or a scenario"),
         (RES, {"estimator": "kfr"}, "estimator.kind: unknown variant `kfr`, expected one"),
         (RES, {"post_ta": "later"}, "controller.post_ta: unknown variant `later`"),
         (RES, {"agent_period": -0.01}, "agent_period = -0.01 is out of range: allowed (0, inf)"),

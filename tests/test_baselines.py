@@ -46,7 +46,13 @@ def test_the_default_training_configs_are_the_shipped_ones():
 
     for algo in train.ALGOS:
         assert train.default_config(algo) == baselines.config(algo)
+        # The direct id has no shipped training configuration yet (its search is still to
+        # be run); `train --env direct` says so (test below).
         for env, env_id in _config.MODE_IDS.items():
+            if env == "direct":
+                with pytest.raises(ValueError, match="no entry for uam_gym/UAMDirect-v0"):
+                    train.read_config(baselines.config(algo), env_id)
+                continue
             hp = train.read_config(baselines.config(algo), env_id)
             assert hp["env_kwargs"]["scenario"] == "randomized"
             p = train.plan(env, algo)

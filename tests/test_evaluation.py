@@ -8,6 +8,7 @@ import math
 import numpy as np
 import pytest
 
+import uam_gym
 from uam_gym import _config
 from uam_gym import evaluation as ev
 from uam_gym.evaluation import controllers
@@ -335,7 +336,11 @@ def test_the_hardware_levels_ship_their_own_baselines():
     # a realistic gain schedule acts on the gain range it was trained with, on 2 test seeds
     cs = ev.parse_controllers("gains-ppo", "realistic")
     assert [c.member for c in cs] == ["s0", "s16", "s32"]
-    assert cs[0].action_kwargs == {"gain_range": [[0.3, 1.25], [0.3, 1.25], [0.003, 3.0]]}
+    # (and the observation it was trained with: a record from before the actuation
+    # observation names none of its keywords)
+    assert cs[0].action_kwargs == {"gain_range": [[0.3, 1.25], [0.3, 1.25], [0.003, 3.0]],
+                                   "action_history": 0, "attitude_matrix": False,
+                                   "observe_actuation": False}
     rows = ev.evaluate([ev.parse_controller("paper"), cs[0]], [2000, 2001], ["realistic"],
                        progress=False, max_episode_steps=SHORT)
     assert [r["controller"] for r in rows] == ["paper"] * 2 + ["gains-ppo"] * 2
@@ -441,12 +446,17 @@ def test_a_policy_is_evaluated_with_the_action_meaning_it_was_trained_with(tmp_p
         "reward_weights": {"termination": 2000.0}}}}
     (tmp_path / "s0.json").write_text(json.dumps(rec))
     got = ev.training_action_kwargs(tmp_path / "s0.zip")
-    assert got == {"gain_range": [[0.3, 1.25], [0.3, 1.25], [0.003, 3.0]]}  # not the reward
+    # not the reward; the observation and authority of before the actuation observation
+    assert got == {"gain_range": [[0.3, 1.25], [0.3, 1.25], [0.003, 3.0]],
+                   "action_history": 0, "attitude_matrix": False, "observe_actuation": False,
+                   "authority": list(uam_gym._core.DEFAULT_AUTHORITY)}
     run = tmp_path / "run"
     run.mkdir()
     (run / "train.json").write_text(json.dumps({"hyperparameters": {"env_kwargs": {
         "authority": [1.0] * 8}}}))
-    assert ev.training_action_kwargs(run / "model.zip") == {"authority": [1.0] * 8}
+    assert ev.training_action_kwargs(run / "model.zip") == {
+        "authority": [1.0] * 8, "action_history": 0, "attitude_matrix": False,
+        "observe_actuation": False}
     assert ev.training_action_kwargs(tmp_path / "none" / "x.zip") == {}
     c = ev.Controller("g", "g", env_id=_config.GAINS_ID, action_kwargs=got)
     kw = c.env_kwargs("realistic")

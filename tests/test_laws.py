@@ -31,8 +31,11 @@ def test_law_specs_parse_with_their_estimator():
     assert (c.law, c.estimator) == ("pd", "none")
     c = controllers.parse_controller("geometric:oracle")
     assert (c.law, c.estimator) == ("geometric", "oracle")
-    assert controllers.parse_controller("pd:kfri").env_kwargs("realistic") == {
-        "scenario": "realistic", "controller": "pd", "estimator": "kfri", "post_ta": "hold"}
+    kw = controllers.parse_controller("pd:kfri").env_kwargs("realistic")
+    # the evaluation scores with the reward weights of before the survival reward
+    assert kw.pop("reward_weights") == dict(uam_gym._core.LEGACY_REWARD_WEIGHTS)
+    assert kw == {"scenario": "realistic", "controller": "pd", "estimator": "kfri",
+                  "post_ta": "hold"}
     for bad in ("pd:hold", "pd:kfri:hold", "geometric:xyz"):
         with pytest.raises(ValueError, match="controller"):
             controllers.parse_controller(bad)

@@ -9,7 +9,7 @@ import json
 import gymnasium as gym
 import numpy as np
 import pytest
-from _uam import ACT_DIM, ENV_IDS
+from _uam import ACT_DIM, LAW_IDS
 
 import uam_gym
 from uam_gym import _core
@@ -31,7 +31,7 @@ def paper_json(estimator: str) -> str:
     return json.dumps(sc)
 
 
-@pytest.mark.parametrize("env_id", ENV_IDS)
+@pytest.mark.parametrize("env_id", LAW_IDS)
 @pytest.mark.parametrize("estimator", ["kfri", "tsk"])
 def test_zero_action_reproduces_the_bare_core_paper_run(env_id, estimator):
     m = episode_metrics(env_id, estimator)

@@ -30,7 +30,8 @@ def test_the_suite_levels_are_presets_everywhere():
 @pytest.mark.parametrize("level", LEVELS)
 @pytest.mark.parametrize("env_id", ENV_IDS)
 def test_every_level_runs_in_both_envs_seeded(env_id, level):
-    acts = actions(env_id, 30, 1, seed=1)[:, 0]
+    dim = gym.make(env_id, scenario=level).action_space.shape[0]
+    acts = actions(env_id, 30, 1, seed=1, act_dim=dim)[:, 0]
     runs = []
     for _ in range(2):
         env = gym.make(env_id, scenario=level)

@@ -27,8 +27,7 @@ def test_a_scenario_name_that_is_no_preset_is_refused_naming_the_presets(name):
     with pytest.raises(ConfigError) as err:
         gym.make(RESIDUAL_ID, scenario={"name": name})
     assert err.value.loc == ("scenario", "name")
-    assert "allowed 'paper', 'randomized', 'actuated', 'realistic', 'underactuated', 'hard'" \
-        in str(err.value)
+    assert "allowed " + ", ".join(repr(p) for p in uam_gym._core.PRESETS) in str(err.value)
 
 
 def test_a_scenario_dict_without_a_name_is_read_over_the_paper():
