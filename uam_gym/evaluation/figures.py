@@ -9,6 +9,7 @@ over each other (K-FRI and the reference TSK, as in the paper), marks ``t_a`` an
 from __future__ import annotations
 
 import csv
+import math
 from collections.abc import Mapping
 from pathlib import Path
 
@@ -386,3 +387,77 @@ def fig_survival(rows, path: str | Path) -> Path:
     fig.suptitle("Survival: episodes still flying against time (Kaplan-Meier; log time axis)",
                  fontsize=10)
     return _save(fig, path, (0, 0, 1, 1 - 0.35 / fig.get_figheight()))
+
+
+LADDER = ("randomized", "delayed", "limited", "actuated", "realistic")
+"""The ladder across the paper's edge, in order: the randomised family, one control period of
+latency, the hexarotor's limits without lag, fast motors, the hardware level
+(docs/suite.md, the ladder)."""
+
+
+def law_of(name: str) -> str | None:
+    """The analytic law a controller name of the evaluation runs (``paper``, ``tuned``,
+    ``pd:kfri``, ``tuned-geometric``, ...), or None for a learned policy."""
+    base = name.split(":", 1)[0]
+    if base in ("paper", "tuned"):
+        return "paper"
+    base = base.removeprefix("tuned-")
+    return base if base in ("pd", "geometric") else None
+
+
+def _best_per_law(block: Mapping) -> dict[str, tuple[str, Mapping]]:
+    """Per law, its controller of the highest survival, ties broken by the lower mean
+    position RMSE (its best estimator and gains on the level)."""
+    best: dict[str, tuple[tuple[float, float], str, Mapping]] = {}
+    for name, c in block["controllers"].items():
+        law = law_of(name)
+        if law is None:
+            continue
+        rmse = c["mean"]["pos_rmse_cm"]["estimate"]
+        key = (c["terminated"]["estimate"], math.inf if rmse is None else rmse)
+        if law not in best or key < best[law][0]:
+            best[law] = (key, name, c)
+    return {law: (name, c) for law, (_, name, c) in best.items()}
+
+
+def fig_ladder(summary: Mapping, path: str | Path) -> Path | None:
+    """Survival (with its Wilson interval) and mean steady-state position RMSE of each
+    analytic law, its best controller per level, across the :data:`LADDER` levels present in
+    an evaluation summary; None when fewer than two are."""
+    scen = summary["scenarios"]
+    levels = [lv for lv in LADDER if lv in scen]
+    if len(levels) < 2:
+        return None
+    best = {lv: _best_per_law(scen[lv]) for lv in levels}
+    laws = [law for law in ("paper", "pd", "geometric") if any(law in b for b in best.values())]
+    colour = controller_colours(laws)
+    fig, (ax_s, ax_r) = plt.subplots(1, 2, figsize=(10, 3.6))
+    x = np.arange(len(levels))
+    for j, law in enumerate(laws):
+        dx = (j - (len(laws) - 1) / 2) * 0.08
+        surv, lo, hi, rmse = [], [], [], []
+        for lv in levels:
+            if law not in best[lv]:
+                surv.append(np.nan), lo.append(np.nan), hi.append(np.nan), rmse.append(np.nan)
+                continue
+            t = best[lv][law][1]["terminated"]
+            surv.append(1 - t["estimate"])
+            lo.append(1 - t["hi"])
+            hi.append(1 - t["lo"])
+            r = best[lv][law][1]["mean"]["pos_rmse_cm"]["estimate"]
+            rmse.append(np.nan if r is None else r)
+        surv, lo, hi = np.array(surv), np.array(lo), np.array(hi)
+        ax_s.errorbar(x + dx, 100 * surv, yerr=100 * np.vstack([surv - lo, hi - surv]),
+                      fmt="o-", color=colour[law], capsize=3, ms=5, label=law)
+        ax_r.plot(x + dx, rmse, "o-", color=colour[law], ms=5, label=law)
+    ax_s.set_ylabel("episodes flown to the end (%)", fontsize=9)
+    ax_s.set_ylim(-5, 105)
+    ax_r.set_ylabel("position RMSE over [t_a, T] (cm), survivors", fontsize=9)
+    ax_r.set_yscale("log")
+    for ax in (ax_s, ax_r):
+        ax.set_xticks(x, levels, fontsize=8)
+        ax.grid(True, lw=0.3, alpha=0.6)
+        ax.legend(fontsize=8)
+    fig.suptitle("The ladder: each law's best controller per level (estimator and gains)",
+                 fontsize=10)
+    return _save(fig, path, (0, 0, 1, 0.93))

@@ -444,4 +444,7 @@ def write(out: str | Path, rows: Sequence[Mapping[str, Any]], summary: Mapping[s
         paths.append(figures.fig_rmse_bars(summary, out / "rmse.png"))
         paths.append(figures.fig_performance_profiles(rows, out / "profiles.png"))
         paths.append(figures.fig_survival(rows, out / "survival.png"))
+        ladder = figures.fig_ladder(summary, out / "ladder.png")
+        if ladder is not None:
+            paths.append(ladder)
     return paths
