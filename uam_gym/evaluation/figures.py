@@ -407,11 +407,12 @@ def law_of(name: str) -> str | None:
 
 def _best_per_law(block: Mapping) -> dict[str, tuple[str, Mapping]]:
     """Per law, its controller of the highest survival, ties broken by the lower mean
-    position RMSE (its best estimator and gains on the level)."""
+    position RMSE (its best estimator and gains on the level). The oracle estimator
+    (``d_hat = d``, privileged) is left out: the ladder compares what could be flown."""
     best: dict[str, tuple[tuple[float, float], str, Mapping]] = {}
     for name, c in block["controllers"].items():
         law = law_of(name)
-        if law is None:
+        if law is None or name.endswith(":oracle"):
             continue
         rmse = c["mean"]["pos_rmse_cm"]["estimate"]
         key = (c["terminated"]["estimate"], math.inf if rmse is None else rmse)
