@@ -9,7 +9,7 @@ out="${1:-out}"
 reproduce=(summary.json table_i.md fig2_estimation_errors.png fig3_position_attitude.png
   fig4_joints.png fig5_rule_count.png)
 evaluate=(summary.md summary.json episodes.csv rmse.png table.md table.csv table.json profiles.png
-  survival.png)
+  survival.png ladder.png)
 missing=()
 for f in "${reproduce[@]}"; do [ -f "$out/reproduce/$f" ] || missing+=("$out/reproduce/$f"); done
 for f in "${evaluate[@]}"; do [ -f "$out/evaluate/$f" ] || missing+=("$out/evaluate/$f"); done
