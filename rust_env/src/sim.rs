@@ -6,7 +6,8 @@ use rand_chacha::ChaCha8Rng;
 
 use crate::actuation::{vectoring, Actuator, AttitudeCommand, RotorFault, Vectoring};
 use crate::controller::{
-    computed_torque, AnyLaw, ControlLaw, Law, LawInput, LawOutput, LawTerms, Overrides,
+    computed_torque, AnyLaw, ControlLaw, Law, LawInput, LawOutput, LawTerms, MpcCommand,
+    MpcModel, MpcStats, Overrides,
 };
 use crate::disturbance::{EvalCache, ExternalDisturbance, PayloadStep, SineGrid};
 use crate::error::{ConfigError, Loc, Termination};
@@ -132,9 +133,17 @@ impl Sim {
             scenario.actuation.tilt_limit_deg.to_radians(),
             scenario.sensing.delay_updates(h),
             h,
+            &MpcModel {
+                body: scenario.model,
+                actuation: scenario.actuation,
+                reference: scenario.reference,
+                control_period: h,
+                latency: scenario.sensing.delay_updates(h),
+            },
         );
         let vectoring = match law.law() {
-            Law::Geometric => None,
+            // The MPC commands the rotors itself; the geometric law its thrust along z_b.
+            Law::Geometric | Law::Mpc => None,
             Law::Paper | Law::Pd => {
                 Vectoring::from_config(&scenario.actuation, scenario.sim.control_period())
             }
@@ -333,6 +342,11 @@ impl Sim {
             .map(|c| c.attitude)
     }
 
+    /// The MPC's solve counters this episode (`None` for the other laws).
+    pub fn mpc_stats(&self) -> Option<MpcStats> {
+        self.law.mpc_stats()
+    }
+
     /// The estimator.
     pub fn estimator(&self) -> &AnyEstimator {
         &self.estimator
@@ -458,12 +472,16 @@ impl Sim {
         };
         let minv_delta = chol_n.solve(&terms.delta);
         let (d_hat, d_ext) = self.estimate(t, &terms, &minv_delta, &dyn_n, &pose_measured, ov);
-        let tau = computed_torque(&dyn_n, &terms.accel, &d_hat, &ov.residual);
+        let tau = match &out.mpc {
+            // The MPC's commands as a generalised force (d_hat is already in its prediction).
+            Some(c) => c.tau + ov.residual,
+            None => computed_torque(&dyn_n, &terms.accel, &d_hat, &ov.residual),
+        };
         if !tau.iter().all(|v| v.is_finite()) || !minv_delta.iter().all(|v| v.is_finite()) {
             return self.terminate(Termination::NonFinite);
         }
         let (tau, thrust, attitude_command) = self.shape(&tau, &out, &r, &r_law, &dyn_n, &xi);
-        let (tau_app, saturated) = self.actuate(&tau, thrust, &xi);
+        let (tau_app, saturated) = self.actuate(&tau, thrust, out.mpc.as_ref(), &ov.residual, &xi);
         let exact = !self.mismatch && measured_true;
         let Some((d, k1)) = self.true_disturbance(
             &tau,
@@ -646,13 +664,26 @@ impl Sim {
     /// Actuate: allocate at the measured attitude, then advance over the coming physics
     /// step at the true one (physics_step applies the result). Returns the generalised force
     /// applied and whether the command saturated.
-    fn actuate(&mut self, tau: &Vec8, thrust: Option<(f64, bool)>, xi: &Vec8) -> (Vec8, bool) {
+    /// The MPC's rotor and servo commands go to the actuators as they are (with the
+    /// residual added); its saturation is a command at a limit (a constraint active).
+    fn actuate(
+        &mut self,
+        tau: &Vec8,
+        thrust: Option<(f64, bool)>,
+        mpc: Option<&MpcCommand>,
+        residual: &Vec8,
+        xi: &Vec8,
+    ) -> (Vec8, bool) {
         match self.actuator.as_mut() {
-            None => (*tau, false),
+            None => (*tau, mpc.is_some_and(|c| c.at_limit)),
             Some(act) => {
-                let sat = match thrust {
-                    None => act.command(tau, xi),
-                    Some((th, clipped)) => act.command_thrust(th, tau, xi) || clipped,
+                let sat = match (mpc, thrust) {
+                    (Some(c), _) => {
+                        act.command_mpc(&c.thrust[..c.n_rotors], c.servo, residual, xi)
+                            || c.at_limit
+                    }
+                    (None, None) => act.command(tau, xi),
+                    (None, Some((th, clipped))) => act.command_thrust(th, tau, xi) || clipped,
                 };
                 self.actuator_advanced = true;
                 (act.advance(&self.state.xi), sat)

@@ -3,8 +3,8 @@
 //! the end time and the position RMSE over `[t_a, T]`.
 //!
 //! `cargo test --release --test controller_survey -- --ignored --nocapture`
-//! (`UAM_SURVEY_LAWS=pd,geometric`, `UAM_SURVEY_LEVELS=...`, `UAM_SURVEY_ESTIMATORS=...`
-//! narrow it).
+//! (`UAM_SURVEY_LAWS=pd,geometric,mpc`, `UAM_SURVEY_LEVELS=...`,
+//! `UAM_SURVEY_ESTIMATORS=...`, `UAM_SURVEY_SEEDS=8` narrow it).
 
 use rayon::prelude::*;
 use uam_env::controller::Law;
@@ -24,20 +24,20 @@ fn survey_laws_on_the_hardware_levels() {
     let laws = list("UAM_SURVEY_LAWS", "pd,geometric");
     let levels = list("UAM_SURVEY_LEVELS", "actuated,realistic,underactuated,hard");
     let ests = list("UAM_SURVEY_ESTIMATORS", "none,oracle,kfri");
+    let n_seeds: u64 = list("UAM_SURVEY_SEEDS", "8")[0].parse().expect("a seed count");
     for level in &levels {
         for law in &laws {
             for est in &ests {
                 let mut sc = Scenario::preset(level).expect("a preset");
-                sc.controller.law = match law.as_str() {
-                    "pd" => Law::Pd,
-                    "geometric" => Law::Geometric,
-                    _ => Law::Paper,
-                };
+                sc.controller.law = Law::ALL
+                    .into_iter()
+                    .find(|l| l.as_str() == law)
+                    .expect("a law");
                 sc.estimator.kind = EstimatorKind::ALL
                     .into_iter()
                     .find(|k| k.as_str() == est)
                     .expect("an estimator");
-                let rows: Vec<_> = (0..8u64)
+                let rows: Vec<_> = (0..n_seeds)
                     .into_par_iter()
                     .map(|seed| {
                         let mut sim = Sim::with_seed(&sc, seed).unwrap();
@@ -59,7 +59,7 @@ fn survey_laws_on_the_hardware_levels() {
                     })
                     .collect();
                 let alive = rows.iter().filter(|r| r.1.is_none()).count();
-                println!("{level} {law} {est}: {alive}/8 fly 40 s");
+                println!("{level} {law} {est}: {alive}/{n_seeds} fly 40 s");
                 for (seed, term, t_end, pos, sat) in rows {
                     println!(
                         "  seed {seed}: {} t_end {t_end:.2} s, position RMSE {pos:.2} cm, saturated {:.3}",

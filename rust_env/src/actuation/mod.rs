@@ -489,6 +489,38 @@ impl Actuator {
         Ok(self.finish_command(a, &tau))
     }
 
+    /// The MPC's commands (law `mpc`): rotor thrusts `thrust` (N, one per rotor) and servo
+    /// torques `servo` (N m), already within the limits, plus the residual generalised
+    /// force `residual` (an agent's, zero otherwise) turned into rotor thrusts by the
+    /// unconstrained allocation at the measured `xi` and into servo torques on the joint
+    /// rows; the sum is clamped to the limits. Returns whether the sum was clamped.
+    pub fn command_mpc(
+        &mut self,
+        thrust: &[f64],
+        servo: [f64; 2],
+        residual: &Vec8,
+        xi: &Vec8,
+    ) -> bool {
+        let n = self.rotors.len();
+        let (f_b, tau_b) = rotors::body_wrench_from_generalized(residual, xi);
+        let extra = self.alloc.solve(&f_b, &tau_b);
+        let mut a = Allocation {
+            thrust: [0.0; MAX_ROTORS],
+            saturated: false,
+            torque_scale: 1.0,
+            force_scale: 1.0,
+            lateral_scale: 1.0,
+        };
+        for i in 0..n {
+            let f = thrust[i] + extra[i];
+            a.thrust[i] = f.clamp(0.0, self.thrust_max);
+            a.saturated |= a.thrust[i] != f;
+        }
+        let mut tau = Vec8::zeros();
+        (tau[6], tau[7]) = (servo[0] + residual[6], servo[1] + residual[7]);
+        self.finish_command(a, &tau)
+    }
+
     fn finish_command(&mut self, a: Allocation, tau: &Vec8) -> bool {
         self.cmd = a.thrust;
         let servo_sat = self.servo.command([tau[6], tau[7]]);

@@ -499,13 +499,14 @@ impl AgentEnv {
                 };
                 // The first two factors act on the selected law's own gains: `rho_1`,
                 // `rho_2` for the paper's; stiffness (every `Kp`, and the integral gain)
-                // and damping (every `Kd`) for the PD and the geometric cascade.
+                // and damping (every `Kd`) for the PD and the geometric cascade; the MPC's
+                // weights on the position and on the rate errors (`q_xi`, `q_xi_dot`).
                 match self.sim.scenario().controller.law {
                     Law::Paper => {
                         ov.rho_1 *= f(0);
                         ov.rho_2 *= f(1);
                     }
-                    Law::Pd | Law::Geometric => {
+                    Law::Pd | Law::Geometric | Law::Mpc => {
                         ov.stiffness_scale = f(0);
                         ov.damping_scale = f(1);
                     }

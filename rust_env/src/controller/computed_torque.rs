@@ -165,6 +165,7 @@ impl ControlLaw for ComputedTorque {
                 accel,
             },
             geometric: None,
+            mpc: None,
         }
     }
 

@@ -242,6 +242,7 @@ impl ControlLaw for Geometric {
                 e_omega,
                 saturated: dec.tilt_limited || clipped,
             }),
+            mpc: None,
         }
     }
 

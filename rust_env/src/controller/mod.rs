@@ -27,12 +27,14 @@
 
 pub mod computed_torque;
 pub mod geometric;
+pub mod mpc;
 pub mod paper;
 
 use serde::{Deserialize, Serialize};
 
 pub use computed_torque::{ComputedTorque, PdGains};
 pub use geometric::{Geometric, GeometricCommand, GeometricGains};
+pub use mpc::{Mpc, MpcCommand, MpcConfig, MpcModel, MpcStats, MpcStatus};
 pub use paper::{control, law_terms, PostTa, DEFAULT_S_HOLD};
 
 use crate::error::{check, ConfigError};
@@ -51,18 +53,21 @@ pub enum Law {
     Pd,
     /// Lee–Leok–McClamroch geometric cascade (gains `controller.geometric`).
     Geometric,
+    /// Constrained linear MPC on the rotor thrusts and servo torques (`controller.mpc`).
+    Mpc,
 }
 
 impl Law {
     /// Every law, the default first.
-    pub const ALL: [Law; 3] = [Law::Paper, Law::Pd, Law::Geometric];
+    pub const ALL: [Law; 4] = [Law::Paper, Law::Pd, Law::Geometric, Law::Mpc];
 
-    /// The lowercase name used in configs: `paper`, `pd`, `geometric`.
+    /// The lowercase name used in configs: `paper`, `pd`, `geometric`, `mpc`.
     pub fn as_str(&self) -> &'static str {
         match self {
             Law::Paper => "paper",
             Law::Pd => "pd",
             Law::Geometric => "geometric",
+            Law::Mpc => "mpc",
         }
     }
 
@@ -81,7 +86,7 @@ impl Law {
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
 pub struct ControllerConfig {
-    /// Which law: `paper` (default), `pd` or `geometric`.
+    /// Which law: `paper` (default), `pd`, `geometric` or `mpc`.
     #[serde(skip_serializing_if = "Law::is_paper")]
     pub law: Law,
     /// `rho_1` of E14/E17 (virtual-control gain), `> 0`. The paper's analysis takes
@@ -107,6 +112,9 @@ pub struct ControllerConfig {
     /// Gains of the geometric cascade (`law = "geometric"`).
     #[serde(skip_serializing_if = "GeometricGains::is_default")]
     pub geometric: GeometricGains,
+    /// Horizon, weights and solver limits of the MPC (`law = "mpc"`).
+    #[serde(skip_serializing_if = "MpcConfig::is_default")]
+    pub mpc: MpcConfig,
 }
 
 impl Default for ControllerConfig {
@@ -122,6 +130,7 @@ impl Default for ControllerConfig {
             s_hold: DEFAULT_S_HOLD,
             pd: PdGains::default(),
             geometric: GeometricGains::default(),
+            mpc: MpcConfig::default(),
         }
     }
 }
@@ -151,7 +160,8 @@ impl ControllerConfig {
             ));
         }
         self.pd.validate(&format!("{prefix}.pd"))?;
-        self.geometric.validate(&format!("{prefix}.geometric"))
+        self.geometric.validate(&format!("{prefix}.geometric"))?;
+        self.mpc.validate(&format!("{prefix}.mpc"))
     }
 
     /// The time to go `s` used at time `t`, or `None` for the literal law after `t_a`.
@@ -263,6 +273,9 @@ pub struct LawOutput {
     pub terms: LawTerms,
     /// The geometric law's thrust and attitude command (`None` for the others).
     pub geometric: Option<GeometricCommand>,
+    /// The MPC's rotor thrust and servo torque commands (`None` for the others): sent to
+    /// the actuators as they are, instead of `tau = h + G + M a - d_hat`.
+    pub mpc: Option<MpcCommand>,
 }
 
 /// One control law.
@@ -302,6 +315,7 @@ impl ControlLaw for Paper {
                 i.xi_dot,
             ),
             geometric: None,
+            mpc: None,
         }
     }
 
@@ -317,19 +331,23 @@ pub enum AnyLaw {
     Pd(ComputedTorque),
     /// `law = "geometric"`.
     Geometric(Geometric),
+    /// `law = "mpc"` (boxed: its matrices and ring are much larger than the others).
+    Mpc(Box<Mpc>),
 }
 
 impl AnyLaw {
     /// The law a validated scenario selects; `thrust_max` is the largest collective thrust
     /// the actuation gives (N, `inf` when ideal) and `tilt_limit` the largest commanded
     /// tilt (rad), both used by the geometric law only; the PD and geometric laws predict
-    /// over `latency` control periods of `h` s when their `predict_latency` is on.
+    /// over `latency` control periods of `h` s when their `predict_latency` is on; the MPC
+    /// takes its model of the vehicle from `mpc`.
     pub fn new(
         cfg: &ControllerConfig,
         thrust_max: f64,
         tilt_limit: f64,
         latency: usize,
         h: f64,
+        mpc: &MpcModel,
     ) -> Self {
         let predictor = |on: bool| LatencyPredictor::new(if on { latency } else { 0 }, h);
         match cfg.law {
@@ -341,6 +359,7 @@ impl AnyLaw {
                 Geometric::new(&cfg.geometric, thrust_max, tilt_limit)
                     .with_predictor(predictor(cfg.geometric.predict_latency)),
             ),
+            Law::Mpc => AnyLaw::Mpc(Box::new(Mpc::new(&cfg.mpc, mpc))),
         }
     }
 
@@ -350,6 +369,15 @@ impl AnyLaw {
             AnyLaw::Paper(_) => Law::Paper,
             AnyLaw::Pd(_) => Law::Pd,
             AnyLaw::Geometric(_) => Law::Geometric,
+            AnyLaw::Mpc(_) => Law::Mpc,
+        }
+    }
+
+    /// The MPC's solve counters (`None` for the other laws).
+    pub fn mpc_stats(&self) -> Option<MpcStats> {
+        match self {
+            AnyLaw::Mpc(l) => Some(l.stats()),
+            _ => None,
         }
     }
 }
@@ -361,6 +389,7 @@ impl ControlLaw for AnyLaw {
             AnyLaw::Paper(l) => l.command(input),
             AnyLaw::Pd(l) => l.command(input),
             AnyLaw::Geometric(l) => l.command(input),
+            AnyLaw::Mpc(l) => l.command(input),
         }
     }
 
@@ -369,6 +398,7 @@ impl ControlLaw for AnyLaw {
             AnyLaw::Paper(l) => l.reset(),
             AnyLaw::Pd(l) => l.reset(),
             AnyLaw::Geometric(l) => l.reset(),
+            AnyLaw::Mpc(l) => l.reset(),
         }
     }
 }
