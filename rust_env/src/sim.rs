@@ -6,8 +6,8 @@ use rand_chacha::ChaCha8Rng;
 
 use crate::actuation::{vectoring, Actuator, AttitudeCommand, RotorFault, Vectoring};
 use crate::controller::{
-    computed_torque, AnyLaw, ControlLaw, Law, LawInput, LawOutput, LawTerms, MpcCommand,
-    MpcModel, MpcStats, Overrides,
+    computed_torque, AnyLaw, ControlLaw, Law, LawInput, LawOutput, LawTerms, MpcCommand, MpcModel,
+    MpcStats, Overrides,
 };
 use crate::disturbance::{EvalCache, ExternalDisturbance, PayloadStep, SineGrid};
 use crate::error::{ConfigError, Loc, Termination};
@@ -340,6 +340,11 @@ impl Sim {
             .as_ref()
             .and_then(|r| r.attitude_command)
             .map(|c| c.attitude)
+    }
+
+    /// The control law.
+    pub fn law(&self) -> &AnyLaw {
+        &self.law
     }
 
     /// The MPC's solve counters this episode (`None` for the other laws).

@@ -24,7 +24,9 @@ fn survey_laws_on_the_hardware_levels() {
     let laws = list("UAM_SURVEY_LAWS", "pd,geometric");
     let levels = list("UAM_SURVEY_LEVELS", "actuated,realistic,underactuated,hard");
     let ests = list("UAM_SURVEY_ESTIMATORS", "none,oracle,kfri");
-    let n_seeds: u64 = list("UAM_SURVEY_SEEDS", "8")[0].parse().expect("a seed count");
+    let n_seeds: u64 = list("UAM_SURVEY_SEEDS", "8")[0]
+        .parse()
+        .expect("a seed count");
     for level in &levels {
         for law in &laws {
             for est in &ests {

@@ -373,6 +373,14 @@ impl AnyLaw {
         }
     }
 
+    /// The MPC (`None` for the other laws).
+    pub fn as_mpc(&self) -> Option<&Mpc> {
+        match self {
+            AnyLaw::Mpc(l) => Some(l),
+            _ => None,
+        }
+    }
+
     /// The MPC's solve counters (`None` for the other laws).
     pub fn mpc_stats(&self) -> Option<MpcStats> {
         match self {

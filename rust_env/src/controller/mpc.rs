@@ -295,6 +295,14 @@ pub fn move_of_step(k: usize, n: usize, m: usize) -> usize {
 /// panics: a bad status is returned in [`Plan::status`] (the moves are then whatever the
 /// solver left, possibly non-finite).
 pub fn plan(p: &LinearProblem) -> Plan {
+    let (h, g) = condense(p);
+    let m = p.moves.clamp(1, p.refs.len().max(1));
+    solve_box_qp(&h, &g, p, m, p.bd.ncols())
+}
+
+/// The condensed cost: the problem's cost is `V' H V + 2 g' V + const` in the stacked
+/// moves `V` (move `j`, input `c` at `j n_u + c`).
+pub fn condense(p: &LinearProblem) -> (DMatrix<f64>, DVector<f64>) {
     let n_steps = p.refs.len();
     let n_u = p.bd.ncols();
     let n_z = p.ad.nrows();
@@ -354,13 +362,19 @@ pub fn plan(p: &LinearProblem) -> Plan {
             }
         }
     }
-    solve_box_qp(&h, &g, p, m, n_u)
+    (h, g)
 }
 
 /// `min V' H V / 2 + g' V` (the cost above is `V' H V + 2 g' V`) subject to the per-input
 /// bounds on every move, by Clarabel (sparse upper triangle of `H`, `[I; -I] V <= [u; -l]`
 /// for the finite bounds).
-fn solve_box_qp(h: &DMatrix<f64>, g: &DVector<f64>, p: &LinearProblem, m: usize, n_u: usize) -> Plan {
+fn solve_box_qp(
+    h: &DMatrix<f64>,
+    g: &DVector<f64>,
+    p: &LinearProblem,
+    m: usize,
+    n_u: usize,
+) -> Plan {
     let n_v = h.nrows();
     let mut colptr = Vec::with_capacity(n_v + 1);
     let mut rowval = Vec::new();
@@ -524,6 +538,8 @@ pub struct Mpc {
     plan: Option<DMatrix<f64>>,
     plan_age: usize,
     stats: MpcStats,
+    /// The state of the last update, predicted over the latency (`[xi, xi_dot]`).
+    predicted: (Vec8, Vec8),
 }
 
 impl PartialEq for Mpc {
@@ -563,7 +579,11 @@ impl Mpc {
             }
         });
         let lagged = (0..n_u).filter(|&i| t_const[i] > 0.0).collect();
-        let latency = if cfg.predict_latency { model.latency } else { 0 };
+        let latency = if cfg.predict_latency {
+            model.latency
+        } else {
+            0
+        };
         Mpc {
             cfg: *cfg,
             model: *model,
@@ -587,7 +607,13 @@ impl Mpc {
             plan: None,
             plan_age: 0,
             stats: MpcStats::default(),
+            predicted: (Vec8::zeros(), Vec8::zeros()),
         }
+    }
+
+    /// `(xi, xi_dot)` of the last update: the measurement predicted over the latency.
+    pub fn predicted(&self) -> (Vec8, Vec8) {
+        self.predicted
     }
 
     /// The solve counters of this episode.
@@ -750,7 +776,11 @@ impl Mpc {
         let (n_z, n_u) = (a.nrows(), b.ncols());
         let (ad_h, bd_h, cd_h) = split(&e, n_z, n_u);
         let (ad, bd, cd) = split(&matrix_power(&e, self.periods_per_step), n_z, n_u);
-        let ok = ad.iter().chain(bd.iter()).chain(cd.iter()).all(|x| x.is_finite());
+        let ok = ad
+            .iter()
+            .chain(bd.iter())
+            .chain(cd.iter())
+            .all(|x| x.is_finite());
         ok.then_some(Discrete {
             ad_h,
             bd_h,
@@ -822,13 +852,7 @@ impl Mpc {
 
     /// Solves at the predicted state `z` and sets the command (the first move, or the
     /// fallback).
-    fn solve(
-        &mut self,
-        i: &LawInput,
-        z: &DVector<f64>,
-        dsc: &Discrete,
-        trim: &[f64; MAX_INPUTS],
-    ) {
+    fn solve(&mut self, i: &LawInput, z: &DVector<f64>, dsc: &Discrete, trim: &[f64; MAX_INPUTS]) {
         let t = i.t;
         let (ks, kd) = (i.overrides.stiffness_scale, i.overrides.damping_scale);
         let n_u = self.n_u;
@@ -956,6 +980,7 @@ impl ControlLaw for Mpc {
         }
         let xi = Vec8::from_fn(|k, _| z[k]);
         let xi_dot = Vec8::from_fn(|k, _| z[8 + k]);
+        self.predicted = (xi, xi_dot);
         let trim = self.trim(&xi, &xi_dot, &d_hat);
         let due = !self.started || self.since_solve >= self.periods_per_step;
         if due {
