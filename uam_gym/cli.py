@@ -453,7 +453,8 @@ def build_parser() -> argparse.ArgumentParser:
                    help="whose gains: the paper's law (rho_1, rho_2, s_hold, Gamma scale) or "
                    "the computed-torque PD / geometric cascade (a natural frequency per "
                    "channel group, a damping ratio, the Gamma scale with an adaptive "
-                   "estimator)")
+                   "estimator) or the MPC (error weights per group, rate and input weight "
+                   "scales, the horizon)")
     u.add_argument("--out", default="out/tune", help="output directory")
     u.add_argument("--no-progress", action="store_true", help="no progress bar")
     _ray_options(u, "trials")

@@ -2,9 +2,10 @@
 //! same with the realistic hexarotor between controller and plant, the 40-s paper run, and
 //! the product's batch (`AgentBatch`, what the vector environments step) of 1024
 //! environments x one agent step (10 physics steps), and one step of each control law
-//! (`law_step`).
+//! (`law_step`); `mpc`: the MPC's solve time per update, median and p99, and its iterations
+//! on every hardware level and over horizons (printed), and one solving update (criterion).
 //!
-//! `cargo bench --bench sim` (add `-- --quick` for a shorter run).
+//! `cargo bench --bench sim` (add `-- --quick` for a shorter run; `-- mpc` for the MPC's).
 
 use criterion::{black_box, criterion_group, criterion_main, BatchSize, Criterion, Throughput};
 use uam_env::actuation::ActuationConfig;
@@ -179,5 +180,85 @@ fn batch(c: &mut Criterion) {
     g.finish();
 }
 
-criterion_group!(benches, one_step, suite_step, law_step, paper_run, batch);
+/// The control updates of a 10-s closed-loop MPC episode on `level` (estimator `none`),
+/// each timed alone: `(solve update times, other update times, iterations per solve)`, s.
+fn mpc_update_times(level: &str, horizon: usize) -> (Vec<f64>, Vec<f64>, Vec<u32>) {
+    let mut sc = Scenario::preset(level)
+        .expect("a preset")
+        .with_estimator(EstimatorKind::None);
+    sc.controller.law = Law::Mpc;
+    sc.controller.mpc.horizon = horizon;
+    sc.controller.mpc.moves = sc.controller.mpc.moves.min(horizon);
+    sc.sim.duration = 10.0;
+    let ov = Overrides::nominal(&sc.controller);
+    let mut sim = Sim::with_seed(&sc, 7).unwrap();
+    let divisor = u64::from(sc.sim.control_divisor);
+    let (mut solve, mut other, mut iters) = (Vec::new(), Vec::new(), Vec::new());
+    while !sim.done() {
+        let before = sim.mpc_stats().unwrap().solves;
+        let t0 = std::time::Instant::now();
+        sim.step(divisor, &ov).unwrap();
+        let dt = t0.elapsed().as_secs_f64();
+        let st = sim.mpc_stats().unwrap();
+        if st.solves > before {
+            solve.push(dt);
+            iters.push(st.last_iterations);
+        } else {
+            other.push(dt);
+        }
+    }
+    (solve, other, iters)
+}
+
+fn quantile(v: &mut [f64], q: f64) -> f64 {
+    v.sort_by(f64::total_cmp);
+    v[((v.len() - 1) as f64 * q).round() as usize]
+}
+
+fn mpc(c: &mut Criterion) {
+    println!("mpc: cargo bench --bench sim -- mpc (one thread; 10-s episodes, seed 7, estimator none)");
+    let report = |level: &str, horizon: usize| {
+        let (mut s, mut o, it) = mpc_update_times(level, horizon);
+        let mut it: Vec<f64> = it.into_iter().map(f64::from).collect();
+        println!(
+            "mpc {level} horizon {horizon}: {} solves, solving update median {:.3} ms p99 {:.3} ms max {:.3} ms; \
+             held update median {:.4} ms; iterations median {} p99 {} max {}",
+            s.len(),
+            1e3 * quantile(&mut s, 0.5),
+            1e3 * quantile(&mut s, 0.99),
+            1e3 * quantile(&mut s, 1.0),
+            1e3 * quantile(&mut o, 0.5),
+            quantile(&mut it, 0.5),
+            quantile(&mut it, 0.99),
+            quantile(&mut it, 1.0),
+        );
+    };
+    for level in ["actuated", "realistic", "underactuated", "hard"] {
+        report(level, 20);
+    }
+    for horizon in [10, 40, 80] {
+        report("hard", horizon);
+    }
+    let mut g = c.benchmark_group("mpc");
+    for level in ["realistic", "hard"] {
+        let mut sc = Scenario::preset(level)
+            .expect("a preset")
+            .with_estimator(EstimatorKind::None);
+        sc.controller.law = Law::Mpc;
+        let ov = Overrides::nominal(&sc.controller);
+        let mut warm = Sim::with_seed(&sc, 7).unwrap();
+        // 1 s in, at an update that solves (every 10 updates from the first).
+        warm.step(1000, &ov).unwrap();
+        g.bench_function(format!("solving_update_{level}"), |b| {
+            b.iter_batched_ref(
+                || warm.clone(),
+                |sim| sim.step(black_box(1), &ov).unwrap(),
+                BatchSize::SmallInput,
+            )
+        });
+    }
+    g.finish();
+}
+
+criterion_group!(benches, one_step, suite_step, law_step, paper_run, batch, mpc);
 criterion_main!(benches);

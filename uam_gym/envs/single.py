@@ -125,11 +125,17 @@ _COMMON_DOC = """
       ``ideal``), changed from the preset's value, is a ``UserWarning`` naming it.
     - ``controller``: the analytic law under the action (``scenario["controller"]["law"]``;
       ``None`` keeps the scenario's, the paper's on every preset): ``"paper"`` (the
-      arbitrary-time backstepping, E13-E17), ``"pd"`` (computed-torque PD) or
-      ``"geometric"`` (Lee's SE(3) cascade), each with its gains in the scenario's
-      ``controller`` section (docs/model.md §5). The residual adds to any law's generalised
-      force; the gains action scales the paper's ``rho_1``, ``rho_2`` and the estimator's
-      ``Gamma``, and on the other laws their stiffness and damping gains.
+      arbitrary-time backstepping, E13-E17), ``"pd"`` (computed-torque PD),
+      ``"geometric"`` (Lee's SE(3) cascade) or ``"mpc"`` (constrained linear MPC on the
+      rotor thrusts and servo torques), each with its gains in the scenario's ``controller``
+      section (docs/model.md §5). The residual adds to any law's generalised force (on the
+      MPC, after its solve: allocated onto its rotor commands, then clamped); the gains
+      action scales the paper's ``rho_1``, ``rho_2`` and the estimator's ``Gamma``, on the
+      PD and the geometric law their stiffness and damping gains, on the MPC its weights on
+      the errors and on their rates. Under the MPC ``info`` also has ``mpc_status``
+      (``"solved"``, ``"max_iterations"``, ``"infeasible"``, ``"failed"``: the last solve's;
+      not ``"solved"`` means the documented fallback was sent), ``mpc_iterations`` and
+      ``mpc_fallbacks`` (this episode's count).
     - ``estimator``: ``"kfri"`` (TSK with K-FRI, the paper's method; default), ``"tsk"``
       (without K-FRI), ``"none"`` (``d_hat = 0``) or ``"oracle"`` (``d_hat = d``).
     - ``post_ta``: ``"hold"`` (default: the law keeps its gains after ``t_a``) or

@@ -109,12 +109,17 @@ LAW_GAINS: dict[str, tuple[str, ...]] = {
     "paper": TUNED_KEYS,
     "pd": ("omega_position", "omega_attitude", "omega_joint", "zeta", "ki_ratio", "gamma_scale"),
     "geometric": ("omega_position", "omega_attitude", "omega_joint", "zeta", "gamma_scale"),
+    "mpc": ("q_position", "q_attitude", "q_joint", "rate_scale", "r_scale", "horizon",
+            "gamma_scale"),
 }
 """The gains ``uam-gym tune --law LAW`` searches and a tuned file of that law holds. The PD's
 and the geometric cascade's: one natural frequency (rad/s) per channel group (position x, y,
 z; attitude phi, theta, psi; joints q1, q2) and one damping ratio for all; the PD's integral
-gain ``ki = ki_ratio * omega^3`` per channel; ``gamma_scale`` multiplies the estimator's
-``Gamma`` (no effect with ``none`` or ``oracle``)."""
+gain ``ki = ki_ratio * omega^3`` per channel. The MPC's: the weights on the position,
+attitude and joint errors (``q_xi`` per group), ``rate_scale`` multiplying the default rate
+weights ``q_xi_dot``, ``r_scale`` multiplying the four input weights, and the ``horizon``
+(steps, rounded; the moves ``min(default, horizon)``). ``gamma_scale`` multiplies the
+estimator's ``Gamma`` (no effect with ``none`` or ``oracle``)."""
 
 
 def tuned_scenario(scenario: str, gains: Mapping[str, float], law: str = "paper"
@@ -122,7 +127,8 @@ def tuned_scenario(scenario: str, gains: Mapping[str, float], law: str = "paper"
     """The named scenario with a tuned controller of ``law``. Paper: ``rho_1``, ``rho_2`` and
     ``s_hold`` replace the scenario's; PD: ``omega_*``, ``zeta`` and ``ki_ratio`` set
     ``controller.pd``'s ``omega``, ``zeta`` and ``ki`` per channel group; geometric: its
-    ``position_omega``, ``attitude_omega``, ``joint_omega`` and (all three) damping ratios.
+    ``position_omega``, ``attitude_omega``, ``joint_omega`` and (all three) damping ratios;
+    MPC: ``controller.mpc``'s weights and horizon (:data:`LAW_GAINS`).
     Every law: the estimator's ``Gamma`` is multiplied by ``gamma_scale``."""
     sc = json.loads(_core.default_scenario(scenario))
     ctrl = sc["controller"]
@@ -130,6 +136,17 @@ def tuned_scenario(scenario: str, gains: Mapping[str, float], law: str = "paper"
         for k in ("rho_1", "rho_2", "s_hold"):
             if k in gains:
                 ctrl[k] = float(gains[k])
+    elif law == "mpc":
+        ctrl["law"] = law
+        d = _core.DEFAULT_LAW_GAINS["mpc"]
+        q = [float(gains[f"q_{g}"]) for g in ("position", "attitude", "joint")]
+        horizon = max(1, round(float(gains["horizon"])))
+        r = float(gains["r_scale"])
+        ctrl["mpc"] = {"q_xi": [q[0]] * 3 + [q[1]] * 3 + [q[2]] * 2,
+                       "q_xi_dot": [v * float(gains["rate_scale"]) for v in d["q_xi_dot"]],
+                       **{k: d[k] * r for k in ("r_thrust", "r_servo", "r_rate_thrust",
+                                                "r_rate_servo")},
+                       "horizon": horizon, "moves": min(d["moves"], horizon)}
     else:
         ctrl["law"] = law
         w = [float(gains[f"omega_{g}"]) for g in ("position", "attitude", "joint")]

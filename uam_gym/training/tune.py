@@ -86,7 +86,20 @@ natural frequency per channel group (rad/s), one damping ratio, the PD's integra
 ``ki = ki_ratio * omega^3`` per channel (linear scale, from 0: no integral; the geometric
 cascade has none), the estimator's Gamma scale (searched only with an adaptive estimator,
 else fixed at 1). Sampled on a log scale but ``ki_ratio``."""
-LINEAR = ("ki_ratio",)
+LINEAR = ("ki_ratio", "horizon")
+MPC_SPACE = {
+    "q_position": (50.0, 5000.0),
+    "q_attitude": (10.0, 1000.0),
+    "q_joint": (10.0, 1000.0),
+    "rate_scale": (0.2, 5.0),
+    "r_scale": (0.1, 10.0),
+    "horizon": (10.0, 40.0),
+    "gamma_scale": (0.001, 10.0),
+}
+"""The MPC's ranges (``--law mpc``): the weights on the position, attitude and joint errors
+(``q_xi`` per group, 1/m^2 and 1/rad^2), multipliers of the default rate and input weights,
+and the horizon in prediction steps (sampled linearly, rounded), the estimator's Gamma scale
+as for the other laws."""
 
 
 def law_defaults(law: str) -> dict[str, float]:
@@ -94,6 +107,10 @@ def law_defaults(law: str) -> dict[str, float]:
     if law == "paper":
         return dict(PAPER)
     d = _core.DEFAULT_LAW_GAINS[law]
+    if law == "mpc":
+        return {"q_position": d["q_xi"][0], "q_attitude": d["q_xi"][3],
+                "q_joint": d["q_xi"][6], "rate_scale": 1.0, "r_scale": 1.0,
+                "horizon": float(d["horizon"]), "gamma_scale": 1.0}
     if law == "pd":
         w, z = d["omega"], d["zeta"]
         return {"omega_position": w[0], "omega_attitude": w[3], "omega_joint": w[6],
@@ -104,14 +121,14 @@ def law_defaults(law: str) -> dict[str, float]:
 
 def search_space(law: str, objective: str, estimator: str) -> dict[str, tuple[float, float]]:
     """The ranges of a study: the paper's :data:`SPACE` (:data:`WIDE_SPACE` for the absolute
-    objective) or :data:`LAW_SPACE`, without ``gamma_scale`` when the estimator does not
-    adapt (``none``, ``oracle``)."""
+    objective), :data:`LAW_SPACE` or :data:`MPC_SPACE`, without ``gamma_scale`` when the
+    estimator does not adapt (``none``, ``oracle``)."""
     if law == "paper":
         return SPACE if objective == "relative" else WIDE_SPACE
-    space = dict(LAW_SPACE)
+    space = dict(MPC_SPACE if law == "mpc" else LAW_SPACE)
     if estimator in ("none", "oracle"):
         del space["gamma_scale"]
-    if law != "pd":
+    if law == "geometric":
         del space["ki_ratio"]
     return space
 
@@ -181,8 +198,8 @@ def tune(
     trials are sampled at a time and each trial's seeds run in tasks of ``chunk_size`` (default:
     all of them in one task); see the module's docstring. ``objective``: ``relative`` (to the
     paper's gains, which must finish every tuning episode) or ``absolute`` (see the module's
-    docstring). ``law``: whose gains (``paper``; ``pd``, ``geometric``: :data:`LAW_SPACE`);
-    the reference of the relative objective and the first trial are that law's defaults."""
+    docstring). ``law``: whose gains (``paper``; ``pd``, ``geometric``: :data:`LAW_SPACE`;
+    ``mpc``: :data:`MPC_SPACE`); the reference of the relative objective and the first trial are that law's defaults."""
     import optuna
 
     if objective not in OBJECTIVES:

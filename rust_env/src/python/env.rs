@@ -126,6 +126,12 @@ fn info_dict<'py>(py: Python<'py>, env: &AgentEnv) -> PyResult<Bound<'py, PyDict
     }
     d.set_item("rule_count", env.rule_count())?;
     d.set_item("saturated", env.saturated())?;
+    // The MPC's keys exist only under the MPC.
+    if let Some(st) = env.sim().mpc_stats() {
+        d.set_item("mpc_status", st.last_status.as_str())?;
+        d.set_item("mpc_iterations", st.last_iterations)?;
+        d.set_item("mpc_fallbacks", st.fallbacks)?;
+    }
     // The rotor keys exist only with rotors: the ideal path builds nothing more.
     if env.actuated() {
         let mut act = [0.0; ACT_INFO_LEN];

@@ -103,6 +103,7 @@ fn constants(m: &Bound<'_, PyModule>) -> PyResult<()> {
     let cfg = ControllerConfig::default();
     gains.set_item("pd", conversions::write(py, &cfg.pd)?)?;
     gains.set_item("geometric", conversions::write(py, &cfg.geometric)?)?;
+    gains.set_item("mpc", conversions::write(py, &cfg.mpc)?)?;
     m.add("DEFAULT_LAW_GAINS", gains)?;
     m.add(
         "DISTURBANCE_FAMILIES",
