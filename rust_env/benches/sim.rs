@@ -216,7 +216,9 @@ fn quantile(v: &mut [f64], q: f64) -> f64 {
 }
 
 fn mpc(c: &mut Criterion) {
-    println!("mpc: cargo bench --bench sim -- mpc (one thread; 10-s episodes, seed 7, estimator none)");
+    println!(
+        "mpc: cargo bench --bench sim -- mpc (one thread; 10-s episodes, seed 7, estimator none)"
+    );
     let report = |level: &str, horizon: usize| {
         let (mut s, mut o, it) = mpc_update_times(level, horizon);
         let mut it: Vec<f64> = it.into_iter().map(f64::from).collect();

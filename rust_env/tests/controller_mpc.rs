@@ -414,7 +414,7 @@ fn a_batch_of_mpc_members_is_its_members_alone_on_any_thread_count() {
             .build()
             .unwrap();
         pool.install(|| {
-            let mut batch = AgentBatch::new(cfg.clone(), &sc, n).unwrap();
+            let mut batch = AgentBatch::new(cfg, &sc, n).unwrap();
             let mut b = BatchBuffers::new(n);
             batch.reset(&seeds, None, None, b.out(false)).unwrap();
             let mut obs = Vec::new();
@@ -435,7 +435,7 @@ fn a_batch_of_mpc_members_is_its_members_alone_on_any_thread_count() {
     let mut singles = Vec::new();
     let mut envs: Vec<AgentEnv> = (0..n)
         .map(|k| {
-            let mut e = AgentEnv::new(cfg.clone(), &sc).unwrap();
+            let mut e = AgentEnv::new(cfg, &sc).unwrap();
             e.reset(seeds[k], None).unwrap();
             e
         })

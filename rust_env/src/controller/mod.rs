@@ -323,6 +323,9 @@ impl ControlLaw for Paper {
 }
 
 /// Any of the laws, dispatched by `match` (module docs).
+// The paper's variant holds its `ControllerConfig` by value on the hot path; boxing it would
+// add an indirection per step to save a few hundred bytes per simulation.
+#[allow(clippy::large_enum_variant)]
 #[derive(Debug, Clone, PartialEq)]
 pub enum AnyLaw {
     /// `law = "paper"`.

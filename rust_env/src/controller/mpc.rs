@@ -817,9 +817,10 @@ impl Mpc {
                 (v[n], v[n + 1]) = (tau[6], tau[7]);
             }
         }
-        for i in 0..self.n_u {
-            v[i] = if v[i].is_finite() {
-                v[i].clamp(self.lower[i], self.upper[i])
+        let n_u = self.n_u;
+        for ((x, lo), hi) in v[..n_u].iter_mut().zip(&self.lower).zip(&self.upper) {
+            *x = if x.is_finite() {
+                x.clamp(*lo, *hi)
             } else {
                 0.0
             };
