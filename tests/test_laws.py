@@ -15,14 +15,14 @@ from uam_gym.evaluation import controllers, episodes
 
 
 def test_the_laws_come_from_the_core():
-    assert _config.LAWS == ("paper", "pd", "geometric")
+    assert _config.LAWS == ("paper", "pd", "geometric", "mpc")
 
 
 def test_the_controller_keyword_selects_the_law_and_an_unknown_one_is_named():
     env = gym.make("uam_gym/UAMResidual-v0", scenario="realistic", controller="pd")
     assert env.unwrapped.scenario()["controller"]["law"] == "pd"
     env.close()
-    with pytest.raises(ConfigError, match=r"controller\.law.*paper.*pd.*geometric"):
+    with pytest.raises(ConfigError, match=r"controller\.law.*paper.*pd.*geometric.*mpc"):
         gym.make("uam_gym/UAMResidual-v0", controller="lqr")
 
 
@@ -86,13 +86,63 @@ def test_a_pd_study_starts_from_the_cores_default_gains(tmp_path):
     assert law == "pd"
 
 
+def test_tuned_mpc_weights_and_horizon_set_the_mpc_table_by_hand():
+    gains = {"q_position": 800.0, "q_attitude": 50.0, "q_joint": 300.0, "rate_scale": 2.0,
+             "r_scale": 0.5, "horizon": 13.6, "gamma_scale": 1.0}
+    sc = controllers.tuned_scenario("hard", gains, "mpc")
+    d = uam_gym._core.DEFAULT_LAW_GAINS["mpc"]
+    m = sc["controller"]["mpc"]
+    assert sc["controller"]["law"] == "mpc"
+    assert m["q_xi"] == [800.0] * 3 + [50.0] * 3 + [300.0] * 2
+    assert m["q_xi_dot"] == [2.0 * v for v in d["q_xi_dot"]]
+    assert m["r_thrust"] == 0.5 * d["r_thrust"] and m["r_rate_servo"] == 0.5 * d["r_rate_servo"]
+    assert (m["horizon"], m["moves"]) == (14, min(d["moves"], 14))
+    assert uam_gym._core.Scenario(sc).to_dict()["controller"]["mpc"]["horizon"] == 14
+    c = controllers.parse_controller("mpc:oracle")
+    assert (c.law, c.estimator) == ("mpc", "oracle")
+
+
+@pytest.mark.parametrize("env_id", ["uam_gym/UAMResidual-v0", "uam_gym/UAMGains-v0"])
+def test_both_envs_run_on_the_mpc_and_report_its_solves(env_id):
+    env = gym.make(env_id, scenario="realistic", controller="mpc", estimator="none")
+    env.reset(seed=3)
+    for _ in range(30):
+        _, _, terminated, _, info = env.step(0.5 * env.action_space.sample())
+        assert not terminated
+    assert info["mpc_status"] == "solved" and info["mpc_fallbacks"] == 0
+    assert info["mpc_iterations"] > 0
+    env.close()
+    # The other laws have no MPC keys; the ideal plant runs the MPC without bounds.
+    env = gym.make(env_id, scenario="realistic", controller="pd", estimator="none")
+    env.reset(seed=3)
+    assert "mpc_status" not in env.step(env.action_space.sample())[4]
+    env = gym.make(env_id, scenario="paper", controller="mpc")
+    env.reset(seed=3)
+    assert env.step(0 * env.action_space.sample())[4]["mpc_status"] == "solved"
+
+
+def test_an_mpc_study_searches_weights_and_horizon(tmp_path):
+    pytest.importorskip("optuna")
+    from uam_gym.training import tune
+
+    res = tune.tune(1, [100], tmp_path, scenario="realistic", estimator="none",
+                    progress=False, objective="absolute", law="mpc")
+    d = uam_gym._core.DEFAULT_LAW_GAINS["mpc"]
+    assert res["law"] == "mpc"
+    assert res["default_params"]["horizon"] == d["horizon"]
+    assert set(res["best_params"]) == set(controllers.LAW_GAINS["mpc"])
+    assert "horizon" in res["search_space_log"] and "gamma_scale" not in res["search_space_log"]
+    assert controllers.load_tuned(tmp_path / "best.json")[0] == "mpc"
+
+
 @pytest.mark.parametrize(("level", "spec"), [("actuated", "pd"), ("realistic", "pd"),
                                              ("realistic", "geometric"),
-                                             ("actuated", "tuned-pd"), ("realistic", "tuned-pd")])
+                                             ("actuated", "tuned-pd"), ("realistic", "tuned-pd"),
+                                             ("hard", "mpc")])
 def test_an_analytic_law_flies_the_hardware_level(level, spec):
-    # The level's witness (the shipped tuned PD) and the laws' defaults, kept alive on three
-    # test seeds for the whole 40-s episode (the paper's law loses every one of them within
-    # 1.1 s).
+    # The level's witness (the shipped tuned PD; the MPC on `hard`) and the laws' defaults,
+    # kept alive on three test seeds for the whole 40-s episode (the paper's law loses every
+    # one of them within 1.1 s).
     c = controllers.parse_controller(spec, level)
     out = episodes.run_episodes(c, level, [2000, 2001, 2002])
     assert [o["terminated_reason"] for o in out] == [None] * 3
