@@ -57,14 +57,19 @@ fn survey_laws_on_the_hardware_levels() {
                             m.t_end,
                             pos,
                             m.actuator_saturation_fraction,
+                            sim.mpc_stats(),
                         )
                     })
                     .collect();
                 let alive = rows.iter().filter(|r| r.1.is_none()).count();
                 println!("{level} {law} {est}: {alive}/{n_seeds} fly 40 s");
-                for (seed, term, t_end, pos, sat) in rows {
+                for (seed, term, t_end, pos, sat, mpc) in rows {
+                    // The MPC's solves and fallbacks (docs/model.md §5.2).
+                    let solves = mpc.map_or(String::new(), |st| {
+                        format!(", {} solves, {} fallbacks", st.solves, st.fallbacks)
+                    });
                     println!(
-                        "  seed {seed}: {} t_end {t_end:.2} s, position RMSE {pos:.2} cm, saturated {:.3}",
+                        "  seed {seed}: {} t_end {t_end:.2} s, position RMSE {pos:.2} cm, saturated {:.3}{solves}",
                         term.map_or("alive", |t| t.as_str()),
                         sat.unwrap_or(0.0)
                     );

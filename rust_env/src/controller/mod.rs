@@ -1,6 +1,7 @@
 //! The controller family (docs/model.md §5): the paper's arbitrary-time backstepping law
-//! ([`paper`], E13–E17), a computed-torque PD ([`computed_torque`]) and a geometric SE(3)
-//! cascade ([`geometric`]), selected by `controller.law`.
+//! ([`paper`], E13–E17), a computed-torque PD ([`computed_torque`]), a geometric SE(3)
+//! cascade ([`geometric`]) and a constrained linear MPC on the rotor thrusts and servo
+//! torques ([`mpc`]), selected by `controller.law`.
 //!
 //! Every law produces the same thing, a [`LawTerms`]: the errors, the error the disturbance
 //! estimator adapts on (`delta`, the input of `minv_delta`), and the commanded generalised
@@ -8,8 +9,10 @@
 //! `tau = h + G + M accel - d_hat + residual` with the nominal model at the measured state.
 //! So every estimator (`kfri`, `tsk`, `none`, `oracle`) works with every law. The geometric
 //! law also commands a collective thrust along body z and the attitude it tracks
-//! ([`GeometricCommand`]); the others, on the quadrotor, go through the thrust vectoring of
-//! [`crate::actuation::vectoring`].
+//! ([`GeometricCommand`]); `paper` and `pd`, on the quadrotor, go through the thrust vectoring of
+//! [`crate::actuation::vectoring`]. The MPC's `accel` is its model's acceleration under its
+//! command; the simulation sends its [`MpcCommand`] (rotor thrusts, servo torques) instead
+//! of that `tau`.
 //!
 //! # Dispatch
 //! [`AnyLaw`] is an enum over the laws with a `match` in [`ControlLaw::command`], as
@@ -23,7 +26,9 @@
 //! Every combination runs: `paper` and `pd` on `ideal` and `hexarotor` command the full
 //! generalised force, on `quadrotor` through thrust vectoring; `geometric` commands a
 //! collective thrust along body z and body torques on all three (on the fully actuated
-//! ones its lateral body force is zero). None is refused.
+//! ones its lateral body force is zero); `mpc` commands the rotor thrusts and servo torques
+//! themselves (on `ideal`, the eight generalised forces without bounds), its [`MpcCommand`]
+//! sent to the actuators in place of `tau`. None is refused.
 
 pub mod computed_torque;
 pub mod geometric;
