@@ -272,10 +272,10 @@ def _policy_controller(label: str, spec: str, path: str | Path,
 
 
 REFERENCES = ("paper", "paper:tsk", "paper:none", "paper:oracle")
-LAW_REFERENCES = ("pd", "pd:kfri", "pd:oracle", "geometric", "geometric:kfri")
+LAW_REFERENCES = ("pd", "pd:kfri", "pd:oracle", "geometric", "geometric:kfri", "mpc")
 """The other analytic laws with their default gains that ``shipped`` includes: without an
-estimate (the plain law), with the paper's K-FRI, and the PD with the oracle (what a perfect
-estimate would buy)."""
+estimate (the plain law), with the paper's K-FRI, the PD with the oracle (what a perfect
+estimate would buy), and the constrained MPC without an estimate."""
 """The paper's controller with each estimator: the reference policies ``shipped`` includes."""
 SHIPPED = "shipped"
 

@@ -199,7 +199,8 @@ def tune(
     all of them in one task); see the module's docstring. ``objective``: ``relative`` (to the
     paper's gains, which must finish every tuning episode) or ``absolute`` (see the module's
     docstring). ``law``: whose gains (``paper``; ``pd``, ``geometric``: :data:`LAW_SPACE`;
-    ``mpc``: :data:`MPC_SPACE`); the reference of the relative objective and the first trial are that law's defaults."""
+    ``mpc``: :data:`MPC_SPACE`); the reference of the relative objective and the first trial
+    are that law's defaults."""
     import optuna
 
     if objective not in OBJECTIVES:

@@ -9,10 +9,10 @@
 //! `tau = h + G + M accel - d_hat + residual` with the nominal model at the measured state.
 //! So every estimator (`kfri`, `tsk`, `none`, `oracle`) works with every law. The geometric
 //! law also commands a collective thrust along body z and the attitude it tracks
-//! ([`GeometricCommand`]); `paper` and `pd`, on the quadrotor, go through the thrust vectoring of
-//! [`crate::actuation::vectoring`]. The MPC's `accel` is its model's acceleration under its
-//! command; the simulation sends its [`MpcCommand`] (rotor thrusts, servo torques) instead
-//! of that `tau`.
+//! ([`GeometricCommand`]); `paper` and `pd`, on the quadrotor, go through the thrust
+//! vectoring of [`crate::actuation::vectoring`]. The MPC's `accel` is its model's
+//! acceleration under its command; the simulation sends its [`MpcCommand`] (rotor thrusts,
+//! servo torques) instead of that `tau`.
 //!
 //! # Dispatch
 //! [`AnyLaw`] is an enum over the laws with a `match` in [`ControlLaw::command`], as
