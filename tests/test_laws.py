@@ -63,6 +63,10 @@ def test_a_tuned_file_names_its_law(tmp_path):
         "gamma_scale": 1}}))
     law, gains = controllers.load_tuned(f)
     assert law == "geometric" and gains["omega_attitude"] == 12.0
+    # `tuned:FILE` runs the file's law, not the paper's with its gains
+    (c,) = controllers.parse_controllers(f"tuned:{f}:none", "realistic")
+    assert (c.law, c.estimator, c.gains["omega_attitude"]) == ("geometric", "none", 12.0)
+    assert c.env_kwargs("realistic")["scenario"]["controller"]["law"] == "geometric"
     f.write_text(json.dumps({"law": "pd", "best_params": {"omega_position": 4}}))
     with pytest.raises(ValueError, match="no omega_attitude"):
         controllers.load_tuned(f)

@@ -335,8 +335,14 @@ def parse_controllers(text: str, level: str = "randomized") -> list[Controller]:
         else:
             files, rest = [("", Path(parts[1]))], parts[2:]
         est, post = est_post(rest)
-        return [Controller(label, spec, estimator=est, post_ta=post, gains=load_gains(f),
-                           member=tag) for tag, f in files]
+        out = []
+        for tag, f in files:
+            # a file of another law's study runs that law (its own estimator unless EST)
+            law, gains = load_tuned(f)
+            e = est if rest or law == "paper" else _tuned_estimator(f)
+            out.append(Controller(label, spec, law=law, estimator=e, post_ta=post, gains=gains,
+                                  member=tag))
+        return out
     if head.startswith("tuned-") and head[len("tuned-"):] in _config.LAWS:
         # `tuned-LAW[:EST]`: the level's shipped tuned gains of another law (their estimator
         # unless EST is given)
