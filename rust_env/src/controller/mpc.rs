@@ -542,6 +542,8 @@ pub struct Mpc {
     predicted: (Vec8, Vec8),
 }
 
+/// Equal settings and model (the episode's state, plans and counters are not compared: the
+/// law is compared as a configuration, as the other laws' gains are).
 impl PartialEq for Mpc {
     fn eq(&self, other: &Self) -> bool {
         self.cfg == other.cfg && self.model == other.model
