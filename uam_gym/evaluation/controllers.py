@@ -136,12 +136,17 @@ LAW_GAINS: dict[str, tuple[str, ...]] = {
     "paper": TUNED_KEYS,
     "pd": ("omega_position", "omega_attitude", "omega_joint", "zeta", "ki_ratio", "gamma_scale"),
     "geometric": ("omega_position", "omega_attitude", "omega_joint", "zeta", "gamma_scale"),
+    "mpc": ("q_position", "q_attitude", "q_joint", "rate_scale", "r_scale", "horizon",
+            "gamma_scale"),
 }
 """The gains ``uam-gym tune --law LAW`` searches and a tuned file of that law holds. The PD's
 and the geometric cascade's: one natural frequency (rad/s) per channel group (position x, y,
 z; attitude phi, theta, psi; joints q1, q2) and one damping ratio for all; the PD's integral
-gain ``ki = ki_ratio * omega^3`` per channel; ``gamma_scale`` multiplies the estimator's
-``Gamma`` (no effect with ``none`` or ``oracle``)."""
+gain ``ki = ki_ratio * omega^3`` per channel. The MPC's: the weights on the position,
+attitude and joint errors (``q_xi`` per group), ``rate_scale`` multiplying the default rate
+weights ``q_xi_dot``, ``r_scale`` multiplying the four input weights, and the ``horizon``
+(steps, rounded; the moves ``min(default, horizon)``). ``gamma_scale`` multiplies the
+estimator's ``Gamma`` (no effect with ``none`` or ``oracle``)."""
 
 
 def tuned_scenario(scenario: str, gains: Mapping[str, float], law: str = "paper"
@@ -149,7 +154,8 @@ def tuned_scenario(scenario: str, gains: Mapping[str, float], law: str = "paper"
     """The named scenario with a tuned controller of ``law``. Paper: ``rho_1``, ``rho_2`` and
     ``s_hold`` replace the scenario's; PD: ``omega_*``, ``zeta`` and ``ki_ratio`` set
     ``controller.pd``'s ``omega``, ``zeta`` and ``ki`` per channel group; geometric: its
-    ``position_omega``, ``attitude_omega``, ``joint_omega`` and (all three) damping ratios.
+    ``position_omega``, ``attitude_omega``, ``joint_omega`` and (all three) damping ratios;
+    MPC: ``controller.mpc``'s weights and horizon (:data:`LAW_GAINS`).
     Every law: the estimator's ``Gamma`` is multiplied by ``gamma_scale``."""
     sc = json.loads(_core.default_scenario(scenario))
     ctrl = sc["controller"]
@@ -157,6 +163,17 @@ def tuned_scenario(scenario: str, gains: Mapping[str, float], law: str = "paper"
         for k in ("rho_1", "rho_2", "s_hold"):
             if k in gains:
                 ctrl[k] = float(gains[k])
+    elif law == "mpc":
+        ctrl["law"] = law
+        d = _core.DEFAULT_LAW_GAINS["mpc"]
+        q = [float(gains[f"q_{g}"]) for g in ("position", "attitude", "joint")]
+        horizon = max(1, round(float(gains["horizon"])))
+        r = float(gains["r_scale"])
+        ctrl["mpc"] = {"q_xi": [q[0]] * 3 + [q[1]] * 3 + [q[2]] * 2,
+                       "q_xi_dot": [v * float(gains["rate_scale"]) for v in d["q_xi_dot"]],
+                       **{k: d[k] * r for k in ("r_thrust", "r_servo", "r_rate_thrust",
+                                                "r_rate_servo")},
+                       "horizon": horizon, "moves": min(d["moves"], horizon)}
     else:
         ctrl["law"] = law
         w = [float(gains[f"omega_{g}"]) for g in ("position", "attitude", "joint")]
@@ -284,10 +301,10 @@ def _policy_controller(label: str, spec: str, path: str | Path,
 
 
 REFERENCES = ("paper", "paper:tsk", "paper:none", "paper:oracle")
-LAW_REFERENCES = ("pd", "pd:kfri", "pd:oracle", "geometric", "geometric:kfri")
+LAW_REFERENCES = ("pd", "pd:kfri", "pd:oracle", "geometric", "geometric:kfri", "mpc")
 """The other analytic laws with their default gains that ``shipped`` includes: without an
-estimate (the plain law), with the paper's K-FRI, and the PD with the oracle (what a perfect
-estimate would buy)."""
+estimate (the plain law), with the paper's K-FRI, the PD with the oracle (what a perfect
+estimate would buy), and the constrained MPC without an estimate."""
 """The paper's controller with each estimator: the reference policies ``shipped`` includes."""
 SHIPPED = "shipped"
 
@@ -347,8 +364,14 @@ def parse_controllers(text: str, level: str = "randomized") -> list[Controller]:
         else:
             files, rest = [("", Path(parts[1]))], parts[2:]
         est, post = est_post(rest)
-        return [Controller(label, spec, estimator=est, post_ta=post, gains=load_gains(f),
-                           member=tag) for tag, f in files]
+        out = []
+        for tag, f in files:
+            # a file of another law's study runs that law (its own estimator unless EST)
+            law, gains = load_tuned(f)
+            e = est if rest or law == "paper" else _tuned_estimator(f)
+            out.append(Controller(label, spec, law=law, estimator=e, post_ta=post, gains=gains,
+                                  member=tag))
+        return out
     if head.startswith("tuned-") and head[len("tuned-"):] in _config.LAWS:
         # `tuned-LAW[:EST]`: the level's shipped tuned gains of another law (their estimator
         # unless EST is given)

@@ -5,7 +5,7 @@
 //! (`docs/environments.md`, "Residual authority").
 
 use crate::actuation::Actuator;
-use crate::controller::{computed_torque, AnyLaw, ControlLaw, Law, LawInput, Overrides};
+use crate::controller::{computed_torque, AnyLaw, ControlLaw, Law, LawInput, MpcModel, Overrides};
 use crate::error::Termination;
 use crate::plant::{Plant, Pose};
 use crate::scenario::ValidScenario;
@@ -51,6 +51,13 @@ pub fn law_gap(scenario: &ValidScenario, seed: u64, base: Law, from_t: f64) -> L
         scenario.sensing.delay_updates(h),
         h,
         actuator.as_ref().map(Actuator::allocation),
+        &MpcModel {
+            body: scenario.model,
+            actuation: scenario.actuation,
+            reference: scenario.reference,
+            control_period: h,
+            latency: scenario.sensing.delay_updates(h),
+        },
     );
     let ov = Overrides::nominal(&cfg);
     let nominal = Plant::new(scenario.model);

@@ -1,6 +1,7 @@
 //! The controller family (docs/model.md §5): the paper's arbitrary-time backstepping law
-//! ([`paper`], E13–E17), a computed-torque PD ([`computed_torque`]) and a geometric SE(3)
-//! cascade ([`geometric`]), selected by `controller.law`.
+//! ([`paper`], E13–E17), a computed-torque PD ([`computed_torque`]), a geometric SE(3)
+//! cascade ([`geometric`]) and a constrained linear MPC on the rotor thrusts and servo
+//! torques ([`mpc`]), selected by `controller.law`.
 //!
 //! Every law produces the same thing, a [`LawTerms`]: the errors, the error the disturbance
 //! estimator adapts on (`delta`, the input of `minv_delta`), and the commanded generalised
@@ -8,8 +9,10 @@
 //! `tau = h + G + M accel - d_hat + residual` with the nominal model at the measured state.
 //! So every estimator (`kfri`, `tsk`, `none`, `oracle`) works with every law. The geometric
 //! law also commands a collective thrust along body z and the attitude it tracks
-//! ([`GeometricCommand`]); the others, on the quadrotor, go through the thrust vectoring of
-//! [`crate::actuation::vectoring`].
+//! ([`GeometricCommand`]); `paper` and `pd`, on the quadrotor, go through the thrust
+//! vectoring of [`crate::actuation::vectoring`]. The MPC's `accel` is its model's
+//! acceleration under its command; the simulation sends its [`MpcCommand`] (rotor thrusts,
+//! servo torques) instead of that `tau`.
 //!
 //! # Dispatch
 //! [`AnyLaw`] is an enum over the laws with a `match` in [`ControlLaw::command`], as
@@ -23,16 +26,20 @@
 //! Every combination runs: `paper` and `pd` on `ideal` and `hexarotor` command the full
 //! generalised force, on `quadrotor` through thrust vectoring; `geometric` commands a
 //! collective thrust along body z and body torques on all three (on the fully actuated
-//! ones its lateral body force is zero). None is refused.
+//! ones its lateral body force is zero); `mpc` commands the rotor thrusts and servo torques
+//! themselves (on `ideal`, the eight generalised forces without bounds), its [`MpcCommand`]
+//! sent to the actuators in place of `tau`. None is refused.
 
 pub mod computed_torque;
 pub mod geometric;
+pub mod mpc;
 pub mod paper;
 
 use serde::{Deserialize, Serialize};
 
 pub use computed_torque::{ComputedTorque, PdGains};
 pub use geometric::{Geometric, GeometricCommand, GeometricGains};
+pub use mpc::{Mpc, MpcCommand, MpcConfig, MpcModel, MpcStats, MpcStatus};
 pub use paper::{control, law_terms, PostTa, DEFAULT_S_HOLD};
 
 use crate::actuation::{Allocator, MAX_ROTORS};
@@ -52,18 +59,21 @@ pub enum Law {
     Pd,
     /// Lee–Leok–McClamroch geometric cascade (gains `controller.geometric`).
     Geometric,
+    /// Constrained linear MPC on the rotor thrusts and servo torques (`controller.mpc`).
+    Mpc,
 }
 
 impl Law {
     /// Every law, the default first.
-    pub const ALL: [Law; 3] = [Law::Paper, Law::Pd, Law::Geometric];
+    pub const ALL: [Law; 4] = [Law::Paper, Law::Pd, Law::Geometric, Law::Mpc];
 
-    /// The lowercase name used in configs: `paper`, `pd`, `geometric`.
+    /// The lowercase name used in configs: `paper`, `pd`, `geometric`, `mpc`.
     pub fn as_str(&self) -> &'static str {
         match self {
             Law::Paper => "paper",
             Law::Pd => "pd",
             Law::Geometric => "geometric",
+            Law::Mpc => "mpc",
         }
     }
 
@@ -82,7 +92,7 @@ impl Law {
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
 pub struct ControllerConfig {
-    /// Which law: `paper` (default), `pd` or `geometric`.
+    /// Which law: `paper` (default), `pd`, `geometric` or `mpc`.
     #[serde(skip_serializing_if = "Law::is_paper")]
     pub law: Law,
     /// `rho_1` of E14/E17 (virtual-control gain), `> 0`. The paper's analysis takes
@@ -108,6 +118,9 @@ pub struct ControllerConfig {
     /// Gains of the geometric cascade (`law = "geometric"`).
     #[serde(skip_serializing_if = "GeometricGains::is_default")]
     pub geometric: GeometricGains,
+    /// Horizon, weights and solver limits of the MPC (`law = "mpc"`).
+    #[serde(skip_serializing_if = "MpcConfig::is_default")]
+    pub mpc: MpcConfig,
 }
 
 impl Default for ControllerConfig {
@@ -123,6 +136,7 @@ impl Default for ControllerConfig {
             s_hold: DEFAULT_S_HOLD,
             pd: PdGains::default(),
             geometric: GeometricGains::default(),
+            mpc: MpcConfig::default(),
         }
     }
 }
@@ -152,7 +166,8 @@ impl ControllerConfig {
             ));
         }
         self.pd.validate(&format!("{prefix}.pd"))?;
-        self.geometric.validate(&format!("{prefix}.geometric"))
+        self.geometric.validate(&format!("{prefix}.geometric"))?;
+        self.mpc.validate(&format!("{prefix}.mpc"))
     }
 
     /// The time to go `s` used at time `t`, or `None` for the literal law after `t_a`.
@@ -312,6 +327,9 @@ pub struct LawOutput {
     pub terms: LawTerms,
     /// The geometric law's thrust and attitude command (`None` for the others).
     pub geometric: Option<GeometricCommand>,
+    /// The MPC's rotor thrust and servo torque commands (`None` for the others): sent to
+    /// the actuators as they are, instead of `tau = h + G + M a - d_hat`.
+    pub mpc: Option<MpcCommand>,
 }
 
 /// One control law.
@@ -351,6 +369,7 @@ impl ControlLaw for Paper {
                 i.xi_dot,
             ),
             geometric: None,
+            mpc: None,
         }
     }
 
@@ -358,6 +377,9 @@ impl ControlLaw for Paper {
 }
 
 /// Any of the laws, dispatched by `match` (module docs).
+// The paper's variant holds its `ControllerConfig` by value on the hot path; boxing it would
+// add an indirection per step to save a few hundred bytes per simulation.
+#[allow(clippy::large_enum_variant)]
 #[derive(Debug, Clone, PartialEq)]
 pub enum AnyLaw {
     /// `law = "paper"`.
@@ -366,6 +388,8 @@ pub enum AnyLaw {
     Pd(ComputedTorque),
     /// `law = "geometric"`.
     Geometric(Geometric),
+    /// `law = "mpc"` (boxed: its matrices and ring are much larger than the others).
+    Mpc(Box<Mpc>),
 }
 
 impl AnyLaw {
@@ -373,7 +397,8 @@ impl AnyLaw {
     /// the actuation gives (N, `inf` when ideal) and `tilt_limit` the largest commanded
     /// tilt (rad), both used by the geometric law only, as is `allocation` (the rotors'
     /// allocation and per-rotor limit, `None` when ideal: its yaw limit); the PD and geometric
-    /// laws predict over `latency` control periods of `h` s when their `predict_latency` is on.
+    /// laws predict over `latency` control periods of `h` s when their `predict_latency` is on;
+    /// the MPC takes its model of the vehicle from `mpc`.
     pub fn new(
         cfg: &ControllerConfig,
         thrust_max: f64,
@@ -381,6 +406,7 @@ impl AnyLaw {
         latency: usize,
         h: f64,
         allocation: Option<(Allocator, f64)>,
+        mpc: &MpcModel,
     ) -> Self {
         let predictor = |on: bool| LatencyPredictor::new(if on { latency } else { 0 }, h);
         match cfg.law {
@@ -393,6 +419,7 @@ impl AnyLaw {
                     .with_predictor(predictor(cfg.geometric.predict_latency))
                     .with_yaw_limit(allocation),
             ),
+            Law::Mpc => AnyLaw::Mpc(Box::new(Mpc::new(&cfg.mpc, mpc))),
         }
     }
 
@@ -402,6 +429,23 @@ impl AnyLaw {
             AnyLaw::Paper(_) => Law::Paper,
             AnyLaw::Pd(_) => Law::Pd,
             AnyLaw::Geometric(_) => Law::Geometric,
+            AnyLaw::Mpc(_) => Law::Mpc,
+        }
+    }
+
+    /// The MPC (`None` for the other laws).
+    pub fn as_mpc(&self) -> Option<&Mpc> {
+        match self {
+            AnyLaw::Mpc(l) => Some(l),
+            _ => None,
+        }
+    }
+
+    /// The MPC's solve counters (`None` for the other laws).
+    pub fn mpc_stats(&self) -> Option<MpcStats> {
+        match self {
+            AnyLaw::Mpc(l) => Some(l.stats()),
+            _ => None,
         }
     }
 }
@@ -413,6 +457,7 @@ impl ControlLaw for AnyLaw {
             AnyLaw::Paper(l) => l.command(input),
             AnyLaw::Pd(l) => l.command(input),
             AnyLaw::Geometric(l) => l.command(input),
+            AnyLaw::Mpc(l) => l.command(input),
         }
     }
 
@@ -421,6 +466,7 @@ impl ControlLaw for AnyLaw {
             AnyLaw::Paper(l) => l.reset(),
             AnyLaw::Pd(l) => l.reset(),
             AnyLaw::Geometric(l) => l.reset(),
+            AnyLaw::Mpc(l) => l.reset(),
         }
     }
 }
