@@ -415,7 +415,7 @@ fn a_batch_of_mpc_members_is_its_members_alone_on_any_thread_count() {
             .unwrap();
         pool.install(|| {
             let mut batch = AgentBatch::new(cfg, &sc, n).unwrap();
-            let mut b = BatchBuffers::new(n);
+            let mut b = BatchBuffers::with_obs_dim(n, batch.obs_dim());
             batch.reset(&seeds, None, None, b.out(false)).unwrap();
             let mut obs = Vec::new();
             for step in 0..10 {
@@ -448,7 +448,7 @@ fn a_batch_of_mpc_members_is_its_members_alone_on_any_thread_count() {
             env.step(&a).unwrap();
         }
         for env in &envs {
-            let mut o = vec![0f32; uam_env::agent::OBS_DIM];
+            let mut o = vec![0f32; env.obs_dim()];
             env.observe(&mut o);
             singles.extend(o);
         }
