@@ -320,7 +320,7 @@ def test_the_hardware_levels_ship_their_own_baselines():
     for level in ("actuated", "realistic", "underactuated", "hard"):
         have = baselines.for_level(level)
         laws = {"actuated": {"tuned-pd"}, "realistic": {"tuned-pd", "tuned-geometric"},
-                "underactuated": {"tuned-geometric", "tuned-mpc"},
+                "underactuated": {"tuned-geometric"},
                 "hard": {"tuned-pd", "tuned-geometric"}}
         assert set(have) == {"tuned", "residual-ppo", "gains-ppo", "sac-residual",
                              *laws[level]}, level

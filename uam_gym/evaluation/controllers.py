@@ -301,10 +301,12 @@ def _policy_controller(label: str, spec: str, path: str | Path,
 
 
 REFERENCES = ("paper", "paper:tsk", "paper:none", "paper:oracle")
-LAW_REFERENCES = ("pd", "pd:kfri", "pd:oracle", "geometric", "geometric:kfri", "mpc")
+LAW_REFERENCES = ("pd", "pd:kfri", "pd:oracle", "geometric", "geometric:kfri")
 """The other analytic laws with their default gains that ``shipped`` includes: without an
 estimate (the plain law), with the paper's K-FRI, the PD with the oracle (what a perfect
-estimate would buy), and the constrained MPC without an estimate."""
+estimate would buy). The constrained MPC (``mpc``) is not among them: a 40-s episode costs it
+about 7 s of one core (the others' well under 1 s), which would take the main job from about
+13 to about 60 minutes on 2 cores; its evaluation is its own run (docs/suite.md, the MPC)."""
 """The paper's controller with each estimator: the reference policies ``shipped`` includes."""
 SHIPPED = "shipped"
 
