@@ -535,3 +535,25 @@ fn mpc_flies_within_the_limits_on_the_hardware_levels() {
         }
     }
 }
+
+/// A residual at the level's authority that drives the MPC's state far off (realistic, seed
+/// 5) made nalgebra's matrix exponential loop without end on the huge linearisation; the law
+/// must fall back and the steps return.
+#[test]
+fn a_diverging_state_falls_back_instead_of_hanging() {
+    use uam_env::agent::{ActionMode, AgentConfig, AgentEnv};
+    // The level's own estimator (K-FRI), as the Python test that found it.
+    let mut sc = Scenario::preset("realistic").unwrap();
+    sc.controller.law = Law::Mpc;
+    sc.sim.duration = 0.05;
+    let cfg = AgentConfig {
+        mode: ActionMode::Residual,
+        authority: Some([17.0, 16.0, 15.0, 2.4, 2.4, 2.3, 1.8, 0.56]),
+        ..AgentConfig::default()
+    };
+    let mut env = AgentEnv::new(cfg, &sc).unwrap();
+    env.reset(5, None).unwrap();
+    for _ in 0..5 {
+        let _ = env.step(&[0.1; 8]);
+    }
+}

@@ -769,6 +769,13 @@ impl Mpc {
         m.view_mut((0, 0), (n_z, n_z)).copy_from(&(a * h));
         m.view_mut((0, n_z), (n_z, n_u)).copy_from(&(b * h));
         m.view_mut((0, n_z + n_u), (n_z, 1)).copy_from(&(c * h));
+        // nalgebra's `exp` squares about `log2 |m|` times, and its norm estimates overflow
+        // to an endless loop for a non-finite or huge `m` (a diverged state: a sound
+        // linearisation over one period is of order 1). The NaN result makes `discrete` fall
+        // back instead.
+        if !m.iter().all(|x| x.is_finite()) || m.amax() > MAX_EXP_NORM {
+            return DMatrix::from_element(n, n, f64::NAN);
+        }
         m.exp()
     }
 
@@ -942,6 +949,11 @@ fn split(e: &DMatrix<f64>, n_z: usize, n_u: usize) -> (DMatrix<f64>, DMatrix<f64
         e.view((0, n_z + n_u), (n_z, 1)).column(0).into_owned(),
     )
 }
+
+/// The largest entry of `[A, B, c] h` the discretisation exponentiates (module docs of
+/// `augmented_exp`): 1e6, far beyond any flying state's (of order 1), far below where
+/// nalgebra's norm estimates of its powers overflow.
+const MAX_EXP_NORM: f64 = 1e6;
 
 /// `e^k` by repeated squaring.
 fn matrix_power(e: &DMatrix<f64>, mut k: usize) -> DMatrix<f64> {
