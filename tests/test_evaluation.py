@@ -289,7 +289,7 @@ def test_shipped_expands_per_level_and_a_shipped_policy_runs_on_two_seeds():
     for level in ("paper", "randomized"):
         names = [c.name for c in plan[level]]
         assert names == ["paper", "paper:tsk", "paper:none", "paper:oracle", "pd", "pd:kfri",
-                         "pd:oracle", "geometric", "geometric:kfri", "mpc", "tuned",
+                         "pd:oracle", "geometric", "geometric:kfri", "tuned",
                          "residual-ppo", "gains-ppo"]
     assert [(c.law, c.estimator) for c in plan["paper"][4:9]] == [
         ("pd", "none"), ("pd", "kfri"), ("pd", "oracle"), ("geometric", "none"),
@@ -297,7 +297,7 @@ def test_shipped_expands_per_level_and_a_shipped_policy_runs_on_two_seeds():
     # a name given explicitly keeps its place and its label; `shipped` adds the rest once
     plan = ev.plan(["residual-ppo", "paper", "shipped", "shipped"], ["randomized"])
     assert [c.name for c in plan["randomized"]][:3] == ["residual-ppo", "paper", "paper:tsk"]
-    assert len(plan["randomized"]) == 13
+    assert len(plan["randomized"]) == 12
     with pytest.raises(ValueError, match="labels repeat"):
         ev.plan(["paper", "paper"], ["randomized"])
     # the shipped residual policy on 2 test seeds: it runs, pairs and scores like the rest
