@@ -105,6 +105,31 @@ pub struct Sim {
     k1: Option<Vec8>,
 }
 
+/// The law `cfg` selects, built for `scenario`'s vehicle, sensing and reference (`actuator`:
+/// the scenario's, `None` when ideal).
+pub(crate) fn law_for(
+    scenario: &Scenario,
+    cfg: &crate::controller::ControllerConfig,
+    actuator: Option<&Actuator>,
+) -> AnyLaw {
+    let h = scenario.sim.control_period();
+    AnyLaw::new(
+        cfg,
+        actuator.map_or(f64::INFINITY, Actuator::collective_max),
+        scenario.actuation.tilt_limit_deg.to_radians(),
+        scenario.sensing.delay_updates(h),
+        h,
+        actuator.map(Actuator::allocation),
+        &MpcModel {
+            body: scenario.model,
+            actuation: scenario.actuation,
+            reference: scenario.reference,
+            control_period: h,
+            latency: scenario.sensing.delay_updates(h),
+        },
+    )
+}
+
 impl Sim {
     /// A validated simulation of `scenario` with its own seed.
     pub fn new(scenario: &Scenario) -> Result<Self, ConfigError> {
@@ -123,25 +148,7 @@ impl Sim {
         let estimator = AnyEstimator::from_valid(&scenario.estimator);
         let nominal = Plant::new(scenario.model);
         let actuator = Actuator::new(&scenario.actuation, scenario.sim.dt);
-        let thrust_max = actuator
-            .as_ref()
-            .map_or(f64::INFINITY, Actuator::collective_max);
-        let h = scenario.sim.control_period();
-        let law = AnyLaw::new(
-            &scenario.controller,
-            thrust_max,
-            scenario.actuation.tilt_limit_deg.to_radians(),
-            scenario.sensing.delay_updates(h),
-            h,
-            actuator.as_ref().map(Actuator::allocation),
-            &MpcModel {
-                body: scenario.model,
-                actuation: scenario.actuation,
-                reference: scenario.reference,
-                control_period: h,
-                latency: scenario.sensing.delay_updates(h),
-            },
-        );
+        let law = law_for(scenario, &scenario.controller, actuator.as_ref());
         let vectoring = match law.law() {
             // The MPC commands the rotors itself; the geometric law its thrust along z_b.
             Law::Geometric | Law::Mpc => None,

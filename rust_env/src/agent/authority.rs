@@ -5,7 +5,7 @@
 //! (`docs/environments.md`, "Residual authority").
 
 use crate::actuation::Actuator;
-use crate::controller::{computed_torque, AnyLaw, ControlLaw, Law, LawInput, MpcModel, Overrides};
+use crate::controller::{computed_torque, ControlLaw, Law, LawInput, Overrides};
 use crate::error::Termination;
 use crate::plant::{Plant, Pose};
 use crate::scenario::ValidScenario;
@@ -41,24 +41,7 @@ pub fn law_gap(scenario: &ValidScenario, seed: u64, base: Law, from_t: f64) -> L
     cfg.law = base;
     let h = scenario.sim.control_period();
     let actuator = Actuator::new(&scenario.actuation, scenario.sim.dt);
-    let thrust_max = actuator
-        .as_ref()
-        .map_or(f64::INFINITY, Actuator::collective_max);
-    let mut law = AnyLaw::new(
-        &cfg,
-        thrust_max,
-        scenario.actuation.tilt_limit_deg.to_radians(),
-        scenario.sensing.delay_updates(h),
-        h,
-        actuator.as_ref().map(Actuator::allocation),
-        &MpcModel {
-            body: scenario.model,
-            actuation: scenario.actuation,
-            reference: scenario.reference,
-            control_period: h,
-            latency: scenario.sensing.delay_updates(h),
-        },
-    );
+    let mut law = crate::sim::law_for(scenario, &cfg, actuator.as_ref());
     let ov = Overrides::nominal(&cfg);
     let nominal = Plant::new(scenario.model);
     let mut gaps: Vec<Vec8> = Vec::new();
