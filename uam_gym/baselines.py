@@ -4,8 +4,8 @@ in ``baselines/README.md`` of the source tree).
 
 >>> from uam_gym import baselines
 >>> sorted(baselines.shipped())
-['gains-ppo', 'ppo-config', 'ppo-suite-config', 'residual-ppo', 'rllib-ppo-config',
- 'sac-config', 'sac-suite-config', 'td3-config', 'tuned']
+['gains-ppo', 'ppo-config', 'ppo-law-config', 'ppo-suite-config', 'residual-ppo',
+ 'rllib-ppo-config', 'sac-config', 'sac-suite-config', 'td3-config', 'tuned']
 >>> baselines.path("residual-ppo").name
 'residual_ppo.zip'
 
@@ -47,6 +47,7 @@ FILES = {
     "td3-config": "configs/td3.yml",
     "ppo-suite-config": "configs/ppo_suite.yml",
     "sac-suite-config": "configs/sac_suite.yml",
+    "ppo-law-config": "configs/ppo_law.yml",
     "rllib-ppo-config": "configs/rllib_ppo.yml",
 }
 """Name → file under ``uam_gym/data/``."""

@@ -242,7 +242,7 @@ def _cmd_train(args: argparse.Namespace) -> int:
     from uam_gym.training import train
 
     plan = train.plan(args.env, args.algo, args.timesteps, config=args.config,
-                      n_envs=args.n_envs, scenario=args.scenario)
+                      n_envs=args.n_envs, scenario=args.scenario, base=args.base)
     for note in plan.warnings:
         print(f"uam-gym train: warning: {note}", file=sys.stderr)
     train.run(plan, args.seed, args.out, checkpoint_freq=args.checkpoint_freq,
@@ -380,6 +380,12 @@ def build_parser() -> argparse.ArgumentParser:
     t.add_argument("--scenario", choices=SCENARIOS, default=None,
                    help="level to train on (default: the config's env_kwargs.scenario, "
                    "randomized in the shipped ones)")
+    t.add_argument("--base", default=None,
+                   help="the analytic law under a residual or gain-schedule agent: a law "
+                   f"({', '.join(LAWS)}; its default gains; LAW:EST with an estimator) or "
+                   "a tuned gains file (its law, gains and estimator, e.g. a level's "
+                   "tuned-pd/s0.json; default: the config's env_kwargs.controller, else the "
+                   "paper's law)")
     t.add_argument("--n-envs", type=_positive, default=None,
                    help="environments (default: the config's n_envs)")
     t.add_argument("--checkpoint-freq", type=_positive, default=100_000,

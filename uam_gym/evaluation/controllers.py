@@ -296,7 +296,16 @@ def _policy_controller(label: str, spec: str, path: str | Path,
                for i in range(0, len(rows), POLICY_BLOCK)]
         return np.asarray(np.concatenate(act)[:n], dtype=np.float32)
 
-    return Controller(label, spec, env_id=env_id, policy=policy, member=member,
+    # The law, its gains and the estimator the policy acted on, as trained (a record
+    # without them: the paper's law with K-FRI, the environments' defaults).
+    kw = (record.get("hyperparameters") or {}).get("env_kwargs") or {}
+    under: dict[str, Any] = {k: str(kw[k]) for k in ("estimator", "post_ta")
+                             if kw.get(k) is not None}
+    base = record.get("base") or {}
+    if base.get("gains") is not None:
+        under["gains"] = {k: float(v) for k, v in base["gains"].items()}
+    return Controller(label, spec, env_id=env_id, law=str(kw.get("controller") or "paper"),
+                      policy=policy, member=member, **under,
                       action_kwargs=training_action_kwargs(path, env_id))
 
 

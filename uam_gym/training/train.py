@@ -194,6 +194,9 @@ class Plan:
     n_envs: int
     timesteps: int
     warnings: list[str] = field(default_factory=list)
+    base: dict[str, Any] | None = None
+    """The analytic law under the agent when not the config's: ``law``, and for a tuned
+    file its ``gains`` and ``estimator`` (:func:`resolve_base`)."""
 
 
 def plan(
@@ -203,11 +206,13 @@ def plan(
     config: str | Path | None = None,
     n_envs: int | None = None,
     scenario: str | None = None,
+    base: str | Path | None = None,
 ) -> Plan:
     """Checks a training run without starting it: the names, the config file and its entry,
     the budget. ``scenario`` replaces the entry's ``env_kwargs.scenario`` (the level trained
-    on). Raises ``ValueError`` / ``FileNotFoundError`` naming what is wrong; returns the
-    :class:`Plan` with its warnings (SAC/TD3 budgets that never leave ``learning_starts``)."""
+    on); ``base`` the law under the agent (:func:`resolve_base`). Raises ``ValueError`` /
+    ``FileNotFoundError`` naming what is wrong; returns the :class:`Plan` with its warnings
+    (SAC/TD3 budgets that never leave ``learning_starts``)."""
     if env not in MODE_IDS:
         raise ValueError(f"--env {env!r}: allowed {', '.join(MODE_IDS)}")
     if algo not in ALGOS:
@@ -241,7 +246,38 @@ def plan(
         if steps <= starts:
             notes.append(f"{steps} timesteps <= learning_starts = {starts}: {algo.upper()} "
                          "only collects random actions and never updates its networks")
-    return Plan(env_id, algo, cfg_path, hp, n, steps, notes)
+    under = None
+    if base is not None:
+        if env == "direct":
+            raise ValueError("--base: the direct env has no law under the agent")
+        under = resolve_base(base)
+        kw = {**dict(hp.get("env_kwargs") or {}), "controller": under["law"]}
+        if "estimator" in under:
+            kw["estimator"] = under["estimator"]
+        hp["env_kwargs"] = kw
+    return Plan(env_id, algo, cfg_path, hp, n, steps, notes, under)
+
+
+def resolve_base(base: str | Path) -> dict[str, Any]:
+    """The law under the agent: a law name (its default gains; ``pd``, ``geometric``, ...,
+    optionally with an estimator: ``paper:kfri``) or a ``uam-gym tune`` result (its law,
+    gains and estimator, e.g. a level's shipped ``tuned-pd/s0.json``), so that a residual can
+    ride on the level's best analytic law."""
+    from uam_gym.evaluation.controllers import load_tuned
+
+    law, _, est = str(base).partition(":")
+    if law in _config.LAWS:
+        if est and est not in _config.ESTIMATORS:
+            raise ValueError(f"--base {str(base)!r}: estimator {est!r}: allowed "
+                             f"{', '.join(_config.ESTIMATORS)}")
+        return {"law": law, **({"estimator": est} if est else {})}
+    path = Path(base)
+    if not path.is_file():
+        raise ValueError(f"--base {str(base)!r}: not a law ({', '.join(_config.LAWS)}) "
+                         "nor a tuned gains file")
+    law, gains = load_tuned(path)
+    est = str(json.loads(path.read_text()).get("estimator", "none"))
+    return {"law": law, "gains": gains, "estimator": est, "file": path.name}
 
 
 def train(
@@ -257,6 +293,7 @@ def train(
     verbose: int = 0,
     command: str | None = None,
     scenario: str | None = None,
+    base: str | Path | None = None,
 ) -> Path:
     """Trains ``algo`` on ``env`` (``residual`` or ``gains``) and returns the saved zip.
 
@@ -264,7 +301,7 @@ def train(
     ``tb/`` (tensorboard), ``config.yml`` (the hyperparameters used) and ``train.json``
     (command, seed, steps, wall time, versions). :func:`plan` then :func:`run`.
     """
-    p = plan(env, algo, timesteps, config, n_envs, scenario)
+    p = plan(env, algo, timesteps, config, n_envs, scenario, base)
     for note in p.warnings:
         warnings.warn(note, stacklevel=2)
     return run(p, seed, out, checkpoint_freq=checkpoint_freq, progress_bar=progress_bar,
@@ -298,7 +335,13 @@ def run(
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
 
-    venv = UAMSB3VecEnv(env_id, num_envs=n, seed=seed, **dict(hp.get("env_kwargs") or {}))
+    env_kw = dict(hp.get("env_kwargs") or {})
+    if p.base is not None and "gains" in p.base:
+        from uam_gym.evaluation.controllers import tuned_scenario
+
+        env_kw["scenario"] = tuned_scenario(str(env_kw.get("scenario", "randomized")),
+                                            p.base["gains"], p.base["law"])
+    venv = UAMSB3VecEnv(env_id, num_envs=n, seed=seed, **env_kw)
     # The record states the observation and authority the policy was trained with (the
     # level's defaults resolved), so that its evaluation builds the same spaces.
     hp = dict(hp, env_kwargs={**resolved_kwargs(venv), **dict(hp.get("env_kwargs") or {})})
@@ -332,6 +375,7 @@ def run(
         "n_envs": n,
         "config": str(cfg_path),
         "hyperparameters": dict(hp, n_envs=n, n_timesteps=steps),
+        **({} if p.base is None else {"base": p.base}),
         "wall_time_s": round(wall, 1),
         "steps_per_s": round(model.num_timesteps / wall, 1),
         "versions": {"python": platform.python_version(), "stable_baselines3": sb3.__version__,
