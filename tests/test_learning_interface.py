@@ -345,3 +345,60 @@ def test_a_shipped_hardware_policy_loads_with_its_training_observation():
     assert act.shape == (2, 8)
     obs, *_ = env.step(act)
     assert obs.shape == (2, 36)
+
+
+# --- a learned controller on any law (uam-gym train --base) ---------------------------------
+
+def test_train_base_takes_a_law_an_estimator_or_a_tuned_file():
+    from uam_gym import baselines
+    from uam_gym.training import train
+
+    assert train.resolve_base("geometric") == {"law": "geometric"}
+    assert train.resolve_base("paper:kfri") == {"law": "paper", "estimator": "kfri"}
+    tuned = dict(baselines.for_level("realistic")["tuned-pd"])["s0"]
+    base = train.resolve_base(tuned)
+    assert base["law"] == "pd" and base["estimator"] == "none"
+    assert base["gains"] == ctl.load_gains(tuned)
+    for bad, what in [("lqr", "not a law"), ("pd:kalman", "estimator 'kalman'")]:
+        with pytest.raises(ValueError, match=what):
+            train.resolve_base(bad)
+    p = train.plan("residual", "ppo", 10, config="ppo-law", base=tuned)
+    kw = p.hyperparameters["env_kwargs"]
+    assert (kw["controller"], kw["estimator"], p.base["gains"]) == ("pd", "none", base["gains"])
+    with pytest.raises(ValueError, match="direct env has no law"):
+        train.plan("direct", "ppo", 10, config="ppo-law", base="pd")
+
+
+def test_a_residual_trained_on_a_tuned_law_is_evaluated_on_that_law():
+    # The shipped residual on realistic's tuned PD: its evaluation environment is the tuned
+    # PD's own (law, gains, estimator), so its zero action is that controller.
+    c = ctl.parse_controllers("residual-law-ppo", "realistic")[0]
+    ref = ctl.parse_controller("tuned-pd", "realistic")
+    kw, want = c.env_kwargs("realistic"), ref.env_kwargs("realistic")
+    assert (c.law, c.estimator) == ("pd", "none")
+    assert kw["scenario"] == want["scenario"]
+    assert kw["scenario"]["controller"]["pd"] == want["scenario"]["controller"]["pd"]
+    assert kw["controller"] == want["controller"] == "pd"
+    assert kw["estimator"] == want["estimator"] == "none"
+    assert kw["authority"] == [4.0, 4.0, 4.0, 0.5, 0.5, 0.5, 0.5, 0.5]
+    # and on underactuated, the geometric cascade with its default gains
+    g = ctl.parse_controllers("residual-law-ppo", "underactuated")[0]
+    assert (g.law, g.estimator, g.gains) == ("geometric", "none", None)
+
+
+def test_a_policy_without_its_optimizer_state_acts_the_same_at_a_third_of_the_size(tmp_path):
+    from uam_gym import baselines
+    from uam_gym.training.train import strip_optimizer
+
+    src = dict(baselines.for_level("realistic")["residual-ppo"])["s0"]
+    full = ctl.load_sb3(src)
+    assert full.policy.optimizer.state_dict()["state"], "the shipped zip keeps Adam's moments"
+    dst = strip_optimizer(src, tmp_path / "p.zip")
+    small = ctl.load_sb3(dst)
+    assert not small.policy.optimizer.state_dict()["state"]
+    assert dst.stat().st_size < 0.45 * src.stat().st_size
+    obs = np.random.default_rng(0).normal(size=(16, full.observation_space.shape[0]))
+    obs = obs.astype(np.float32)
+    a, _ = full.predict(obs, deterministic=True)
+    b, _ = small.predict(obs, deterministic=True)
+    np.testing.assert_array_equal(a, b)

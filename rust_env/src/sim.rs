@@ -11,7 +11,7 @@ use crate::controller::{
 };
 use crate::disturbance::{EvalCache, ExternalDisturbance, PayloadStep, SineGrid};
 use crate::error::{ConfigError, Loc, Termination};
-use crate::estimator::{AnyEstimator, Estimator, EstimatorInput, EstimatorKind};
+use crate::estimator::{AnyEstimator, Estimator, EstimatorInput, EstimatorKind, OutputFilter};
 use crate::metrics::{Metrics, MetricsAccumulator, Sample};
 use crate::plant::{cholesky_in_place, cholesky_solve, Dynamics, MassFactor, Plant, Pose, State};
 use crate::reference::RefSample;
@@ -92,6 +92,8 @@ pub struct Sim {
     payload_step: u64,
     fault_step: u64,
     estimator: AnyEstimator,
+    /// The low-pass between the estimator and the law (`estimator.output_tau_s`).
+    d_hat_filter: OutputFilter,
     /// The control law.
     law: AnyLaw,
     state: State,
@@ -175,6 +177,10 @@ impl Sim {
             payload_step: u64::MAX,
             fault_step: u64::MAX,
             estimator,
+            d_hat_filter: OutputFilter::new(
+                scenario.estimator.output_tau_s,
+                scenario.sim.control_period(),
+            ),
             law,
             state: State::default(),
             step: 0,
@@ -211,6 +217,7 @@ impl Sim {
         let xi_dot = Vec8::from_fn(|k, _| ini.xi_dot[k] + offset(ini.xi_dot_offset[k]));
         self.state = State { xi, xi_dot };
         self.estimator.reset();
+        self.d_hat_filter.reset();
         self.law.reset();
         self.step = 0;
         self.terminated = None;
@@ -634,7 +641,7 @@ impl Sim {
             dt: sim.dt * sim.control_divisor as f64,
             d_true: &d_oracle,
         });
-        (d_hat, d_ext)
+        (self.d_hat_filter.apply(&d_hat), d_ext)
     }
 
     /// Shape the law's generalised force for the vehicle. Quadrotor with `paper` or `pd`:

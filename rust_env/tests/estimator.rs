@@ -933,3 +933,23 @@ fn estimators_are_send_sync_clone() {
     check::<AnyEstimator>();
     check::<TskEstimator>();
 }
+
+#[test]
+fn output_filter_step_response_by_hand() {
+    // tau = 0.05 s stepped every 0.01 s: after the first input (passed through) a unit step
+    // reaches 1 - e^(-n 0.2) after n more steps; tau = 0 is the identity.
+    use uam_env::estimator::OutputFilter;
+    let mut f = OutputFilter::new(0.05, 0.01);
+    assert_eq!(f.apply(&Vec8::zeros()), Vec8::zeros());
+    for n in 1..=20 {
+        let y = f.apply(&Vec8::repeat(1.0));
+        let want = 1.0 - (-0.2 * n as f64).exp();
+        assert!(close(y[3], want, 1e-12), "step {n}: {} vs {want}", y[3]);
+    }
+    f.reset();
+    assert_eq!(f.apply(&Vec8::repeat(2.5)), Vec8::repeat(2.5));
+    let mut id = OutputFilter::new(0.0, 0.01);
+    for v in [1.0, -3.0, 7.5] {
+        assert_eq!(id.apply(&Vec8::repeat(v)), Vec8::repeat(v));
+    }
+}

@@ -545,3 +545,62 @@ fn the_tilt_bound_is_validated_and_off_for_the_ideal_actuation_unless_given() {
     let paper = Scenario::paper().to_toml_string().unwrap();
     assert!(!paper.contains("max_tilt"));
 }
+
+#[test]
+fn the_estimate_the_law_receives_is_the_estimators_low_passed_by_output_tau_s() {
+    // Replays a run with `estimator.output_tau_s = 0.02`: an estimator fed each update's
+    // errors gives the raw estimate, and the first-order low-pass written out here
+    // (y += (1 - e^(-T/tau)) (x - y), from the first raw value) must give every d_hat the
+    // run reported and the law used. Then the filter is not the identity: the raw and the
+    // filtered estimate part by more than the tolerance.
+    let mut sc = divisor_scenario(2);
+    let tau = 0.02;
+    sc.estimator.output_tau_s = tau;
+    let period = sc.sim.dt * 2.0;
+    let plant = uam_env::plant::Plant::new(sc.model);
+    let mut est = uam_env::estimator::AnyEstimator::new(&sc.estimator).unwrap();
+    let mut sim = Sim::new(&sc).unwrap();
+    let mut records = Vec::new();
+    sim.run(&Overrides::nominal(&sc.controller), |r| records.push(*r))
+        .unwrap();
+    let a = 1.0 - (-period / tau).exp();
+    let mut y: Option<uam_env::types::Vec8> = None;
+    let mut parted = 0.0_f64;
+    for (k, rec) in records.iter().enumerate() {
+        let m = plant.dynamics(&rec.state.xi, &rec.state.xi_dot).m;
+        let minv_delta = m.lu().solve(&rec.terms.delta).unwrap();
+        let raw = uam_env::estimator::Estimator::step(
+            &mut est,
+            &uam_env::estimator::EstimatorInput {
+                eps1: &rec.terms.eps1,
+                eps2: &rec.terms.eps2,
+                minv_delta: &minv_delta,
+                gamma_scale: 1.0,
+                dt: period,
+                d_true: &rec.d,
+            },
+        );
+        let f = match y {
+            None => raw,
+            Some(prev) => prev + (raw - prev) * a,
+        };
+        y = Some(f);
+        assert!(
+            (f - rec.d_hat).amax() <= 1e-9 * (1.0 + f.amax()),
+            "update {k}: filtered {f} vs the run's {}",
+            rec.d_hat
+        );
+        parted = parted.max((raw - f).amax());
+    }
+    assert!(parted > 1e-3, "raw and filtered estimates never parted: {parted}");
+}
+
+#[test]
+fn a_negative_or_huge_output_time_constant_is_refused_by_name() {
+    for bad in [-0.01, f64::NAN, 2e3] {
+        let mut sc = Scenario::paper();
+        sc.estimator.output_tau_s = bad;
+        let err = Sim::new(&sc).err().expect("refused");
+        assert_eq!(err.field(), "estimator.output_tau_s", "{err}");
+    }
+}

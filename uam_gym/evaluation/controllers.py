@@ -132,6 +132,10 @@ def training_action_kwargs(path: str | Path, env_id: str = RESIDUAL_ID) -> dict[
     return out
 
 
+LAW_OPTIONAL_GAINS: dict[str, tuple[str, ...]] = {"paper": ("t_floor",)}
+"""Gains a tuned file of that law may hold (the paper's ``t_floor``: searched by the
+absolute objective only); a file without them keeps the scenario's."""
+
 LAW_GAINS: dict[str, tuple[str, ...]] = {
     "paper": TUNED_KEYS,
     "pd": ("omega_position", "omega_attitude", "omega_joint", "zeta", "ki_ratio", "gamma_scale"),
@@ -160,9 +164,11 @@ def tuned_scenario(scenario: str, gains: Mapping[str, float], law: str = "paper"
     sc = json.loads(_core.default_scenario(scenario))
     ctrl = sc["controller"]
     if law == "paper":
-        for k in ("rho_1", "rho_2", "s_hold"):
+        for k in ("rho_1", "rho_2", "s_hold", "t_floor"):
             if k in gains:
                 ctrl[k] = float(gains[k])
+        # the core allows no s_hold below the floor of the time to go
+        ctrl["s_hold"] = max(ctrl["s_hold"], ctrl["t_floor"])
     elif law == "mpc":
         ctrl["law"] = law
         d = _core.DEFAULT_LAW_GAINS["mpc"]
@@ -215,7 +221,8 @@ def load_tuned(path: str | Path) -> tuple[str, dict[str, float]]:
     if missing:
         raise ValueError(f"{path}: no {', '.join(missing)} (a {law} result has "
                          f"{', '.join(keys)})")
-    return law, {k: float(data[k]) for k in keys}
+    optional = [k for k in LAW_OPTIONAL_GAINS.get(law, ()) if k in data]
+    return law, {k: float(data[k]) for k in (*keys, *optional)}
 
 
 def load_gains(path: str | Path) -> dict[str, float]:

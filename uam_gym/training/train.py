@@ -385,3 +385,31 @@ def run(
     print(f"trained {model.num_timesteps} steps in {wall:.0f} s "
           f"({model.num_timesteps / wall:.0f} steps/s); wrote {path}", file=sys.stderr)
     return path
+
+
+def strip_optimizer(src: str | Path, dst: str | Path) -> Path:
+    """Writes the SB3 zip ``src`` to ``dst`` without its optimizers' moments: the policy
+    acts the same (its weights are untouched) and ``ALGO.load`` still reads it (each
+    optimizer is there, freshly built over the same parameters, with no state), at about a
+    third of the size. What the package ships; a training run keeps its full ``model.zip``
+    to resume from."""
+    import torch
+
+    from uam_gym.evaluation.controllers import load_sb3
+
+    model = load_sb3(src)
+
+    def fresh(opt: torch.optim.Optimizer) -> torch.optim.Optimizer:
+        return type(opt)([{"params": g["params"]} for g in opt.param_groups], **opt.defaults)
+
+    owners = [model.policy, getattr(model.policy, "actor", None),
+              getattr(model.policy, "critic", None)]
+    for owner in owners:
+        if isinstance(getattr(owner, "optimizer", None), torch.optim.Optimizer):
+            owner.optimizer = fresh(owner.optimizer)
+    if isinstance(getattr(model, "ent_coef_optimizer", None), torch.optim.Optimizer):
+        model.ent_coef_optimizer = fresh(model.ent_coef_optimizer)
+    dst = Path(dst)
+    dst.parent.mkdir(parents=True, exist_ok=True)
+    model.save(dst)
+    return dst

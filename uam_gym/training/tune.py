@@ -1,9 +1,10 @@
 """``uam-gym tune``: the analytic controller's gains tuned with Optuna on training seeds.
 
 A benchmark that compares a learned policy only with the paper's hand-set gains flatters the
-policy; this tunes ``rho_1``, ``rho_2`` (E14/E17), ``s_hold`` (the post-``t_a`` time to go)
-and a scale on the estimator's ``Gamma`` (E18) for the same criterion the learned policies are
-judged by: the steady-state position and joint RMSE on the randomised scenario.
+policy; this tunes ``rho_1``, ``rho_2`` (E14/E17), ``s_hold`` (the post-``t_a`` time to go),
+a scale on the estimator's ``Gamma`` (E18) and, with the absolute objective, the law's
+``t_floor``, for the same criterion the learned policies are judged by: the steady-state
+position and joint RMSE on the randomised scenario.
 
 Objective (lower is better), over the tuning seeds, each episode paired with the paper
 controller's episode of the same seed::
@@ -61,9 +62,16 @@ SPACE = {
 }
 """Search ranges. The paper's values: rho_1 = 3.5, rho_2 = 3, s_hold = 0.5 (our default),
 gamma_scale = 1."""
-WIDE_SPACE = {**SPACE, "gamma_scale": (0.001, 10.0)}
-"""The absolute objective's ranges: Gamma scales down to 0.001."""
+WIDE_SPACE = {**SPACE, "rho_1": (0.3, 12.0), "rho_2": (0.3, 12.0), "t_floor": (0.01, 1.0),
+              "gamma_scale": (0.001, 10.0)}
+"""The absolute objective's ranges: ``rho`` down to 0.3, the law's own ``t_floor`` (the floor
+of the time to go in E13-E17; the paper's 0.01 s makes the gain ``rho / t_floor`` 350 s^-1 at
+``t_a``, which under 1 ms of latency ends 30 % of the episodes there) up to 1 s, and Gamma
+scales down to 0.001. ``s_hold`` below ``t_floor`` is raised to it (the core allows no
+less)."""
 PAPER = {"rho_1": 3.5, "rho_2": 3.0, "s_hold": 0.5, "gamma_scale": 1.0}
+PAPER_T_FLOOR = 0.01
+"""The paper's ``t_floor`` (s): the first trial of a study that searches it."""
 TERMINATION_COST = 100.0
 """Objective of a terminated episode (the paper's gains score 1 per episode); the absolute
 objective's ranges from it (terminated at ``T``) to twice it (at 0)."""
@@ -105,7 +113,7 @@ as for the other laws."""
 def law_defaults(law: str) -> dict[str, float]:
     """The core's default gains of ``law`` in the tuner's terms (the first trial)."""
     if law == "paper":
-        return dict(PAPER)
+        return {**PAPER, "t_floor": PAPER_T_FLOOR}
     d = _core.DEFAULT_LAW_GAINS[law]
     if law == "mpc":
         return {"q_position": d["q_xi"][0], "q_attitude": d["q_xi"][3],
@@ -209,7 +217,7 @@ def tune(
         raise ValueError(f"law = {law!r}: allowed {', '.join(_config.LAWS)}")
     space = search_space(law, objective, estimator)
     first = law_defaults(law)
-    fixed = {k: v for k, v in first.items() if k not in space}
+    fixed = {k: v for k, v in first.items() if k not in space and k != "t_floor"}
     duration = _duration(scenario)
 
     if isinstance(parallel, bool) or not isinstance(parallel, int) or parallel < 1:

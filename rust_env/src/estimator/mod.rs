@@ -111,6 +111,10 @@ pub struct EstimatorConfig {
     pub max_rules: usize,
     /// Adaptive gains `Gamma_i > 0` per channel (E18). Default [`DEFAULT_GAMMA`].
     pub gamma: [f64; NDOF],
+    /// Time constant (s) of a first-order low-pass on the estimate the law receives
+    /// ([`OutputFilter`]); 0 (the default, the paper's) passes `d_hat` through. The
+    /// adaptation (E18) runs on the unfiltered estimator either way.
+    pub output_tau_s: f64,
 }
 
 impl Default for EstimatorConfig {
@@ -123,6 +127,7 @@ impl Default for EstimatorConfig {
             mu_max: 0.5,
             max_rules: 4096,
             gamma: DEFAULT_GAMMA,
+            output_tau_s: 0.0,
         }
     }
 }
@@ -161,7 +166,46 @@ pub(crate) fn validate_common(
     for (i, &g) in cfg.gamma.iter().enumerate() {
         check::positive(&format!("{}[{i}]", join(prefix, "gamma")), g)?;
     }
+    check::in_closed(&join(prefix, "output_tau_s"), cfg.output_tau_s, 0.0, 1e3)?;
     Ok(())
+}
+
+/// The first-order low-pass `y_k = y_{k-1} + a (x_k - y_{k-1})`, `a = 1 - exp(-dt / tau)`
+/// (the exact discretisation of `tau y' = x - y` for `x` held over the step), started at
+/// its first input; `tau = 0` passes the input through. What a practitioner puts between
+/// an estimator and a law on hardware: the adaptive estimate then cannot move faster
+/// than the actuators and the latency can follow.
+#[derive(Debug, Clone)]
+pub struct OutputFilter {
+    a: f64,
+    y: Option<Vec8>,
+}
+
+impl OutputFilter {
+    /// A filter of time constant `tau_s` (s, `>= 0`) stepped every `dt` (s, `> 0`).
+    pub fn new(tau_s: f64, dt: f64) -> Self {
+        let a = if tau_s > 0.0 {
+            -(-dt / tau_s).exp_m1()
+        } else {
+            1.0
+        };
+        OutputFilter { a, y: None }
+    }
+
+    /// The filtered value after input `x`.
+    pub fn apply(&mut self, x: &Vec8) -> Vec8 {
+        let y = match self.y {
+            Some(y) if self.a < 1.0 => y + (x - y) * self.a,
+            _ => *x,
+        };
+        self.y = Some(y);
+        y
+    }
+
+    /// Forgets the state: the next input passes through.
+    pub fn reset(&mut self) {
+        self.y = None;
+    }
 }
 
 impl EstimatorConfig {
@@ -173,7 +217,8 @@ impl EstimatorConfig {
     /// - `1 <= k <= ` the initial rule count `sigma1_sets.len() * sigma2_sets.len()` (`prefix.k`);
     /// - `mu_max` in `[0, 1]` (`prefix.mu_max`);
     /// - the initial rule count `<= max_rules <=` [`MAX_RULES_LIMIT`] (`prefix.max_rules`);
-    /// - each `gamma[i]` finite and `> 0` (`prefix.gamma[i]`).
+    /// - each `gamma[i]` finite and `> 0` (`prefix.gamma[i]`);
+    /// - `output_tau_s` in `[0, 1000]` s (`prefix.output_tau_s`).
     pub fn validate(&self, prefix: &str) -> Result<(), ConfigError> {
         for (name, sets) in [
             ("sigma1_sets", &self.sigma1_sets),
