@@ -10,7 +10,7 @@ import numpy as np
 import pytest
 
 import uam_gym
-from uam_gym import ConfigError, _config
+from uam_gym import ConfigError, _config, baselines
 from uam_gym.evaluation import controllers, episodes
 
 
@@ -147,8 +147,8 @@ def test_an_mpc_study_searches_weights_and_horizon(tmp_path):
                                              ("actuated", "tuned-pd"), ("realistic", "tuned-pd"),
                                              ("underactuated", "geometric"),
                                              ("underactuated", "tuned-geometric"),
-                                             ("delayed", "pd"), ("limited", "geometric"),
-                                             ("hard", "mpc")])
+                                             ("delayed", "pd"), ("delayed", "tuned"),
+                                             ("limited", "geometric"), ("hard", "mpc")])
 def test_an_analytic_law_flies_the_hardware_level(level, spec):
     # The levels' witnesses (the shipped tuned laws, the MPC on `hard`) and the laws'
     # defaults, kept alive on three test seeds for the whole 40-s episode (the paper's law
@@ -162,3 +162,23 @@ def test_an_analytic_law_flies_the_hardware_level(level, spec):
         m = o["metrics"]
         assert m["t_end"] == pytest.approx(40.0)
         assert np.isfinite(m["steady_state_rmse"]["x"])
+
+
+def test_the_paper_laws_own_t_floor_flies_the_delayed_rung():
+    # On `delayed` the paper's law dies at t_a (the gain rho / t_floor = 350 s^-1 against
+    # 1 ms of latency): seed 2010 terminates with the paper's t_floor = 0.01 s and lasts
+    # with 0.1 s, all else the paper's; the tuned file searched t_floor and carries it.
+    def lasted(t_floor):
+        gains = {"rho_1": 3.5, "rho_2": 3.0, "s_hold": 0.5, "gamma_scale": 1.0,
+                 "t_floor": t_floor}
+        c = controllers.Controller("p", "tuned", estimator="kfri", gains=gains)
+        return episodes.run_episodes(c, "delayed", [2010])[0]["terminated_reason"] is None
+
+    assert not lasted(0.01) and lasted(0.1)
+    law, gains = controllers.load_tuned(
+        dict(baselines.for_level("delayed")["tuned"])["s0"])
+    assert law == "paper" and 0.01 < gains["t_floor"] <= 1.0
+    sc = controllers.tuned_scenario("delayed", {**gains, "s_hold": 0.001}, "paper")
+    assert sc["controller"]["t_floor"] == gains["t_floor"]
+    assert sc["controller"]["s_hold"] == gains["t_floor"]  # raised to the floor
+

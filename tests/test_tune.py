@@ -1,5 +1,6 @@
 """The tuning objective against hand-computed values, and a tiny study on a hardware level."""
 
+import csv
 import json
 import math
 
@@ -47,3 +48,9 @@ def test_absolute_study_on_a_hardware_level(tmp_path):
     assert 100.0 < res["paper_reference"]["objective"] <= 200.0
     lo, hi = tune.WIDE_SPACE["gamma_scale"]
     assert lo <= best["best_params"]["gamma_scale"] <= hi and lo == 0.001
+    # the absolute study searches the law's own t_floor, from the paper's 0.01 s (trial 0)
+    assert set(best["best_params"]) == {"rho_1", "rho_2", "s_hold", "gamma_scale", "t_floor"}
+    assert tune.WIDE_SPACE["t_floor"] == (0.01, 1.0) and tune.WIDE_SPACE["rho_1"][0] == 0.3
+    with open(tmp_path / "trials.csv") as f:
+        first = next(csv.DictReader(f))
+    assert float(first["t_floor"]) == 0.01 and float(first["rho_1"]) == 3.5
