@@ -19,7 +19,7 @@ def test_every_shipped_name_is_a_file_inside_the_package():
     files = baselines.shipped()
     assert set(files) == {"tuned", "residual-ppo", "gains-ppo", "ppo-config", "sac-config",
                           "td3-config", "rllib-ppo-config", "ppo-suite-config",
-                          "sac-suite-config"}
+                          "sac-suite-config", "ppo-law-config"}
     for name, path in files.items():
         assert path.is_file(), name
         assert path.resolve().is_relative_to(PACKAGE / "data"), path

@@ -322,8 +322,10 @@ def test_the_hardware_levels_ship_their_own_baselines():
         laws = {"actuated": {"tuned-pd"}, "realistic": {"tuned-pd", "tuned-geometric"},
                 "underactuated": {"tuned-geometric"},
                 "hard": {"tuned-pd", "tuned-geometric"}}
+        learned = {"realistic": {"residual-law-ppo", "direct-ppo"},
+                   "underactuated": {"residual-law-ppo"}}
         assert set(have) == {"tuned", "residual-ppo", "gains-ppo", "sac-residual",
-                             *laws[level]}, level
+                             *laws[level], *learned.get(level, ())}, level
         for method in laws[level]:
             best = json.loads(have[method][0][1].read_text())
             assert (best["law"], best["scenario"]) == (method[len("tuned-"):], level)
@@ -332,6 +334,8 @@ def test_the_hardware_levels_ship_their_own_baselines():
         seeds = ["s0", "s16", "s32"] if level == "realistic" else ["s0"]
         for method in ("residual-ppo", "gains-ppo", "sac-residual"):
             assert [t for t, _ in have[method]] == seeds, (level, method)
+        if "residual-law-ppo" in have:
+            assert [t for t, _ in have["residual-law-ppo"]] == ["s0", "s16", "s32"]
         best = json.loads(have["tuned"][0][1].read_text())
         assert best["scenario"] == level and best["objective_kind"] == "absolute"
     # a realistic gain schedule acts on the gain range it was trained with, on 2 test seeds
@@ -353,7 +357,7 @@ def test_a_level_without_a_method_says_where_it_is_shipped(monkeypatch):
 
     monkeypatch.setattr(_core, "PRESETS", [*_core.PRESETS, "moon"], raising=False)
     with pytest.raises(ValueError, match=r"no shipped 'residual-ppo' for level 'moon'.*"
-                       r"shipped for paper, randomized, actuated, realistic, underactuated, "
+                       r"shipped for paper, randomized, delayed, actuated, realistic, underactuated, "
                        r"hard: residual-ppo@LEVEL"):
         ev.parse_controllers("residual-ppo", "moon")
     # METHOD@LEVEL takes another level's baseline
