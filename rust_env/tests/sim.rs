@@ -592,7 +592,10 @@ fn the_estimate_the_law_receives_is_the_estimators_low_passed_by_output_tau_s() 
         );
         parted = parted.max((raw - f).amax());
     }
-    assert!(parted > 1e-3, "raw and filtered estimates never parted: {parted}");
+    assert!(
+        parted > 1e-3,
+        "raw and filtered estimates never parted: {parted}"
+    );
 }
 
 #[test]
@@ -600,7 +603,9 @@ fn a_negative_or_huge_output_time_constant_is_refused_by_name() {
     for bad in [-0.01, f64::NAN, 2e3] {
         let mut sc = Scenario::paper();
         sc.estimator.output_tau_s = bad;
-        let err = Sim::new(&sc).err().expect("refused");
+        let Err(err) = Sim::new(&sc) else {
+            panic!("output_tau_s = {bad} was accepted");
+        };
         assert_eq!(err.field(), "estimator.output_tau_s", "{err}");
     }
 }
