@@ -357,8 +357,8 @@ def test_a_level_without_a_method_says_where_it_is_shipped(monkeypatch):
 
     monkeypatch.setattr(_core, "PRESETS", [*_core.PRESETS, "moon"], raising=False)
     with pytest.raises(ValueError, match=r"no shipped 'residual-ppo' for level 'moon'.*"
-                       r"shipped for paper, randomized, delayed, actuated, realistic, underactuated, "
-                       r"hard: residual-ppo@LEVEL"):
+                       r"shipped for paper, randomized, delayed, actuated, realistic, "
+                       r"underactuated, hard: residual-ppo@LEVEL"):
         ev.parse_controllers("residual-ppo", "moon")
     # METHOD@LEVEL takes another level's baseline
     (c,) = ev.parse_controllers("residual-ppo@randomized", "moon")
