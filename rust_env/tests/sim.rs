@@ -281,6 +281,29 @@ fn estimator_period_is_dt_times_control_divisor() {
     assert_eq!(b.d_hat, c.d_hat * 2.0);
 }
 
+/// A separate estimator stepped on one update of a run: its errors and `M^-1 delta` at the
+/// update's state (the plant without mismatch), `gamma_scale` 1, period `period`.
+fn replay_estimate(
+    est: &mut uam_env::estimator::AnyEstimator,
+    plant: &uam_env::plant::Plant,
+    rec: &uam_env::sim::ControlRecord,
+    period: f64,
+) -> uam_env::types::Vec8 {
+    let m = plant.dynamics(&rec.state.xi, &rec.state.xi_dot).m;
+    let minv_delta = m.lu().solve(&rec.terms.delta).unwrap();
+    uam_env::estimator::Estimator::step(
+        est,
+        &uam_env::estimator::EstimatorInput {
+            eps1: &rec.terms.eps1,
+            eps2: &rec.terms.eps2,
+            minv_delta: &minv_delta,
+            gamma_scale: 1.0,
+            dt: period,
+            d_true: &rec.d,
+        },
+    )
+}
+
 #[test]
 fn control_updates_every_divisor_steps_hold_tau_and_step_the_estimator_at_that_period() {
     // Replays a divisor-3 run: (1) the updates happen at t = k * 3 dt; (2) between them the
@@ -311,19 +334,7 @@ fn control_updates_every_divisor_steps_hold_tau_and_step_the_estimator_at_that_p
             rec.t
         );
         // (3) The estimator at period dt * divisor.
-        let m = plant.dynamics(&rec.state.xi, &rec.state.xi_dot).m;
-        let minv_delta = m.lu().solve(&rec.terms.delta).unwrap();
-        let d_hat = uam_env::estimator::Estimator::step(
-            &mut est,
-            &uam_env::estimator::EstimatorInput {
-                eps1: &rec.terms.eps1,
-                eps2: &rec.terms.eps2,
-                minv_delta: &minv_delta,
-                gamma_scale: 1.0,
-                dt: period,
-                d_true: &rec.d,
-            },
-        );
+        let d_hat = replay_estimate(&mut est, &plant, rec, period);
         assert!(
             (d_hat - rec.d_hat).amax() <= 1e-9 * (1.0 + rec.d_hat.amax()),
             "update {k}: replayed d_hat {d_hat} vs the run's {}",
@@ -567,19 +578,7 @@ fn the_estimate_the_law_receives_is_the_estimators_low_passed_by_output_tau_s() 
     let mut y: Option<uam_env::types::Vec8> = None;
     let mut parted = 0.0_f64;
     for (k, rec) in records.iter().enumerate() {
-        let m = plant.dynamics(&rec.state.xi, &rec.state.xi_dot).m;
-        let minv_delta = m.lu().solve(&rec.terms.delta).unwrap();
-        let raw = uam_env::estimator::Estimator::step(
-            &mut est,
-            &uam_env::estimator::EstimatorInput {
-                eps1: &rec.terms.eps1,
-                eps2: &rec.terms.eps2,
-                minv_delta: &minv_delta,
-                gamma_scale: 1.0,
-                dt: period,
-                d_true: &rec.d,
-            },
-        );
+        let raw = replay_estimate(&mut est, &plant, rec, period);
         let f = match y {
             None => raw,
             Some(prev) => prev + (raw - prev) * a,

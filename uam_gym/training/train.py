@@ -263,7 +263,7 @@ def resolve_base(base: str | Path) -> dict[str, Any]:
     optionally with an estimator: ``paper:kfri``) or a ``uam-gym tune`` result (its law,
     gains and estimator, e.g. a level's shipped ``tuned-pd/s0.json``), so that a residual can
     ride on the level's best analytic law."""
-    from uam_gym.evaluation.controllers import load_tuned
+    from uam_gym.evaluation.controllers import _tuned_estimator, load_tuned
 
     law, _, est = str(base).partition(":")
     if law in _config.LAWS:
@@ -276,8 +276,7 @@ def resolve_base(base: str | Path) -> dict[str, Any]:
         raise ValueError(f"--base {str(base)!r}: not a law ({', '.join(_config.LAWS)}) "
                          "nor a tuned gains file")
     law, gains = load_tuned(path)
-    est = str(json.loads(path.read_text()).get("estimator", "none"))
-    return {"law": law, "gains": gains, "estimator": est, "file": path.name}
+    return {"law": law, "gains": gains, "estimator": _tuned_estimator(path), "file": path.name}
 
 
 def train(
