@@ -271,7 +271,9 @@ def test_level_authority_expresses_the_measured_law_gap_on_realistic():
 def worst_running_reward(w: dict, act_dim: int) -> float:
     cost = (w["eps1"] + w["eps2"]) * 8 * _core.ERR_CLIP**2 + (w["action"]
                                                              + 4 * w["action_rate"]) * act_dim
-    return w["alive"] - min(cost, w.get("cost_cap", np.inf))
+    cap = w.get("cost_cap", np.inf)
+    bounded = cap * cost / (cost + cap) if w.get("cap_shape") == "smooth" else min(cost, cap)
+    return w["alive"] - bounded
 
 
 @pytest.mark.parametrize("level", ["actuated", "realistic", "underactuated", "hard"])
@@ -305,6 +307,43 @@ def test_lasting_longer_never_scores_worse_on_a_terminating_episode():
     # The old reward: terminating at the first step would have scored better than lasting.
     legacy = rewards["legacy"]
     assert legacy.sum() < legacy[0] - _core.LEGACY_REWARD_WEIGHTS["termination"]
+
+
+@pytest.mark.parametrize("level", ["actuated", "realistic", "underactuated", "hard"])
+def test_smooth_cap_keeps_every_running_step_at_zero_or_above(level):
+    i = gym.make(DIRECT, scenario=level, reward_weights={"cap_shape": "smooth"}).unwrapped
+    w = i.interface()["reward_weights"]
+    assert w["cap_shape"] == "smooth" and w["cost_cap"] == 1.0
+    assert 0.0 <= worst_running_reward(w, i.interface()["act_dim"]) < 1e-2
+
+
+def test_smooth_cap_is_the_rational_bound_by_hand():
+    # The cost of an action-only weighting is |a|^2, known exactly: 8 x 0.5^2 = 2 and
+    # 8 x 0.25^2 = 0.5. With cost_cap C = 1: hard min(c, C), smooth C c / (c + C).
+    w = {"eps1": 0.0, "eps2": 0.0, "action": 1.0, "action_rate": 0.0, "alive": 1.0,
+         "cost_cap": 1.0}
+    for a, hard, smooth in ((0.5, 0.0, 1.0 - 2.0 / 3.0), (0.25, 0.5, 1.0 - 0.5 / 1.5)):
+        got = {}
+        for shape in ("hard", "smooth"):
+            env = gym.make(RESIDUAL, scenario=short("realistic"),
+                           reward_weights={**w, "cap_shape": shape})
+            env.reset(seed=0)
+            got[shape] = env.step(np.full(8, a, np.float32))[1]
+        assert got["hard"] == pytest.approx(hard, abs=1e-12)
+        assert got["smooth"] == pytest.approx(smooth, abs=1e-12)
+
+
+def test_smooth_cap_without_a_bound_or_an_unknown_shape_is_refused():
+    with pytest.raises(uam_gym.ConfigError, match="cost_cap") as e:
+        gym.make(RESIDUAL, scenario="paper", reward_weights={"cap_shape": "smooth"})
+    assert e.value.loc == ("reward_weights", "cap_shape")
+    with pytest.raises(uam_gym.ConfigError, match="soft") as e:
+        gym.make(RESIDUAL, scenario="realistic", reward_weights={"cap_shape": "soft"})
+    assert e.value.loc[0] == "reward_weights"
+    # With a cap the ideal levels take it.
+    env = gym.make(RESIDUAL, scenario="paper",
+                   reward_weights={"cap_shape": "smooth", "cost_cap": 5.0})
+    assert env.unwrapped.interface()["reward_weights"]["cap_shape"] == "smooth"
 
 
 def test_old_reward_weights_are_reachable_on_hardware_levels():

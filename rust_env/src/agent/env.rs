@@ -184,6 +184,33 @@ pub struct RewardWeights {
     /// [`NO_COST_CAP`]: none.
     #[serde(skip_serializing_if = "Option::is_none")]
     pub cost_cap: Option<f64>,
+    /// How the cost approaches its bound ([`CapShape`]); `smooth` needs a finite `cost_cap`.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub cap_shape: Option<CapShape>,
+}
+
+/// How a step's cost `c` is bounded by `cost_cap` (`C`).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum CapShape {
+    /// `min(c, C)`: the cost itself up to the bound, flat beyond it.
+    #[default]
+    Hard,
+    /// `C c / (c + C)`: `c` to first order near zero, below `C` everywhere, and still
+    /// decreasing with the error beyond the bound, where `min` is flat (a policy far from
+    /// the reference, or with an arm that swings under gravity, still sees which way is
+    /// better).
+    Smooth,
+}
+
+impl CapShape {
+    /// The bounded cost of `cost` under the bound `cap`.
+    pub fn apply(self, cost: f64, cap: f64) -> f64 {
+        match self {
+            CapShape::Hard => cost.min(cap),
+            CapShape::Smooth => cap * cost / (cost + cap),
+        }
+    }
 }
 
 /// `cost_cap` of no cap: `min(cost, NO_COST_CAP)` is `cost` for every finite cost.
@@ -210,6 +237,8 @@ pub struct Reward {
     pub alive: f64,
     /// Bound on the per-step cost ([`NO_COST_CAP`]: none).
     pub cost_cap: f64,
+    /// How the cost approaches the bound.
+    pub cap_shape: CapShape,
 }
 
 /// The reward of the ideal-actuation levels (`paper`, `randomized`), as before the survival
@@ -223,6 +252,7 @@ pub const LEGACY_REWARD: Reward = Reward {
     termination: 100.0,
     alive: 0.0,
     cost_cap: NO_COST_CAP,
+    cap_shape: CapShape::Hard,
 };
 
 /// The reward of the levels with rotors: the cost bounded by the alive bonus, so that every
@@ -237,6 +267,7 @@ pub const HARDWARE_REWARD: Reward = Reward {
     termination: 100.0,
     alive: 1.0,
     cost_cap: 1.0,
+    cap_shape: CapShape::Hard,
 };
 
 impl Reward {
@@ -260,10 +291,14 @@ impl Reward {
         self.eps1 * n * e + self.eps2 * n * e + self.action * m + self.action_rate * 4.0 * m
     }
 
-    /// The worst reward of a step that does not terminate: `alive - min(worst cost, cap)`.
-    /// When it is `>= 0` (the hardware default: 0), lasting longer never scores worse.
+    /// The worst reward of a step that does not terminate: `alive` less the worst cost
+    /// bounded by the cap. When it is `>= 0` (the hardware default: 0), lasting longer never
+    /// scores worse.
     pub fn worst_running_reward(&self, act_dim: usize) -> f64 {
-        self.alive - self.worst_cost(act_dim).min(self.cost_cap)
+        self.alive
+            - self
+                .cap_shape
+                .apply(self.worst_cost(act_dim), self.cost_cap)
     }
 
     /// `given` over this reward: the fields it sets replace these.
@@ -276,6 +311,7 @@ impl Reward {
             termination: given.termination.unwrap_or(self.termination),
             alive: given.alive.unwrap_or(self.alive),
             cost_cap: given.cost_cap.unwrap_or(self.cost_cap),
+            cap_shape: given.cap_shape.unwrap_or(self.cap_shape),
         }
     }
 
@@ -289,6 +325,7 @@ impl Reward {
             termination: Some(self.termination),
             alive: Some(self.alive),
             cost_cap: Some(self.cost_cap),
+            cap_shape: Some(self.cap_shape),
         }
     }
 }
@@ -649,11 +686,18 @@ impl AgentConfig {
             _ => 0,
         };
         let act_dim = self.mode.act_dim(rotors);
+        let reward = Reward::level_default(scenario).with(&self.reward_weights);
+        if reward.cap_shape == CapShape::Smooth && reward.cost_cap == NO_COST_CAP {
+            return Err(ConfigError::invalid(
+                "reward_weights.cap_shape",
+                "\"smooth\" needs a finite reward_weights.cost_cap (this level has no cap)",
+            ));
+        }
         Ok(Interface {
             rotors,
             act_dim,
             authority: self.authority.unwrap_or_else(|| level_authority(scenario)),
-            reward: Reward::level_default(scenario).with(&self.reward_weights),
+            reward,
             layout: ObsLayout {
                 actuation: self.observe_actuation.unwrap_or(actuated),
                 history: self.action_history.unwrap_or(if actuated {
@@ -1035,7 +1079,7 @@ impl AgentEnv {
         let capped = w.cost_cap < NO_COST_CAP;
         let reward = if !terminated {
             // Added only when set so that the legacy reward is bit for bit the old one.
-            let r = -cost.min(w.cost_cap);
+            let r = -w.cap_shape.apply(cost, w.cost_cap);
             if w.alive != 0.0 {
                 r + w.alive
             } else {
