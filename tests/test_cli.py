@@ -151,6 +151,56 @@ def test_train_on_a_level_replaces_the_configs_scenario(tmp_path, monkeypatch):
     assert e.value.code == 2
 
 
+def test_train_curriculum_runs_each_stage_in_order_on_the_last_levels_interface(
+        tmp_path, monkeypatch):
+    from uam_gym import _core, sb3
+
+    cfg = tmp_path / "ppo.yml"
+    cfg.write_text(f"uam_gym/UAMResidual-v0:\n  {TINY['ppo']}")
+    made = []
+    real = sb3.UAMSB3VecEnv.__init__
+
+    def spy(self, *args, **kwargs):
+        real(self, *args, **kwargs)
+        made.append((kwargs["scenario"], self.num_envs, self.interface()))
+
+    monkeypatch.setattr(sb3.UAMSB3VecEnv, "__init__", spy)
+    out = tmp_path / "run"
+    assert cli.main(["train", "--env", "residual", "--scenario", "realistic", "--curriculum",
+                     "randomized:128,actuated:1.28e2", "--timesteps", "128", "--config",
+                     str(cfg), "--out", str(out), "--no-progress"]) == 0
+    # The last level probed for its interface, then one vector env per stage in order.
+    assert [(m[0], m[1]) for m in made] == [("realistic", 1), ("randomized", 2),
+                                            ("actuated", 2), ("realistic", 2)]
+    want = made[0][2]
+    assert want["authority"] == list(_core.LEVEL_AUTHORITY["realistic"])
+    for _, _, i in made[1:]:
+        # randomized would default to its own authority, its 36-entry observation and the
+        # ideal plant's reward; every stage has realistic's
+        assert i["authority"] == want["authority"]
+        assert i["reward_weights"] == want["reward_weights"] == _core.HARDWARE_REWARD_WEIGHTS
+        assert i["obs_layout"] == want["obs_layout"]
+    info = json.loads((out / "train.json").read_text())
+    assert info["curriculum"] == [{"scenario": "randomized", "timesteps": 128},
+                                  {"scenario": "actuated", "timesteps": 128}]
+    assert 384 <= info["timesteps"] < 384 + 3 * 128  # each stage whole rollouts of 2 x 64
+    assert info["hyperparameters"]["env_kwargs"]["scenario"] == "realistic"
+
+
+def test_train_curriculum_refuses_a_bad_stage():
+    from uam_gym.training import train
+
+    for text, match in (("moon:10", "LEVEL:STEPS"), ("actuated", "LEVEL:STEPS"),
+                        ("actuated:0", "whole number"), ("actuated:1.5", "whole number"),
+                        ("actuated:x", "whole number")):
+        with pytest.raises(ValueError, match=match):
+            train.parse_curriculum(text)
+    # A quadrotor's direct action has six components, the hexarotor's eight.
+    with pytest.raises(ValueError, match="stage 'underactuated'.*action"):
+        train.plan("direct", "ppo", 10, config="ppo-law", scenario="realistic",
+                   curriculum="underactuated:10")
+
+
 def test_train_refuses_observation_normalisation(tmp_path, capsys):
     cfg = tmp_path / "ppo.yml"
     cfg.write_text("uam_gym/UAMResidual-v0:\n  n_envs: 1\n  n_timesteps: 64\n  normalize: true\n")

@@ -242,7 +242,8 @@ def _cmd_train(args: argparse.Namespace) -> int:
     from uam_gym.training import train
 
     plan = train.plan(args.env, args.algo, args.timesteps, config=args.config,
-                      n_envs=args.n_envs, scenario=args.scenario, base=args.base)
+                      n_envs=args.n_envs, scenario=args.scenario, base=args.base,
+                      curriculum=args.curriculum)
     for note in plan.warnings:
         print(f"uam-gym train: warning: {note}", file=sys.stderr)
     train.run(plan, args.seed, args.out, checkpoint_freq=args.checkpoint_freq,
@@ -386,6 +387,11 @@ def build_parser() -> argparse.ArgumentParser:
                    "a tuned gains file (its law, gains and estimator, e.g. a level's "
                    "tuned-pd/s0.json; default: the config's env_kwargs.controller, else the "
                    "paper's law)")
+    t.add_argument("--curriculum", default=None, metavar="LEVEL:STEPS[,...]",
+                   help="levels trained on first, in order, each for STEPS agent steps, "
+                   "with the same model and the last level's interface (authority, "
+                   "observation, reward); --timesteps is then the last level's budget "
+                   "(e.g. --scenario realistic --curriculum actuated:1000000)")
     t.add_argument("--n-envs", type=_positive, default=None,
                    help="environments (default: the config's n_envs)")
     t.add_argument("--checkpoint-freq", type=_positive, default=100_000,

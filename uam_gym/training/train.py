@@ -23,7 +23,7 @@ import platform
 import sys
 import time
 import warnings
-from collections.abc import Mapping
+from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -197,6 +197,13 @@ class Plan:
     base: dict[str, Any] | None = None
     """The analytic law under the agent when not the config's: ``law``, and for a tuned
     file its ``gains`` and ``estimator`` (:func:`resolve_base`)."""
+    curriculum: list[tuple[str, int]] = field(default_factory=list)
+    """Stages trained before the level of ``hyperparameters["env_kwargs"]["scenario"]``:
+    ``(level, agent steps)`` in order, the same model, reward normaliser and spaces
+    (:func:`parse_curriculum`); ``timesteps`` is the last stage's."""
+    pinned: dict[str, Any] = field(default_factory=dict)
+    """With a curriculum: the last level's interface keywords resolved (authority,
+    observation, reward weights), which every stage is built with."""
 
 
 def plan(
@@ -207,10 +214,13 @@ def plan(
     n_envs: int | None = None,
     scenario: str | None = None,
     base: str | Path | None = None,
+    curriculum: str | Sequence[tuple[str, int]] | None = None,
 ) -> Plan:
     """Checks a training run without starting it: the names, the config file and its entry,
     the budget. ``scenario`` replaces the entry's ``env_kwargs.scenario`` (the level trained
-    on); ``base`` the law under the agent (:func:`resolve_base`). Raises ``ValueError`` /
+    on); ``base`` the law under the agent (:func:`resolve_base`); ``curriculum`` the levels
+    trained on first (:func:`parse_curriculum`), whose spaces must be the last level's.
+    Raises ``ValueError`` /
     ``FileNotFoundError`` naming what is wrong; returns the :class:`Plan` with its warnings
     (SAC/TD3 budgets that never leave ``learning_starts``)."""
     if env not in MODE_IDS:
@@ -255,7 +265,86 @@ def plan(
         if "estimator" in under:
             kw["estimator"] = under["estimator"]
         hp["env_kwargs"] = kw
-    return Plan(env_id, algo, cfg_path, hp, n, steps, notes, under)
+    stages = parse_curriculum(curriculum) if isinstance(curriculum, str) else list(
+        curriculum or [])
+    pinned = (_check_stage_spaces(env_id, dict(hp.get("env_kwargs") or {}), under, stages)
+              if stages else {})
+    return Plan(env_id, algo, cfg_path, hp, n, steps, notes, under, stages, pinned)
+
+
+def parse_curriculum(text: str) -> list[tuple[str, int]]:
+    """``LEVEL:STEPS[,LEVEL:STEPS...]`` (``actuated:1000000``; ``1e6`` is read too): the
+    stages trained, in order, before the run's own level."""
+    stages = []
+    for item in text.split(","):
+        level, sep, n = item.strip().partition(":")
+        if not sep or level not in _core.PRESETS:
+            raise ValueError(f"--curriculum {item.strip()!r}: expected LEVEL:STEPS with LEVEL "
+                             f"one of {', '.join(_core.PRESETS)}")
+        try:
+            steps = float(n)
+        except ValueError:
+            steps = float("nan")
+        if not (steps >= 1 and steps == int(steps)):
+            raise ValueError(f"--curriculum {item.strip()!r}: STEPS {n!r} is not a whole "
+                             "number >= 1")
+        stages.append((level, int(steps)))
+    return stages
+
+
+def _stage_kwargs(env_kw: Mapping[str, Any], base: Mapping[str, Any] | None,
+                  level: str) -> dict[str, Any]:
+    """The env keywords of one stage: the run's, on ``level`` (with a tuned base's gains)."""
+    kw = dict(env_kw, scenario=level)
+    if base is not None and "gains" in base:
+        from uam_gym.evaluation.controllers import tuned_scenario
+
+        kw["scenario"] = tuned_scenario(level, base["gains"], base["law"])
+    return kw
+
+
+def _pinned(env_id: str, env_kw: Mapping[str, Any], base: Mapping[str, Any] | None,
+            level: str) -> dict[str, Any]:
+    """The interface keywords of ``level`` resolved (authority, observation, reward), which a
+    curriculum gives every stage so that an action and a reward mean the same on each."""
+    from uam_gym.envs.sb3 import UAMSB3VecEnv
+
+    probe = UAMSB3VecEnv(env_id, num_envs=1, seed=0, **_stage_kwargs(env_kw, base, level))
+    out = {**resolved_kwargs(probe), "reward_weights": probe.interface()["reward_weights"]}
+    probe.close()
+    return out
+
+
+def _check_stage_spaces(env_id: str, env_kw: Mapping[str, Any],
+                        base: Mapping[str, Any] | None,
+                        stages: Sequence[tuple[str, int]]) -> dict[str, Any]:
+    """One policy goes through every stage: on the last level's interface (returned) their
+    spaces must be the last level's."""
+    import gymnasium as gym
+
+    last = str(env_kw.get("scenario", "randomized"))
+    iface = _pinned(env_id, env_kw, base, last)
+    pinned = {**env_kw, **iface}
+
+    def spaces(level: str):
+        try:
+            e = gym.make(env_id, **_stage_kwargs(pinned, base, level))
+        except _core.ConfigError as err:
+            raise ValueError(f"--curriculum stage {level!r} does not take {last!r}'s "
+                             f"interface: {err}") from None
+        out = (e.observation_space, e.action_space)
+        e.close()
+        return out
+
+    want = spaces(last)
+    for level, _ in stages:
+        got = spaces(level)
+        if got != want:
+            raise ValueError(
+                f"--curriculum stage {level!r}: its spaces (observation {got[0].shape}, action "
+                f"{got[1].shape}) are not those of {last!r} ({want[0].shape}, {want[1].shape}); "
+                "a stage must have the same vehicle and observation as the run's level")
+    return iface
 
 
 def resolve_base(base: str | Path) -> dict[str, Any]:
@@ -293,6 +382,7 @@ def train(
     command: str | None = None,
     scenario: str | None = None,
     base: str | Path | None = None,
+    curriculum: str | Sequence[tuple[str, int]] | None = None,
 ) -> Path:
     """Trains ``algo`` on ``env`` (``residual`` or ``gains``) and returns the saved zip.
 
@@ -300,7 +390,7 @@ def train(
     ``tb/`` (tensorboard), ``config.yml`` (the hyperparameters used) and ``train.json``
     (command, seed, steps, wall time, versions). :func:`plan` then :func:`run`.
     """
-    p = plan(env, algo, timesteps, config, n_envs, scenario, base)
+    p = plan(env, algo, timesteps, config, n_envs, scenario, base, curriculum)
     for note in p.warnings:
         warnings.warn(note, stacklevel=2)
     return run(p, seed, out, checkpoint_freq=checkpoint_freq, progress_bar=progress_bar,
@@ -335,21 +425,32 @@ def run(
     out.mkdir(parents=True, exist_ok=True)
 
     env_kw = dict(hp.get("env_kwargs") or {})
-    if p.base is not None and "gains" in p.base:
-        from uam_gym.evaluation.controllers import tuned_scenario
+    last = str(env_kw.get("scenario", "randomized"))
+    stages = [*p.curriculum, (last, steps)]
 
-        env_kw["scenario"] = tuned_scenario(str(env_kw.get("scenario", "randomized")),
-                                            p.base["gains"], p.base["law"])
-    venv = UAMSB3VecEnv(env_id, num_envs=n, seed=seed, **env_kw)
+    pinned = p.pinned
+
+    def stage_env(level: str, prev: Any) -> tuple[Any, dict[str, Any]]:
+        raw = UAMSB3VecEnv(env_id, num_envs=n, seed=seed,
+                           **_stage_kwargs({**env_kw, **pinned}, p.base, level))
+        resolved = resolved_kwargs(raw)
+        v = VecMonitor(raw)
+        for cls_, kw in _wrappers(hp.get("vec_env_wrapper")):
+            v = cls_(v, **kw)
+        norm = _normalize_kwargs(hp)
+        if norm is not None:
+            v = VecNormalize(v, **norm)
+            if prev is not None:
+                # The reward's scale carries over: the value function was fitted to it (the
+                # observation is never normalised, _normalize_kwargs).
+                v.ret_rms = prev.ret_rms
+        return v, resolved
+
+    venv, resolved = stage_env(stages[0][0], None)
     # The record states the observation and authority the policy was trained with (the
     # level's defaults resolved), so that its evaluation builds the same spaces.
-    hp = dict(hp, env_kwargs={**resolved_kwargs(venv), **dict(hp.get("env_kwargs") or {})})
-    venv = VecMonitor(venv)
-    for cls_, kw in _wrappers(hp.get("vec_env_wrapper")):
-        venv = cls_(venv, **kw)
-    norm = _normalize_kwargs(hp)
-    if norm is not None:
-        venv = VecNormalize(venv, **norm)
+    hp = dict(hp, env_kwargs={**resolved, **env_kw,
+                              **{k: v for k, v in pinned.items() if k != "reward_weights"}})
     cls = {"ppo": sb3.PPO, "sac": sb3.SAC, "td3": sb3.TD3}[algo]
     kwargs = model_kwargs(hp, int(venv.action_space.shape[0]))
     model = cls(hp.get("policy", "MlpPolicy"), venv, seed=seed, tensorboard_log=str(out / "tb"),
@@ -359,8 +460,18 @@ def run(
     (out / "config.yml").write_text(yaml.safe_dump({env_id: dict(hp, n_envs=n,
                                                                  n_timesteps=steps)}))
     t0 = time.perf_counter()
-    model.learn(total_timesteps=steps, callback=ckpt, progress_bar=progress_bar,
-                tb_log_name=f"{algo}_{env}_seed{seed}")
+    done = 0
+    for k, (level, stage_steps) in enumerate(stages):
+        if k > 0:
+            prev = venv
+            venv, _ = stage_env(level, prev)
+            model.set_env(venv)  # resets the environments at the next learn
+            prev.close()
+        done += stage_steps
+        # Each stage's budget counted from where the last ended: SB3 runs whole rollouts.
+        model.learn(total_timesteps=max(done - model.num_timesteps, 1), callback=ckpt,
+                    progress_bar=progress_bar, tb_log_name=f"{algo}_{env}_seed{seed}",
+                    reset_num_timesteps=k == 0)
     wall = time.perf_counter() - t0
     path = out / "model.zip"
     model.save(path)
@@ -375,6 +486,8 @@ def run(
         "config": str(cfg_path),
         "hyperparameters": dict(hp, n_envs=n, n_timesteps=steps),
         **({} if p.base is None else {"base": p.base}),
+        **({} if not p.curriculum else {"curriculum": [
+            {"scenario": lv, "timesteps": t} for lv, t in p.curriculum]}),
         "wall_time_s": round(wall, 1),
         "steps_per_s": round(model.num_timesteps / wall, 1),
         "versions": {"python": platform.python_version(), "stable_baselines3": sb3.__version__,
