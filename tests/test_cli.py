@@ -196,7 +196,7 @@ def test_train_curriculum_refuses_a_bad_stage():
         with pytest.raises(ValueError, match=match):
             train.parse_curriculum(text)
     # A quadrotor's direct action has six components, the hexarotor's eight.
-    with pytest.raises(ValueError, match="stage 'underactuated'.*action"):
+    with pytest.raises(ValueError, match=r"stage 'underactuated'.*action"):
         train.plan("direct", "ppo", 10, config="ppo-law", scenario="realistic",
                    curriculum="underactuated:10")
 
