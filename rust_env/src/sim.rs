@@ -496,10 +496,19 @@ impl Sim {
             return self.terminate(Termination::NonFinite);
         };
         let minv_delta = chol_n.solve(&terms.delta);
-        let (d_hat, d_ext) = self.estimate(t, &terms, &minv_delta, &dyn_n, &pose_measured, ov);
-        let tau = match &out.mpc {
-            // The MPC's commands as a generalised force (d_hat is already in its prediction).
-            Some(c) => c.tau + ov.residual,
+        // The MPC's commands as a generalised force (d_hat is already in its prediction).
+        let tau_mpc = out.mpc.as_ref().map(|c| c.tau + ov.residual);
+        let (d_hat, d_ext) = self.estimate(
+            t,
+            &terms,
+            &minv_delta,
+            &dyn_n,
+            &pose_measured,
+            tau_mpc.as_ref(),
+            ov,
+        );
+        let tau = match tau_mpc {
+            Some(tau) => tau,
             None => computed_torque(&dyn_n, &terms.accel, &d_hat, &ov.residual),
         };
         if !tau.iter().all(|v| v.is_finite()) || !minv_delta.iter().all(|v| v.is_finite()) {
@@ -611,7 +620,9 @@ impl Sim {
 
     /// Estimate: `d_hat` from the errors and `M^-1 delta` (the oracle: from the external
     /// disturbance now and, under mismatch, what the nominal model misses for the law's
-    /// acceleration). Returns `d_hat` and the external disturbance now.
+    /// acceleration; `tau_cmd` is the command when it does not depend on this estimate, the
+    /// MPC's). Returns `d_hat` and the external disturbance now.
+    #[allow(clippy::too_many_arguments)]
     fn estimate(
         &mut self,
         t: f64,
@@ -619,6 +630,7 @@ impl Sim {
         minv_delta: &Vec8,
         dyn_n: &Dynamics,
         pose_measured: &Pose,
+        tau_cmd: Option<&Vec8>,
         ov: &Overrides,
     ) -> (Vec8, Vec8) {
         let d_ext = self.dist.eval_with_sines(t, &self.sines, &mut self.d_cache);
@@ -627,7 +639,15 @@ impl Sim {
         let oracle = self.estimator.kind() == EstimatorKind::Oracle;
         let d_oracle = if oracle && self.mismatch {
             let dyn_t = self.plant.dynamics_at(pose_measured);
-            let a = terms.accel;
+            // A computed-torque law's acceleration is its command, met exactly when `d_hat`
+            // is this. The MPC's is its prediction, which holds `d_hat` of the last update:
+            // from it the estimate would feed back with gain `(M_n - M_t) M_n^-1`, above 1 on
+            // the joints once `hard`'s payload attaches. For a command, the acceleration it
+            // gives on the true model instead: the lumped disturbance of that command, exact.
+            let a = match tau_cmd.zip(MassFactor::new(&dyn_t.m)) {
+                Some((tau, chol_t)) => chol_t.solve(&(tau + d_ext - dyn_t.h - dyn_t.g)),
+                None => terms.accel,
+            };
             d_ext + (dyn_n.m - dyn_t.m) * a + (dyn_n.h - dyn_t.h) + (dyn_n.g - dyn_t.g)
         } else {
             d_ext

@@ -557,3 +557,32 @@ fn a_diverging_state_falls_back_instead_of_hanging() {
         let _ = env.step(&[0.1; 8]);
     }
 }
+
+/// The oracle under the MPC is the exact lumped disturbance of its command: on `randomized`
+/// (±10 % mismatch, ideal actuation) with the sensor noise off, `d_hat` equals the `d` the
+/// simulation reports from the plant's true acceleration (`M_n a + h_n + G_n - tau`). Taken
+/// from the MPC's predicted acceleration instead (which holds the last `d_hat`), it misses
+/// by the mismatch times that prediction's error, and after `hard`'s payload it diverges.
+#[test]
+fn mpc_oracle_is_the_lumped_disturbance_of_its_command() {
+    let mut sc = Scenario::preset("randomized").unwrap();
+    sc.sensing.noise = None;
+    sc.controller.law = Law::Mpc;
+    sc.estimator.kind = EstimatorKind::Oracle;
+    sc.sim.duration = 1.0;
+    let mut sim = Sim::with_seed(&sc, 3).unwrap();
+    let ov = Overrides::nominal(&sc.controller);
+    let mut worst = 0.0f64;
+    let mut scale = 0.0f64;
+    let mut updates = 0;
+    while !sim.done() {
+        sim.step(1, &ov).unwrap();
+        let rec = *sim.last_control().unwrap();
+        worst = worst.max((rec.d_hat - rec.d).amax());
+        scale = scale.max(rec.d.amax());
+        updates += 1;
+    }
+    assert!(sim.terminated().is_none() && updates > 100);
+    assert!(scale > 1.0, "a disturbance to estimate: {scale}");
+    assert!(worst < 1e-9 * scale, "|d_hat - d| = {worst} of {scale}");
+}
