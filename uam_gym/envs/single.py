@@ -89,6 +89,10 @@ _COMMON_DOC = """
       stays up then scores ``>= 0``, so lasting longer never scores worse; the cap keeps the
       tracking gradient up to errors of about 1 m or 1 rad.
 
+    ``cap_shape="smooth"`` bounds the cost by ``C cost / (cost + C)`` (``C = cost_cap``)
+    instead of ``min(cost, C)``: the same near zero, still below ``C``, and still falling with
+    the error beyond the cap, where ``min`` is flat (it needs a cap).
+
     ``reward_weights`` sets any of these and keeps the level's others;
     ``reward_weights=_core.LEGACY_REWARD_WEIGHTS`` gives the old reward on every level.
 
@@ -188,7 +192,8 @@ _COMMON_DOC = """
       ``scenario["sensing"]``, e.g. ``scenario={"name": "randomized", "sensing": {"noise":
       None}}`` (noise off; ``{"xi_std": [...8], "xi_dot_std": [...8]}`` sets it).
     - ``reward_weights``: a dict with any of ``eps1``, ``eps2``, ``action``, ``action_rate``,
-      ``termination``, ``alive``, ``cost_cap`` (the others: the level's, see Rewards).
+      ``termination``, ``alive``, ``cost_cap``, ``cap_shape`` (the others: the level's, see
+      Rewards).
     - ``observe_actuation``, ``action_history``, ``attitude_matrix``: the optional
       observation blocks (see Observation Space; ``None`` gives the level's default).
     - ``privileged``: ``True`` adds ``info["privileged"]``, float64 ``(33,)``: the true

@@ -84,7 +84,7 @@ class Controller:
                 "reward_weights": dict(BENCHMARK_REWARD), **self.action_kwargs}
 
 
-BENCHMARK_REWARD: dict[str, float] = dict(_core.LEGACY_REWARD_WEIGHTS)
+BENCHMARK_REWARD: dict[str, Any] = dict(_core.LEGACY_REWARD_WEIGHTS)
 """The reward of an evaluation's ``return``: the ideal levels' default on every level (the
 hardware levels' training default adds the survival terms, which would make returns of
 different levels and of the published table incomparable)."""
