@@ -382,3 +382,24 @@ def test_evaluate_resolves_the_shipped_names(tmp_path):
     # the shipped baselines are what README's table says: all better than the paper's gains,
     # the tuned analytic controller best, the residual policy ahead of the bounded gain schedule
     assert pos["tuned"] < pos["residual-ppo"] < pos["gains-ppo"] < pos["paper"]
+
+
+def test_the_training_record_holds_its_learning_curve(tmp_path):
+    from uam_gym.evaluation.figures import fig_training_curves
+
+    cfg = tmp_path / "ppo.yml"
+    # 1 s episodes on `paper` (the agent period 0.01 s): 100 steps each, 2 x 64 per rollout
+    cfg.write_text(f"uam_gym/UAMResidual-v0:\n  {TINY['ppo']}  env_kwargs:\n"
+                   "    scenario: {name: paper, sim: {duration: 1.0}}\n")
+    out = tmp_path / "run"
+    assert cli.main(["train", "--env", "residual", "--config", str(cfg), "--timesteps", "640",
+                     "--out", str(out), "--no-progress"]) == 0
+    c = json.loads((out / "train.json").read_text())["curve"]
+    assert c["steps"] == sorted(c["steps"]) and c["steps"][-1] == 640
+    assert len(c["steps"]) == len(c["ep_len_mean"]) == len(c["ep_rew_mean"]) >= 3
+    # the paper's law never terminates there: every episode is the whole second
+    assert all(v == 100.0 for v in c["ep_len_mean"])
+    rec = json.loads((out / "train.json").read_text())
+    png = fig_training_curves({"a": rec, "b": {**rec, "curriculum": [
+        {"scenario": "paper", "timesteps": 128}]}}, tmp_path / "curves.png")
+    assert png.stat().st_size > 10_000

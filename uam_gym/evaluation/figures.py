@@ -462,3 +462,34 @@ def fig_ladder(summary: Mapping, path: str | Path) -> Path | None:
     fig.suptitle("The ladder: each law's best controller per level (estimator and gains)",
                  fontsize=10)
     return _save(fig, path, (0, 0, 1, 0.93))
+
+
+def fig_training_curves(records: Mapping[str, Mapping], path: str | Path) -> Path:
+    """Learning curves of training runs: the mean episode length (s) and return of the last
+    100 rollout episodes against agent steps, one line per run (``records``: label to a
+    ``train.json`` record with its ``curve``, :func:`uam_gym.training.train.read_curve`), a
+    dotted line where a curriculum stage ends."""
+    fig, axes = plt.subplots(1, 2, figsize=(10, 3.6))
+    colours = controller_colours(records)
+    for name, rec in records.items():
+        c = rec.get("curve") or {}
+        if not c.get("steps"):
+            continue
+        steps = np.asarray(c["steps"], float) / 1e6
+        from uam_gym import _core
+
+        kw = rec.get("hyperparameters", {}).get("env_kwargs", {})
+        period = float(kw.get("agent_period", _core.AgentConfig({}).agent_period))
+        axes[0].plot(steps, np.asarray(c["ep_len_mean"]) * period, color=colours[name],
+                     lw=1.2, label=name)
+        axes[1].plot(steps, c["ep_rew_mean"], color=colours[name], lw=1.2)
+        done = 0
+        for stage in rec.get("curriculum", []):
+            done += int(stage["timesteps"])
+            for ax in axes:
+                ax.axvline(done / 1e6, color=colours[name], lw=0.8, ls=":")
+    axes[0].set_ylabel("episode length (s), mean of the last 100")
+    axes[1].set_ylabel("episode return, mean of the last 100")
+    for ax in axes:
+        ax.set_xlabel("agent steps (millions)")
+    return _finish(fig, axes, Path(path), "Training curves (rollout episodes)")

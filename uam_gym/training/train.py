@@ -293,13 +293,14 @@ def parse_curriculum(text: str) -> list[tuple[str, int]]:
 
 
 def _stage_kwargs(env_kw: Mapping[str, Any], base: Mapping[str, Any] | None,
-                  level: str) -> dict[str, Any]:
-    """The env keywords of one stage: the run's, on ``level`` (with a tuned base's gains)."""
+                  level: Any) -> dict[str, Any]:
+    """The env keywords of one stage: the run's, on ``level`` (a level's name or a scenario;
+    a tuned base's gains go onto the named level)."""
     kw = dict(env_kw, scenario=level)
     if base is not None and "gains" in base:
         from uam_gym.evaluation.controllers import tuned_scenario
 
-        kw["scenario"] = tuned_scenario(level, base["gains"], base["law"])
+        kw["scenario"] = tuned_scenario(str(level), base["gains"], base["law"])
     return kw
 
 
@@ -322,7 +323,7 @@ def _check_stage_spaces(env_id: str, env_kw: Mapping[str, Any],
     spaces must be the last level's."""
     import gymnasium as gym
 
-    last = str(env_kw.get("scenario", "randomized"))
+    last = env_kw.get("scenario", "randomized")
     iface = _pinned(env_id, env_kw, base, last)
     pinned = {**env_kw, **iface}
 
@@ -425,7 +426,7 @@ def run(
     out.mkdir(parents=True, exist_ok=True)
 
     env_kw = dict(hp.get("env_kwargs") or {})
-    last = str(env_kw.get("scenario", "randomized"))
+    last = env_kw.get("scenario", "randomized")
     stages = [*p.curriculum, (last, steps)]
 
     pinned = p.pinned
@@ -490,6 +491,7 @@ def run(
             {"scenario": lv, "timesteps": t} for lv, t in p.curriculum]}),
         "wall_time_s": round(wall, 1),
         "steps_per_s": round(model.num_timesteps / wall, 1),
+        "curve": read_curve(out),
         "versions": {"python": platform.python_version(), "stable_baselines3": sb3.__version__,
                      "torch": torch.__version__, "platform": platform.platform()},
     }, indent=1, default=str) + "\n")
@@ -497,6 +499,31 @@ def run(
     print(f"trained {model.num_timesteps} steps in {wall:.0f} s "
           f"({model.num_timesteps / wall:.0f} steps/s); wrote {path}", file=sys.stderr)
     return path
+
+
+def read_curve(out: str | Path) -> dict[str, list[float]]:
+    """The learning curve of a run directory from its tensorboard log: agent steps, and at
+    each the rolling means SB3 logs over the last 100 finished episodes, their length (agent
+    steps) and return. Empty lists before the first episode ends."""
+    from tensorboard.backend.event_processing.event_accumulator import EventAccumulator
+
+    curve: dict[str, list[float]] = {"steps": [], "ep_len_mean": [], "ep_rew_mean": []}
+    files = sorted(Path(out, "tb").rglob("events.out.tfevents.*"))
+    if not files:
+        return curve
+    series = {}
+    for f in files:
+        ea = EventAccumulator(str(f), size_guidance={"scalars": 0})
+        ea.Reload()
+        for tag in ("rollout/ep_len_mean", "rollout/ep_rew_mean"):
+            if tag in ea.Tags()["scalars"]:
+                series.setdefault(tag, {}).update({e.step: e.value for e in ea.Scalars(tag)})
+    lens, rews = series.get("rollout/ep_len_mean", {}), series.get("rollout/ep_rew_mean", {})
+    for step in sorted(set(lens) & set(rews)):
+        curve["steps"].append(int(step))
+        curve["ep_len_mean"].append(round(float(lens[step]), 2))
+        curve["ep_rew_mean"].append(round(float(rews[step]), 3))
+    return curve
 
 
 def strip_optimizer(src: str | Path, dst: str | Path) -> Path:
