@@ -5,11 +5,14 @@
 #                                 `realistic` on its tuned PD (levels/realistic/tuned-pd/s0.json,
 #                                 estimator none), `underactuated` on the geometric cascade
 #                                 (default gains, estimator none); uam_gym/data/configs/ppo_law.yml
-#   direct-ppo/s0.zip             PPO commanding the rotors and servos (UAMDirect-v0), realistic
+#   direct-ppo/s<seed>.zip        PPO commanding the rotors and servos (UAMDirect-v0): 1M steps
+#                                 on `actuated`, then 1M on `realistic` (--curriculum), under
+#                                 the smooth cost bound (baselines/configs/ppo_direct_smooth.yml)
 #   residual-ppo/s0.zip           (`delayed`) PPO residual on the paper's law with K-FRI,
 #                                 baselines/configs/ppo_delayed.yml (survival reward)
 # Training seeds 0, 16 and 32 (environment streams 0-15, 16-31, 32-47) on `realistic` and
-# `underactuated`; 2M agent steps per residual seed, 2M for the direct policy, 1M for delayed.
+# `underactuated` (and the direct policy); 2M agent steps per residual seed, 2M for the direct
+# policy (both stages), 1M for delayed.
 # The package gets each policy without its optimizer state (uam_gym.training.train.
 # strip_optimizer: same actions, a third of the size) and the trainer's record beside it.
 # Two lanes (LANE=0, LANE=1, one per core; alone: everything in sequence), about 45 minutes
@@ -45,5 +48,8 @@ if [ "$lane" = all ] || [ "$lane" = 1 ]; then
     train underactuated residual-law-ppo "$seed" 2000000 --env residual --config ppo-law \
       --base geometric
   done
-  train realistic direct-ppo 0 2000000 --env direct --config ppo-law
+  for seed in 0 16 32; do
+    train realistic direct-ppo "$seed" 1000000 --env direct \
+      --config baselines/configs/ppo_direct_smooth.yml --curriculum actuated:1000000
+  done
 fi
