@@ -18,3 +18,8 @@ done
 uam-gym tune --law mpc --scenario underactuated --objective absolute --estimator none \
   --trials "${MPC_TRIALS:-6}" --seeds 100-119 --sampler-seed 0 --no-progress \
   --out "$out/underactuated-mpc"
+# `hard`, where the MPC is the witness: 24 trials on 12 seeds (about an hour of one core),
+# shipped as uam_gym/data/levels/hard/tuned-mpc/s0.json.
+uam-gym tune --law mpc --scenario hard --objective absolute --estimator none \
+  --trials "${HARD_MPC_TRIALS:-24}" --seeds 100-111 --sampler-seed 0 --no-progress \
+  --out "$out/hard-mpc"

@@ -441,3 +441,18 @@ def test_a_policy_without_its_optimizer_state_acts_the_same_at_a_third_of_the_si
     a, _ = full.predict(obs, deterministic=True)
     b, _ = small.predict(obs, deterministic=True)
     np.testing.assert_array_equal(a, b)
+
+
+def test_the_shipped_direct_policy_of_seed_0_flies_realistic():
+    # PPO on the rotors and servos with no law under it (1 M steps on `actuated`, then 1 M on
+    # `realistic`, the smooth cost bound): the whole 40 s on three test seeds, where the
+    # same budget on `realistic` alone ends every episode within 20 s (baselines/README.md).
+    from uam_gym.evaluation import episodes
+
+    c = next(x for x in ctl.parse_controllers("direct-ppo", "realistic") if x.member == "s0")
+    assert c.env_id == DIRECT
+    out = episodes.run_episodes(c, "realistic", [2000, 2001, 2002])
+    assert [o["terminated_reason"] for o in out] == [None] * 3
+    for o in out:
+        assert o["metrics"]["t_end"] == pytest.approx(40.0)
+        assert o["metrics"]["steady_state_rmse"]["x"] < 50.0  # cm: it tracks, not just floats
