@@ -15,7 +15,8 @@ use std::time::{Duration, Instant};
 
 use criterion::{criterion_group, criterion_main, BatchSize, Criterion};
 use uam_env::estimator::{AnyEstimator, Estimator, EstimatorConfig, EstimatorInput, TskEstimator};
-use uam_env::types::Vec8;
+use uam_env::plant::Dynamics;
+use uam_env::types::{Mat8, Vec8};
 
 const DT: f64 = 1e-3;
 
@@ -24,6 +25,7 @@ struct Obs {
     e2: Vec8,
     z: Vec8,
     d: Vec8,
+    dynamics: Dynamics,
 }
 
 impl Obs {
@@ -37,6 +39,11 @@ impl Obs {
             e2,
             z: Vec8::from_fn(|i, _| 1e-3 * (i as f64 - 3.5)),
             d: Vec8::zeros(),
+            dynamics: Dynamics {
+                m: Mat8::identity(),
+                h: Vec8::zeros(),
+                g: Vec8::zeros(),
+            },
         }
     }
 
@@ -48,6 +55,10 @@ impl Obs {
             gamma_scale: 1.0,
             dt: DT,
             d_true: &self.d,
+            xi_dot: &self.d,
+            dynamics: &self.dynamics,
+            tau_prev: None,
+            delay: 0,
         }
     }
 }

@@ -32,7 +32,9 @@ pub const MAX_TRACE_ROWS: u64 = 1_000_000;
 pub const DEFAULT_ESTIMATORS: [EstimatorKind; 2] = [EstimatorKind::Kfri, EstimatorKind::Tsk];
 
 /// Every estimator name, in the order they are listed in messages.
-const ESTIMATOR_NAMES: &str = "kfri, tsk, none, oracle";
+fn estimator_names() -> String {
+    EstimatorKind::ALL.map(|k| k.as_str()).join(", ")
+}
 
 /// The paper's Table I (steady-state RMSE, STD): proposed (K-FRI), then reference (TSK).
 /// cm for x, y, z; rad otherwise.
@@ -92,18 +94,18 @@ fn ser_err(what: String) -> impl FnOnce(serde_json::Error) -> ReproduceError {
     move |source| ReproduceError::Serialise { what, source }
 }
 
-/// An estimator by its config name (`kfri`, `tsk`, `none`, `oracle`).
+/// An estimator by its config name ([`EstimatorKind::as_str`]: `kfri`, `tsk`, `none`,
+/// `oracle`, `observer`).
 pub fn parse_estimator(name: &str) -> Result<EstimatorKind, ConfigError> {
-    match name {
-        "kfri" => Ok(EstimatorKind::Kfri),
-        "tsk" => Ok(EstimatorKind::Tsk),
-        "none" => Ok(EstimatorKind::None),
-        "oracle" => Ok(EstimatorKind::Oracle),
-        _ => Err(ConfigError::invalid(
-            "estimators",
-            format!("unknown estimator {name:?}: allowed {ESTIMATOR_NAMES}"),
-        )),
-    }
+    EstimatorKind::ALL
+        .into_iter()
+        .find(|k| k.as_str() == name)
+        .ok_or_else(|| {
+            ConfigError::invalid(
+                "estimators",
+                format!("unknown estimator {name:?}: allowed {}", estimator_names()),
+            )
+        })
 }
 
 /// A post-`t_a` mode by its config name (`hold`, `literal`).
@@ -328,7 +330,7 @@ pub fn run(base: Scenario, opts: &Options) -> Result<Reproduction, ReproduceErro
     if opts.estimators.is_empty() {
         return Err(ConfigError::invalid(
             "estimators",
-            format!("empty: allowed one or more of {ESTIMATOR_NAMES}"),
+            format!("empty: allowed one or more of {}", estimator_names()),
         )
         .into());
     }

@@ -504,6 +504,7 @@ impl Sim {
             &minv_delta,
             &dyn_n,
             &pose_measured,
+            &xi_dot,
             tau_mpc.as_ref(),
             ov,
         );
@@ -621,7 +622,8 @@ impl Sim {
     /// Estimate: `d_hat` from the errors and `M^-1 delta` (the oracle: from the external
     /// disturbance now and, under mismatch, what the nominal model misses for the law's
     /// acceleration; `tau_cmd` is the command when it does not depend on this estimate, the
-    /// MPC's). Returns `d_hat` and the external disturbance now.
+    /// MPC's; the observer: from the measured `xi_dot`, the nominal model there and the
+    /// previous command). Returns `d_hat` and the external disturbance now.
     #[allow(clippy::too_many_arguments)]
     fn estimate(
         &mut self,
@@ -630,6 +632,7 @@ impl Sim {
         minv_delta: &Vec8,
         dyn_n: &Dynamics,
         pose_measured: &Pose,
+        xi_dot: &Vec8,
         tau_cmd: Option<&Vec8>,
         ov: &Overrides,
     ) -> (Vec8, Vec8) {
@@ -653,13 +656,21 @@ impl Sim {
             d_ext
         };
         let sim = &self.scenario.sim;
+        let dt = sim.dt * sim.control_divisor as f64;
+        // The observer pairs the measured acceleration with what the law sent, not with
+        // what the actuators applied: a controller does not know the latter.
+        let tau_prev = self.last.as_ref().map(|r| r.tau);
         let d_hat = self.estimator.step(&EstimatorInput {
             eps1: &terms.eps1,
             eps2: &terms.eps2,
             minv_delta,
             gamma_scale: ov.gamma_scale,
-            dt: sim.dt * sim.control_divisor as f64,
+            dt,
             d_true: &d_oracle,
+            xi_dot,
+            dynamics: dyn_n,
+            tau_prev: tau_prev.as_ref(),
+            delay: self.sensor.as_ref().map_or(0, Sensor::delay_updates),
         });
         (self.d_hat_filter.apply(&d_hat), d_ext)
     }

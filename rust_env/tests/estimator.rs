@@ -6,7 +6,8 @@ use uam_env::estimator::{
     AnyEstimator, Estimator, EstimatorConfig, EstimatorInput, EstimatorKind, Rule, Triangle,
     TskEstimator, DEFAULT_GAMMA, PAPER_GAMMA, PAPER_SIGMA1_SETS, PAPER_SIGMA2_SETS,
 };
-use uam_env::types::{Vec8, NDOF};
+use uam_env::plant::Dynamics;
+use uam_env::types::{Mat8, Vec8, NDOF};
 
 const TOL: f64 = 1e-12;
 
@@ -58,7 +59,20 @@ fn step_at<E: Estimator>(
         gamma_scale,
         dt,
         d_true: &d_true,
+        xi_dot: &d_true,
+        dynamics: &unit_dynamics(),
+        tau_prev: None,
+        delay: 0,
     })
+}
+
+/// A unit mass matrix without Coriolis or gravity terms: what only the observer reads.
+fn unit_dynamics() -> Dynamics {
+    Dynamics {
+        m: Mat8::identity(),
+        h: Vec8::zeros(),
+        g: Vec8::zeros(),
+    }
 }
 
 fn cfg(kind: EstimatorKind) -> EstimatorConfig {
@@ -701,6 +715,10 @@ fn none_and_oracle() {
         gamma_scale: 1.0,
         dt: 1e-3,
         d_true: &d_true,
+        xi_dot: &z,
+        dynamics: &unit_dynamics(),
+        tau_prev: None,
+        delay: 0,
     };
     let mut none = AnyEstimator::new(&cfg(EstimatorKind::None)).unwrap();
     let mut oracle = AnyEstimator::new(&cfg(EstimatorKind::Oracle)).unwrap();
@@ -749,6 +767,7 @@ fn defaults_and_serde() {
         ("tsk", EstimatorKind::Tsk),
         ("none", EstimatorKind::None),
         ("oracle", EstimatorKind::Oracle),
+        ("observer", EstimatorKind::Observer),
     ] {
         assert_eq!(serde_json::to_string(&kind).unwrap(), format!("\"{name}\""));
         assert_eq!(kind.as_str(), name);
@@ -952,4 +971,212 @@ fn output_filter_step_response_by_hand() {
     for v in [1.0, -3.0, 7.5] {
         assert_eq!(id.apply(&Vec8::repeat(v)), Vec8::repeat(v));
     }
+}
+
+// ---------------------------------------------------------------------------------------------
+// Disturbance observer (kind `observer`, docs/model.md §6.9)
+// ---------------------------------------------------------------------------------------------
+
+/// A constant external disturbance (N on x, y, z; N m on the rest).
+const D_CONST: [f64; NDOF] = [0.8, -0.5, 1.2, 0.03, -0.04, 0.02, 0.05, -0.03];
+
+/// The observer's estimates along a hand-made closed loop on the exact RK4 plant (the
+/// paper's bodies, physics step 1 ms, control period 2 ms): a PD on the nominal model holds
+/// the paper's initial pose while sines of 0.5 N (0.01 N m) at 3-6.5 Hz excite every channel,
+/// so consecutive commands differ; `D_CONST` acts throughout. The observer sees the true
+/// state `delay` updates late (held at the first one before), and is not in the loop.
+/// Returns `(t_k, d_hat_k)` per update and the observer's `T`.
+fn observer_on_exact_plant(tau_s: f64, delay: usize, duration: f64) -> (Vec<(f64, Vec8)>, f64) {
+    use uam_env::plant::{Plant, State};
+    let sc = uam_env::Scenario::paper();
+    let plant = Plant::new(sc.model);
+    let (dt, divisor) = (1e-3, 2);
+    let period = dt * divisor as f64;
+    let mut est = AnyEstimator::new(&EstimatorConfig {
+        kind: EstimatorKind::Observer,
+        observer_tau_s: tau_s,
+        ..EstimatorConfig::default()
+    })
+    .unwrap();
+    let xi0 = Vec8::from(sc.initial.xi);
+    let d = Vec8::from(D_CONST);
+    let mut s = State {
+        xi: xi0,
+        xi_dot: Vec8::zeros(),
+    };
+    let (mut history, mut out) = (Vec::<State>::new(), Vec::new());
+    let mut tau_prev: Option<Vec8> = None;
+    let zero = Vec8::zeros();
+    let n = (duration / period).round() as usize;
+    for k in 0..=n {
+        let t = k as f64 * period;
+        history.push(s);
+        let seen = history[k.saturating_sub(delay)];
+        let dyn_seen = plant.dynamics(&seen.xi, &seen.xi_dot);
+        let d_hat = est.step(&EstimatorInput {
+            eps1: &zero,
+            eps2: &zero,
+            minv_delta: &zero,
+            gamma_scale: 1.0,
+            dt: period,
+            d_true: &zero,
+            xi_dot: &seen.xi_dot,
+            dynamics: &dyn_seen,
+            tau_prev: tau_prev.as_ref(),
+            delay,
+        });
+        out.push((t, d_hat));
+        let dyn_now = plant.dynamics(&s.xi, &s.xi_dot);
+        let accel = (xi0 - s.xi) * 400.0 - s.xi_dot * 40.0;
+        let excite = Vec8::from_fn(|i, _| {
+            let amp = if i < 3 { 0.5 } else { 0.01 };
+            amp * (2.0 * std::f64::consts::PI * (3.0 + 0.5 * i as f64) * t).sin()
+        });
+        let tau = dyn_now.m * accel + dyn_now.h + dyn_now.g + excite;
+        for j in 0..divisor {
+            s = plant
+                .rk4_step(&s, t + j as f64 * dt, dt, &tau, |_| d)
+                .unwrap();
+        }
+        tau_prev = Some(tau);
+    }
+    (out, period)
+}
+
+/// The largest relative deviation of the estimates from the delayed first-order step
+/// response `(1 - exp(-(t - latency) / tau)) d` (0 before `latency`).
+fn step_response_error(run: &[(f64, Vec8)], tau_s: f64, latency: f64) -> f64 {
+    let d = Vec8::from(D_CONST);
+    run.iter()
+        .map(|(t, d_hat)| {
+            let s = if *t > latency + 1e-12 {
+                1.0 - (-(t - latency) / tau_s).exp()
+            } else {
+                0.0
+            };
+            (d_hat - d * s).amax() / d.amax()
+        })
+        .fold(0.0, f64::max)
+}
+
+#[test]
+fn observer_step_response_on_an_exact_plant_is_first_order_in_observer_tau_s() {
+    // Exact model, no noise, no latency: every d_meas is the constant disturbance up to the
+    // mean-value error of differencing over one period (M_n and h_n at the end of the
+    // interval, the acceleration averaged over it), so d_hat_k = (1 - (1 - a)^k) d with
+    // (1 - a)^k = exp(-k T / tau): the continuous step response at the sample times.
+    // Measured: single d_meas within 1.3e-3 of |d|_inf (z, during the arm's start-up swing);
+    // the estimates within 7.6e-4, 4.5e-4, 1.5e-4 of |d|_inf for tau = 0.02, 0.05, 0.2 s
+    // over max(1 s, 10 tau), hence the tolerance 1e-3. Pairing the difference with a command one update
+    // off is wrong by the excitation's step, ~0.5 N 2 pi 4 Hz 2 ms = 2.5e-2 N (2e-2 of |d|).
+    for tau_s in [0.02, 0.05, 0.2] {
+        let (run, period) = observer_on_exact_plant(tau_s, 0, (10.0 * tau_s).max(1.0));
+        assert_eq!(
+            run[0].1,
+            Vec8::zeros(),
+            "no previous velocity at the first update"
+        );
+        let err = step_response_error(&run, tau_s, 0.0);
+        assert!(
+            err < 1e-3,
+            "tau {tau_s}: off the step response by {err} of |d|"
+        );
+        // At t = tau: (1 - e^-1) d.
+        let k = (tau_s / period).round() as usize;
+        let d = Vec8::from(D_CONST);
+        let want = d * (1.0 - (-1.0f64).exp());
+        let (t, d_hat) = run[k];
+        assert!((t - tau_s).abs() < 1e-12);
+        assert!(
+            (d_hat - want).amax() <= 1e-3 * d.amax(),
+            "tau {tau_s}: at t = tau {d_hat} vs (1 - 1/e) d = {want}"
+        );
+        // Converged after 10 tau or more (e^-10 = 4.5e-5).
+        let last = run.last().unwrap().1;
+        assert!((last - d).amax() <= 1e-3 * d.amax(), "end {last} vs d {d}");
+    }
+}
+
+#[test]
+fn observer_pairs_a_delayed_measurement_with_the_command_that_caused_it() {
+    // The state seen 3 updates (6 ms) late: the first velocity difference is seen at update
+    // 4 (interval 0 -> 1, driven by command 0), so the step response starts at the latency.
+    // Same tolerance as without latency (the alignment leaves the same differencing error).
+    let tau_s = 0.05;
+    let (run, period) = observer_on_exact_plant(tau_s, 3, 0.5);
+    for (_, d_hat) in &run[..4] {
+        assert_eq!(*d_hat, Vec8::zeros(), "before the first aligned pair");
+    }
+    let err = step_response_error(&run, tau_s, 3.0 * period);
+    assert!(err < 1e-3, "off the delayed step response by {err} of |d|");
+}
+
+#[test]
+fn observer_reset_and_determinism() {
+    let (a, _) = observer_on_exact_plant(0.05, 2, 0.2);
+    let (b, _) = observer_on_exact_plant(0.05, 2, 0.2);
+    assert_eq!(a, b);
+    let mut est = AnyEstimator::new(&cfg(EstimatorKind::Observer)).unwrap();
+    assert_eq!(est.kind(), EstimatorKind::Observer);
+    assert_eq!((est.rule_count(), est.rules_added()), (0, 0));
+    assert_eq!(est.rule_base_json(), serde_json::Value::Null);
+    let zero = Vec8::zeros();
+    let dynamics = unit_dynamics();
+    let v = Vec8::from_element(1.0);
+    let tau = Vec8::from_element(2.0);
+    let mut input = EstimatorInput {
+        eps1: &zero,
+        eps2: &zero,
+        minv_delta: &zero,
+        gamma_scale: 1.0,
+        dt: 0.01,
+        d_true: &zero,
+        xi_dot: &zero,
+        dynamics: &dynamics,
+        tau_prev: None,
+        delay: 0,
+    };
+    assert_eq!(est.step(&input), Vec8::zeros());
+    // Unit M, no h or G: d_meas = (1 - 0) / 0.01 - 2 = 98, a = 1 - exp(-0.01 / 0.05).
+    input.xi_dot = &v;
+    input.tau_prev = Some(&tau);
+    let a = 1.0 - (-0.2f64).exp();
+    let first = est.step(&input);
+    for i in 0..NDOF {
+        assert_close!(first[i], 98.0 * a, 1e-14);
+    }
+    // Reset forgets the velocity: the same step again estimates 0.
+    est.reset();
+    assert_eq!(est.step(&input), Vec8::zeros());
+}
+
+#[test]
+fn observer_time_constant_is_validated_by_name() {
+    for bad in [0.0, -0.05, f64::NAN, f64::INFINITY, 10.5] {
+        let c = EstimatorConfig {
+            kind: EstimatorKind::Observer,
+            observer_tau_s: bad,
+            ..EstimatorConfig::default()
+        };
+        let e = AnyEstimator::new(&c).unwrap_err();
+        assert_eq!(e.field(), "estimator.observer_tau_s", "{bad}: {e}");
+        assert!(e.to_string().contains("(0, 10]"), "{e}");
+        // Checked whatever the kind, as every field.
+        let e = EstimatorConfig {
+            kind: EstimatorKind::Kfri,
+            ..c
+        }
+        .validate("estimator")
+        .unwrap_err();
+        assert_eq!(e.field(), "estimator.observer_tau_s");
+    }
+    for good in [1e-6, 0.05, 10.0] {
+        EstimatorConfig {
+            observer_tau_s: good,
+            ..cfg(EstimatorKind::Observer)
+        }
+        .validate("estimator")
+        .unwrap();
+    }
+    assert_eq!(EstimatorConfig::default().observer_tau_s, 0.05);
 }

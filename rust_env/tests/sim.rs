@@ -300,6 +300,10 @@ fn replay_estimate(
             gamma_scale: 1.0,
             dt: period,
             d_true: &rec.d,
+            xi_dot: &rec.measured.xi_dot,
+            dynamics: &plant.dynamics(&rec.measured.xi, &rec.measured.xi_dot),
+            tau_prev: None,
+            delay: 0,
         },
     )
 }

@@ -178,7 +178,8 @@ _COMMON_DOC = """
       not ``"solved"`` means the documented fallback was sent), ``mpc_iterations`` and
       ``mpc_fallbacks`` (this episode's count).
     - ``estimator``: ``"kfri"`` (TSK with K-FRI, the paper's method; default), ``"tsk"``
-      (without K-FRI), ``"none"`` (``d_hat = 0``) or ``"oracle"`` (``d_hat = d``).
+      (without K-FRI), ``"none"`` (``d_hat = 0``), ``"oracle"`` (``d_hat = d``) or
+      ``"observer"`` (a disturbance observer on the measured acceleration, docs/model.md §6.9).
     - ``post_ta``: ``"hold"`` (default: the law keeps its gains after ``t_a``) or
       ``"literal"`` (the paper as printed; oscillates and diverges, room for a learned fix).
     - ``disturbance``: a dict deep-merged into the scenario's disturbance section, e.g.

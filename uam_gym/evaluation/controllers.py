@@ -4,8 +4,8 @@ the spec, reading tuned gains, loading Stable-Baselines3 policies (:func:`parse_
 =================================  ==========================================================
 ``paper``                           the paper's controller, K-FRI, ``post_ta = hold`` (the
                                     environments' zero action; the usual reference)
-``paper:EST[:POST]``                 with estimator ``EST`` in kfri, tsk, none, oracle and
-                                    post-``t_a`` mode ``POST`` in hold, literal
+``paper:EST[:POST]``                 with estimator ``EST`` in kfri, tsk, none, oracle,
+                                    observer and post-``t_a`` mode ``POST`` in hold, literal
 ``pd[:EST]``, ``geometric[:EST]``    the computed-torque PD or the geometric cascade with its
                                     default gains (docs/model.md §5), no estimate unless
                                     ``EST`` is given

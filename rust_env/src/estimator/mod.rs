@@ -5,7 +5,8 @@
 //! initial grid of rules with linear consequents `f_li = a_li1 sigma_1 + a_li2 sigma_2 + a_li0`
 //! per channel, adapted online by E18, and a new rule interpolated from the K closest ones
 //! whenever an observation is not matched. Kind `tsk` is the paper's reference "without K-FRI";
-//! `none` estimates 0 and `oracle` returns the true disturbance (a baseline).
+//! `none` estimates 0 and `oracle` returns the true disturbance (a baseline); `observer` is
+//! a classical disturbance observer on the measured acceleration (`observer.rs`).
 //!
 //! Units: `d_hat` is a generalised force in the plant's coordinates (N for x, y, z; N m for the
 //! three Euler-angle channels and the two joints).
@@ -14,16 +15,19 @@
 //! [`Estimator`] by a `match`, so there is no dynamic dispatch on the hot path.
 
 mod kfri;
+mod observer;
 mod rule_base;
 mod triangle;
 mod tsk;
 
 use serde::{Deserialize, Serialize};
 
+pub use observer::Observer;
 pub use triangle::Triangle;
 pub use tsk::{Rule, TskEstimator};
 
 use crate::error::{check, ConfigError};
+use crate::plant::Dynamics;
 use crate::types::{Vec8, NDOF};
 
 /// The paper's adaptive gains `Gamma` (section IV-A), kept as a named set. With this model's
@@ -54,6 +58,9 @@ pub const PAPER_SIGMA2_SETS: [Triangle; 5] = [
 /// The largest allowed `max_rules` (and initial rule count): 2^24 rules, about 4 GB.
 pub const MAX_RULES_LIMIT: usize = 1 << 24;
 
+/// The largest allowed `observer_tau_s`, s.
+pub const MAX_OBSERVER_TAU_S: f64 = 10.0;
+
 /// Which disturbance estimator the controller uses.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Default, Serialize, Deserialize)]
 #[serde(rename_all = "lowercase")]
@@ -67,24 +74,29 @@ pub enum EstimatorKind {
     None,
     /// The true disturbance, `d_hat = d` (an upper-bound baseline, not realisable).
     Oracle,
+    /// A disturbance observer on the measured acceleration, low-passed by `observer_tau_s`.
+    Observer,
 }
 
 impl EstimatorKind {
     /// Every kind, the default first.
-    pub const ALL: [EstimatorKind; 4] = [
+    pub const ALL: [EstimatorKind; 5] = [
         EstimatorKind::Kfri,
         EstimatorKind::Tsk,
         EstimatorKind::None,
         EstimatorKind::Oracle,
+        EstimatorKind::Observer,
     ];
 
-    /// The lowercase name used in configs and reports: `kfri`, `tsk`, `none`, `oracle`.
+    /// The lowercase name used in configs and reports: `kfri`, `tsk`, `none`, `oracle`,
+    /// `observer`.
     pub fn as_str(&self) -> &'static str {
         match self {
             EstimatorKind::Kfri => "kfri",
             EstimatorKind::Tsk => "tsk",
             EstimatorKind::None => "none",
             EstimatorKind::Oracle => "oracle",
+            EstimatorKind::Observer => "observer",
         }
     }
 }
@@ -115,6 +127,9 @@ pub struct EstimatorConfig {
     /// ([`OutputFilter`]); 0 (the default, the paper's) passes `d_hat` through. The
     /// adaptation (E18) runs on the unfiltered estimator either way.
     pub output_tau_s: f64,
+    /// Time constant (s) of the disturbance observer's low-pass (kind `observer`), in
+    /// `(0, 10]`. Default 0.05.
+    pub observer_tau_s: f64,
 }
 
 impl Default for EstimatorConfig {
@@ -128,6 +143,7 @@ impl Default for EstimatorConfig {
             max_rules: 4096,
             gamma: DEFAULT_GAMMA,
             output_tau_s: 0.0,
+            observer_tau_s: 0.05,
         }
     }
 }
@@ -167,6 +183,15 @@ pub(crate) fn validate_common(
         check::positive(&format!("{}[{i}]", join(prefix, "gamma")), g)?;
     }
     check::in_closed(&join(prefix, "output_tau_s"), cfg.output_tau_s, 0.0, 1e3)?;
+    // One range check, so a NaN is reported with the allowed range too.
+    let field = join(prefix, "observer_tau_s");
+    if !(cfg.observer_tau_s > 0.0 && cfg.observer_tau_s <= MAX_OBSERVER_TAU_S) {
+        return Err(ConfigError::out_of_range(
+            field,
+            cfg.observer_tau_s,
+            format!("(0, {MAX_OBSERVER_TAU_S}]"),
+        ));
+    }
     Ok(())
 }
 
@@ -218,7 +243,8 @@ impl EstimatorConfig {
     /// - `mu_max` in `[0, 1]` (`prefix.mu_max`);
     /// - the initial rule count `<= max_rules <=` [`MAX_RULES_LIMIT`] (`prefix.max_rules`);
     /// - each `gamma[i]` finite and `> 0` (`prefix.gamma[i]`);
-    /// - `output_tau_s` in `[0, 1000]` s (`prefix.output_tau_s`).
+    /// - `output_tau_s` in `[0, 1000]` s (`prefix.output_tau_s`);
+    /// - `observer_tau_s` finite in `(0, 10]` s (`prefix.observer_tau_s`).
     pub fn validate(&self, prefix: &str) -> Result<(), ConfigError> {
         for (name, sets) in [
             ("sigma1_sets", &self.sigma1_sets),
@@ -284,6 +310,17 @@ pub struct EstimatorInput<'a> {
     pub dt: f64,
     /// The true lumped disturbance (N, N m), used only by the oracle.
     pub d_true: &'a Vec8,
+    /// The measured `xi_dot` (m/s, rad/s) the law saw; used only by the observer.
+    pub xi_dot: &'a Vec8,
+    /// The nominal model at the measured state (`M_n`, `h_n`, `G_n`); used only by the
+    /// observer.
+    pub dynamics: &'a Dynamics,
+    /// The generalised force commanded at the previous control update (N, N m), `None` at
+    /// the first; used only by the observer.
+    pub tau_prev: Option<&'a Vec8>,
+    /// The measurement's age in control periods (`sensing.latency_s / dt`); used only by
+    /// the observer.
+    pub delay: usize,
 }
 
 /// A disturbance estimator, stepped once per control step.
@@ -317,6 +354,8 @@ pub enum AnyEstimator {
     None,
     /// `d_hat = d_true` (kind `oracle`).
     Oracle,
+    /// The disturbance observer (kind `observer`).
+    Observer(Observer),
 }
 
 impl AnyEstimator {
@@ -329,6 +368,7 @@ impl AnyEstimator {
             EstimatorKind::Tsk => AnyEstimator::Tsk(TskEstimator::new(cfg)?),
             EstimatorKind::None => AnyEstimator::None,
             EstimatorKind::Oracle => AnyEstimator::Oracle,
+            EstimatorKind::Observer => AnyEstimator::Observer(Observer::new(cfg.observer_tau_s)),
         })
     }
 
@@ -340,6 +380,7 @@ impl AnyEstimator {
             EstimatorKind::Tsk => AnyEstimator::Tsk(TskEstimator::grid(cfg, false)),
             EstimatorKind::None => AnyEstimator::None,
             EstimatorKind::Oracle => AnyEstimator::Oracle,
+            EstimatorKind::Observer => AnyEstimator::Observer(Observer::new(cfg.observer_tau_s)),
         }
     }
 
@@ -358,6 +399,7 @@ impl AnyEstimator {
             AnyEstimator::Tsk(_) => EstimatorKind::Tsk,
             AnyEstimator::None => EstimatorKind::None,
             AnyEstimator::Oracle => EstimatorKind::Oracle,
+            AnyEstimator::Observer(_) => EstimatorKind::Observer,
         }
     }
 
@@ -365,12 +407,12 @@ impl AnyEstimator {
     pub fn as_tsk(&self) -> Option<&TskEstimator> {
         match self {
             AnyEstimator::Kfri(e) | AnyEstimator::Tsk(e) => Some(e),
-            AnyEstimator::None | AnyEstimator::Oracle => None,
+            AnyEstimator::None | AnyEstimator::Oracle | AnyEstimator::Observer(_) => None,
         }
     }
 
     /// The whole rule base as JSON (see [`TskEstimator::rule_base_json`]); `Null` for kinds
-    /// `none` and `oracle`.
+    /// `none`, `oracle` and `observer`.
     pub fn rule_base_json(&self) -> serde_json::Value {
         self.as_tsk()
             .map_or(serde_json::Value::Null, TskEstimator::rule_base_json)
@@ -384,6 +426,7 @@ impl Estimator for AnyEstimator {
             AnyEstimator::Kfri(e) | AnyEstimator::Tsk(e) => e.step(input),
             AnyEstimator::None => Vec8::zeros(),
             AnyEstimator::Oracle => *input.d_true,
+            AnyEstimator::Observer(e) => e.step(input),
         }
     }
 
@@ -398,6 +441,7 @@ impl Estimator for AnyEstimator {
     fn reset(&mut self) {
         match self {
             AnyEstimator::Kfri(e) | AnyEstimator::Tsk(e) => e.reset(),
+            AnyEstimator::Observer(e) => e.reset(),
             AnyEstimator::None | AnyEstimator::Oracle => {}
         }
     }

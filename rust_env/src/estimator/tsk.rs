@@ -120,13 +120,15 @@ impl TskEstimator {
         match cfg.kind {
             EstimatorKind::Kfri => Ok(true),
             EstimatorKind::Tsk => Ok(false),
-            EstimatorKind::None | EstimatorKind::Oracle => Err(ConfigError::invalid(
-                "estimator.kind",
-                format!(
-                    "a TSK estimator needs kind \"kfri\" or \"tsk\", not \"{}\"",
-                    cfg.kind.as_str()
-                ),
-            )),
+            EstimatorKind::None | EstimatorKind::Oracle | EstimatorKind::Observer => {
+                Err(ConfigError::invalid(
+                    "estimator.kind",
+                    format!(
+                        "a TSK estimator needs kind \"kfri\" or \"tsk\", not \"{}\"",
+                        cfg.kind.as_str()
+                    ),
+                ))
+            }
         }
     }
 

@@ -74,8 +74,9 @@ fn estimator_list(obj: Option<&Bound<'_, PyAny>>) -> PyResult<Vec<crate::Estimat
         config_err(&ConfigError::invalid(
             "estimators",
             format!(
-                "got {}: allowed a list of names from kfri, tsk, none, oracle",
-                type_name(obj)
+                "got {}: allowed a list of names from {}",
+                type_name(obj),
+                crate::EstimatorKind::ALL.map(|k| k.as_str()).join(", ")
             ),
         ))
     };
