@@ -612,3 +612,115 @@ fn a_negative_or_huge_output_time_constant_is_refused_by_name() {
         assert_eq!(err.field(), "estimator.output_tau_s", "{err}");
     }
 }
+
+// ---------------------------------------------------------------------------------------------
+// Disturbance observer (kind `observer`, docs/model.md §6.9)
+// ---------------------------------------------------------------------------------------------
+
+/// `level` with law `law` and the observer, `duration` s.
+fn observer_scenario(level: &str, law: uam_env::controller::Law, duration: f64) -> Scenario {
+    let mut sc = Scenario::preset(level)
+        .unwrap()
+        .with_estimator(EstimatorKind::Observer);
+    sc.controller.law = law;
+    sc.sim.duration = duration;
+    sc
+}
+
+fn records_of(sc: &Scenario, seed: u64) -> Vec<uam_env::sim::ControlRecord> {
+    let mut sim = Sim::with_seed(sc, seed).unwrap();
+    let mut records = Vec::new();
+    sim.run(&Overrides::nominal(&sc.controller), |r| records.push(*r))
+        .unwrap();
+    assert_eq!(
+        sim.terminated(),
+        None,
+        "{} {:?}",
+        sc.name,
+        sc.controller.law
+    );
+    records
+}
+
+#[test]
+fn observer_replay_pairs_each_measured_acceleration_with_the_command_that_caused_it() {
+    // Every law, without latency (`randomized`: noise and mismatch) and with 10 updates of it
+    // (`realistic`: rotors, servos, 10 ms): the run's d_hat is the observer's formula written
+    // out here over the records: the measured velocities' difference through the nominal
+    // model at the measured state, minus the command sent `n` updates before the previous
+    // (n = latency / T), low-passed with a = 1 - exp(-T / observer_tau_s); 0 until update
+    // n + 1. A command one update off, or the latency ignored, moves d_hat by the commands'
+    // step (newtons), far above the 1e-9 of rounding.
+    use uam_env::controller::Law;
+    for level in ["randomized", "realistic"] {
+        for law in Law::ALL {
+            let sc = observer_scenario(level, law, 0.3);
+            let period = sc.sim.control_period();
+            let n = sc.sensing.delay_updates(period);
+            assert_eq!(n, if level == "realistic" { 10 } else { 0 });
+            let nominal = uam_env::plant::Plant::new(sc.model);
+            let a = 1.0 - (-period / sc.estimator.observer_tau_s).exp();
+            let recs = records_of(&sc, 1000);
+            let mut d_hat = uam_env::types::Vec8::zeros();
+            for k in 0..recs.len() {
+                if k > n {
+                    let (m, v) = (&recs[k].measured, recs[k - 1].measured.xi_dot);
+                    let dn = nominal.dynamics(&m.xi, &m.xi_dot);
+                    let d_meas =
+                        dn.m * ((m.xi_dot - v) / period) + dn.h + dn.g - recs[k - 1 - n].tau;
+                    d_hat += (d_meas - d_hat) * a;
+                }
+                let got = recs[k].d_hat;
+                assert!(
+                    (got - d_hat).amax() <= 1e-9 * (1.0 + d_hat.amax()),
+                    "{level} {law:?} update {k}: run {got} vs replay {d_hat}"
+                );
+            }
+            assert!(d_hat.amax() > 0.1, "{level} {law:?}: the observer moved");
+        }
+    }
+}
+
+#[test]
+fn observer_tracks_the_lumped_disturbance_on_the_exact_model() {
+    // `paper` started on the reference: exact model, ideal actuation, no noise or latency,
+    // so d = d_ext (the paper's sin(pi t / 8), 0.2 of it on the last five channels). Each
+    // update's d_meas is the mean of d over the period that ended, which is d at its midpoint
+    // to O(T^2); the estimate is that low-passed. Against the same filter run on
+    // (d_{k-1} + d_k) / 2 from the records over 10 s: measured within 2.03e-4 N (paper,
+    // pd, mpc) and 2.13e-4 N (geometric), the same for every law: the differencing's
+    // mean-value error along the reference's motion (M_n, h_n, G_n at the end of the
+    // period, T / 2 of it, a 10 s pattern). Tolerance 5e-4 N. The estimate's lag behind d
+    // itself, ~tau |d'| = 0.05 pi / 8 = 2e-2 N, is what comparing with the filter removes.
+    use uam_env::controller::Law;
+    for law in Law::ALL {
+        let sc = observer_scenario("paper", law, 10.0).started_on_reference();
+        let a = 1.0 - (-sc.sim.control_period() / sc.estimator.observer_tau_s).exp();
+        let recs = records_of(&sc, 0);
+        let mut y = uam_env::types::Vec8::zeros();
+        let mut worst = 0.0f64;
+        for k in 1..recs.len() {
+            let mid = (recs[k - 1].d + recs[k].d) * 0.5;
+            y += (mid - y) * a;
+            worst = worst.max((recs[k].d_hat - y).amax());
+        }
+        assert!(worst < 5e-4, "{law:?}: off the low-passed d by {worst} N");
+    }
+}
+
+#[test]
+fn observer_runs_are_bit_identical_per_seed_and_reset_clears_them() {
+    use uam_env::controller::Law;
+    let sc = observer_scenario("realistic", Law::Pd, 0.5);
+    let a = records_of(&sc, 1003);
+    assert_eq!(a, records_of(&sc, 1003));
+    assert_ne!(a, records_of(&sc, 1004));
+    // A reset to the same seed after another episode replays it exactly.
+    let mut sim = Sim::with_seed(&sc, 1004).unwrap();
+    let ov = Overrides::nominal(&sc.controller);
+    sim.run(&ov, |_| {}).unwrap();
+    sim.reset(1003);
+    let mut b = Vec::new();
+    sim.run(&ov, |r| b.push(*r)).unwrap();
+    assert_eq!(a, b);
+}
