@@ -182,3 +182,24 @@ def test_the_paper_laws_own_t_floor_flies_the_delayed_rung():
     assert sc["controller"]["t_floor"] == gains["t_floor"]
     assert sc["controller"]["s_hold"] == gains["t_floor"]  # raised to the floor
 
+
+
+def test_the_observer_is_an_estimator_of_every_interface_and_its_time_constant_is_checked():
+    # named by the core, so the CLI's specs and --estimator take it without a list of ours
+    assert "observer" in _config.ESTIMATORS
+    c = controllers.parse_controller("pd:observer")
+    assert (c.law, c.estimator) == ("pd", "observer")
+    sc = uam_gym.default_scenario("paper")
+    assert sc["estimator"]["observer_tau_s"] == 0.05
+    env = gym.make("uam_gym/UAMResidual-v0", scenario=sc, estimator="observer",
+                   controller="pd")
+    _, info = env.reset(seed=0)
+    assert np.all(info["d_hat"] == 0.0)
+    for _ in range(10):
+        _, _, term, _, info = env.step(np.zeros(8, np.float32))
+    assert not term and np.all(np.isfinite(info["d_hat"])) and np.any(info["d_hat"] != 0.0)
+    env.close()
+    for bad in (0.0, -0.05, float("nan"), 11.0):
+        sc["estimator"]["observer_tau_s"] = bad
+        with pytest.raises(ConfigError, match=r"estimator\.observer_tau_s.*\(0, 10\]"):
+            gym.make("uam_gym/UAMResidual-v0", scenario=sc, estimator="observer")

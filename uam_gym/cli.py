@@ -409,7 +409,7 @@ def build_parser() -> argparse.ArgumentParser:
         "table across levels x controllers (DIR/table.md, DIR/table.csv, DIR/table.json: "
         "termination rate with Wilson interval, RMSE IQM with stratified bootstrap interval, "
         "probability of improvement over the reference) and DIR/rmse.png, DIR/profiles.png "
-        "(performance profiles). Controllers: paper[:EST[:POST]] (EST in kfri,tsk,none,oracle; "
+        f"(performance profiles). Controllers: paper[:EST[:POST]] (EST in {','.join(ESTIMATORS)}; "
         "POST in hold,literal), tuned[:EST[:POST]] (the level's shipped tuned gains), "
         "tuned:FILE.json[:EST[:POST]] (a uam-gym tune result), residual-ppo, gains-ppo or any "
         "method shipped for the level (every training seed of it), METHOD@LEVEL (another "

@@ -130,11 +130,11 @@ def law_defaults(law: str) -> dict[str, float]:
 def search_space(law: str, objective: str, estimator: str) -> dict[str, tuple[float, float]]:
     """The ranges of a study: the paper's :data:`SPACE` (:data:`WIDE_SPACE` for the absolute
     objective), :data:`LAW_SPACE` or :data:`MPC_SPACE`, without ``gamma_scale`` when the
-    estimator does not adapt (``none``, ``oracle``)."""
+    estimator does not adapt (``none``, ``oracle``, ``observer``)."""
     if law == "paper":
         return SPACE if objective == "relative" else WIDE_SPACE
     space = dict(MPC_SPACE if law == "mpc" else LAW_SPACE)
-    if estimator in ("none", "oracle"):
+    if estimator in ("none", "oracle", "observer"):
         del space["gamma_scale"]
     if law == "geometric":
         del space["ki_ratio"]
