@@ -148,7 +148,8 @@ def test_an_mpc_study_searches_weights_and_horizon(tmp_path):
                                              ("underactuated", "geometric"),
                                              ("underactuated", "tuned-geometric"),
                                              ("delayed", "pd"), ("delayed", "tuned"),
-                                             ("limited", "geometric"), ("hard", "mpc")])
+                                             ("limited", "geometric"), ("hard", "mpc"),
+                                             ("hard", "tuned-mpc")])
 def test_an_analytic_law_flies_the_hardware_level(level, spec):
     # The levels' witnesses (the shipped tuned laws, the MPC on `hard`) and the laws'
     # defaults, kept alive on three test seeds for the whole 40-s episode (the paper's law
