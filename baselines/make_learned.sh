@@ -15,7 +15,7 @@
 # policy (both stages), 1M for delayed.
 # The package gets each policy without its optimizer state (uam_gym.training.train.
 # strip_optimizer: same actions, a third of the size) and the trainer's record beside it.
-# Two lanes (LANE=0, LANE=1, one per core; alone: everything in sequence), about 45 minutes
+# Two lanes (LANE=0, LANE=1, one per core; alone: everything in sequence), about 45 and 90 minutes
 # each on this 2-core machine. Resumable: a run whose zip is in the package data is skipped.
 set -euo pipefail
 cd "$(dirname "$0")/.."
