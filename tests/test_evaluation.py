@@ -321,7 +321,7 @@ def test_the_hardware_levels_ship_their_own_baselines():
         have = baselines.for_level(level)
         laws = {"actuated": {"tuned-pd"}, "realistic": {"tuned-pd", "tuned-geometric"},
                 "underactuated": {"tuned-geometric"},
-                "hard": {"tuned-pd", "tuned-geometric"}}
+                "hard": {"tuned-pd", "tuned-geometric", "tuned-mpc"}}
         learned = {"realistic": {"residual-law-ppo", "direct-ppo"},
                    "underactuated": {"residual-law-ppo"}}
         assert set(have) == {"tuned", "residual-ppo", "gains-ppo", "sac-residual",

@@ -177,7 +177,7 @@ def test_uam_gym_reproduce_runs_without_cargo(tmp_path, short):
     out = tmp_path / "rep"
     proc = subprocess.run(
         [sys.executable, "-m", "uam_gym.cli", "reproduce", "--out", str(out),
-         "--duration", str(DURATION)],
+         "--duration", str(DURATION), "--estimators", "kfri,tsk,none,oracle"],
         cwd=tmp_path, env=env, capture_output=True, text=True, check=False,
     )  # fmt: skip
     assert proc.returncode == 0, proc.stderr
